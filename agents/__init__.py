@@ -1,0 +1,1 @@
+"""Policies for the ramp-merge AVs: reference policies now, PPO training later."""

@@ -1,0 +1,15 @@
+"""ttc-sumo: safe multi-AV highway ramp merging on Eclipse SUMO."""
+
+from ttc_sumo.scenario import Scenario, ScenarioError, load_scenario
+
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "RampMergeEnv", "parallel_env"]
+__version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    # Lazy: importing the package must not import libsumo (e.g. for `ttc-sumo netgen`).
+    if name in ("RampMergeEnv", "parallel_env"):
+        from ttc_sumo import env
+
+        return env.RampMergeEnv
+    raise AttributeError(name)

@@ -1,0 +1,445 @@
+"""PettingZoo ``ParallelEnv`` of the ramp-merge task on SUMO (one agent per AV).
+
+The road: a two-lane main road, an on-ramp joining through an acceleration lane that
+ends in a barrier, then a deceleration lane feeding the off-ramp, the goal of every AV
+(see :mod:`ttc_sumo.network`). Background traffic is SUMO's (Krauss or IDM, LC2013).
+
+Action:
+    ``Discrete(5)`` per AV with highway-env's DiscreteMetaAction indices, see
+    :mod:`ttc_sumo.actions`. A missing action counts as IDLE. With ``av_driver="sumo"``
+    SUMO drives the AVs (safety on) and actions are ignored.
+
+Observation:
+    ``obs="kinematic"``: ``Box(-1, 1, (16, 5))`` of the nearest vehicles, see
+    :mod:`ttc_sumo.kinematic`. ``obs="ttc"``: ``Box(0, 1, (3, 3, 10))`` TTC grid, see
+    :mod:`ttc_sumo.ttc_observation`.
+
+Reward:
+    Per AV and decision, the sum of the named terms of :class:`~ttc_sumo.scenario.RewardWeights`
+    (collision, arrival, speed, lane_change, missed); ``info[agent]["reward_terms"]`` has them.
+
+Episode End:
+    An AV leaves (terminated) when it arrives (enters the off-ramp), crashes (any physical
+    contact, as collider or victim, or reaching the end of the acceleration lane) or
+    misses the exit (it would pass the end of the deceleration lane in a main lane; it
+    is rerouted downstream and driven on by SUMO). All remaining AVs are truncated at the
+    scenario's ``time_limit``. When the last AV leaves, every info of that step carries
+    ``info["episode"]``, the :class:`~ttc_sumo.metrics.EpisodeMetrics`.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from ttc_sumo.actions import LANE_DELTA, N_ACTIONS, Action, closest_target_index, next_target_index
+from ttc_sumo.kinematic import kinematic_observations
+from ttc_sumo.metrics import EpisodeMetrics
+from ttc_sumo.network import NetworkFiles, ensure_ramp_net
+from ttc_sumo.road_frame import RoadFrame
+from ttc_sumo.scenario import Scenario, ScenarioError, load_scenario
+from ttc_sumo.simulation import SumoSimulation
+from ttc_sumo.snapshot import TrafficSnapshot
+from ttc_sumo.spawn import sample_placements
+from ttc_sumo.traffic import write_route_file
+
+log = logging.getLogger(__name__)
+
+ObsType = Literal["kinematic", "ttc"]
+BARRIER_TOLERANCE = 1.0  # m: an AV's front this close to the acceleration lane's end has hit it
+KINEMATIC_ROWS = 16
+
+
+class RampMergeEnv(ParallelEnv):
+    """Multi-AV ramp merging on SUMO through libsumo.
+
+    Args:
+        scenario: a :class:`Scenario`, a shipped scenario name or a YAML path.
+        obs: ``"kinematic"`` or ``"ttc"``.
+        av_driver: ``"policy"`` (actions drive the AVs, SUMO safety off) or ``"sumo"``
+            (SUMO's Krauss/LC2013 drives them with safety on: the rule-based baseline).
+        gui: run sumo-gui (needs a display).
+        render_mode: ``None`` or ``"human"`` (same as ``gui=True``).
+        sumo_args: extra SUMO options (e.g. output files).
+    """
+
+    metadata = {"render_modes": ["human"], "name": "ttc_sumo_ramp_merge_v0", "is_parallelizable": True}
+
+    def __init__(
+        self,
+        scenario: Scenario | str | Path = "simple",
+        obs: ObsType = "kinematic",
+        av_driver: Literal["policy", "sumo"] = "policy",
+        gui: bool = False,
+        render_mode: str | None = None,
+        sumo_args: tuple[str, ...] | list[str] = (),
+    ) -> None:
+        self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        if obs not in ("kinematic", "ttc"):
+            raise ValueError(f"obs must be 'kinematic' or 'ttc', got {obs!r}")
+        if av_driver not in ("policy", "sumo"):
+            raise ValueError(f"av_driver must be 'policy' or 'sumo', got {av_driver!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.obs_type: ObsType = obs
+        self.av_driver = av_driver
+        self.render_mode = render_mode
+        sc = self.scenario
+        self.possible_agents = [f"av_{i}" for i in range(sc.n_avs)]
+        self.agents: list[str] = []
+        self._target_speeds = np.asarray(sc.autonomous.target_speeds, dtype=float)
+
+        files = self._network_files()
+        self.frame = RoadFrame.from_net(files.net, self._target_speeds)
+        self._check_start_capacity()
+        self._tmp = Path(tempfile.mkdtemp(prefix="ttc_sumo_"))
+        routes = write_route_file(sc, self._tmp / "traffic.rou.xml")
+        self.sim = SumoSimulation(
+            files.net,
+            [routes],
+            step_length=sc.step_length,
+            gui=gui or render_mode == "human",
+            extra_args=list(sumo_args),
+        )
+        self._rng: np.random.Generator | None = None
+        self.metrics = EpisodeMetrics()
+        self._closed = False
+
+    # -- construction helpers --------------------------------------------------------
+
+    def _network_files(self) -> NetworkFiles:
+        sc = self.scenario
+        if sc.net_file is not None:
+            return NetworkFiles(sc.net_file.parent, sc.net_file)
+        return ensure_ramp_net(sc.network)
+
+    def _check_start_capacity(self) -> None:
+        sp = self.scenario.spawn
+        for origin, lane in (("main", "upstream_0"), ("ramp", "onramp_0")):
+            length = self._start_length(origin)
+            n = getattr(self.scenario.autonomous, origin) + getattr(self.scenario.environmental, origin)
+            lanes = self.frame.lanes[lane].n_lanes
+            cap = lanes * (int(np.floor((length - 2 * sp.margin) / sp.min_spacing)) + 1)
+            if n > cap:
+                raise ScenarioError(
+                    f"scenario '{self.scenario.name}': {n} vehicles start on the {origin} road but its "
+                    f"start edge fits {cap} (spawn.min_spacing, spawn.margin)"
+                )
+
+    def _start_length(self, origin: str) -> float:
+        g = self.scenario.network
+        lane = "upstream_0" if origin == "main" else "onramp_0"
+        nominal = g.upstream_length if origin == "main" else g.ramp_length
+        return (
+            min(self.frame.lanes[lane].length, nominal)
+            if self.scenario.net_file is None
+            else self.frame.lanes[lane].length
+        )
+
+    # -- spaces ----------------------------------------------------------------------
+
+    @functools.cache
+    def observation_space(self, agent: str) -> spaces.Box:
+        if self.obs_type == "kinematic":
+            return spaces.Box(-1.0, 1.0, (KINEMATIC_ROWS, 5), dtype=np.float32)
+        from ttc_sumo.ttc_observation import DEFAULT_BINS
+
+        return spaces.Box(0.0, 1.0, (3, 3, DEFAULT_BINS), dtype=np.float32)
+
+    @functools.cache
+    def action_space(self, agent: str) -> spaces.Discrete:
+        return spaces.Discrete(N_ACTIONS)
+
+    # -- episode ---------------------------------------------------------------------
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
+        if self._closed:
+            raise RuntimeError("this environment is closed; create a new one")
+        if seed is not None or self._rng is None:
+            self._rng = np.random.default_rng(seed)
+        rng = self._rng
+        sc = self.scenario
+        self.sim.start(seed=int(rng.integers(0, 2**31 - 1)))
+        origins = {
+            "main": (sc.autonomous.main, sc.environmental.main),
+            "ramp": (sc.autonomous.ramp, sc.environmental.ramp),
+        }
+        geometry = {
+            "main": (self.frame.lanes["upstream_0"].n_lanes, self._start_length("main")),
+            "ramp": (1, self._start_length("ramp")),
+        }
+        placements = sample_placements(origins, geometry, sc.spawn.margin, sc.spawn.min_spacing, rng)
+        self._spec: dict[str, tuple[float, float, float, float, bool, bool]] = {}
+        av_spec, env_spec = sc.autonomous.vehicle, sc.environmental.vehicle
+        n_av = n_env = 0
+        self._target: dict[str, int] = {}
+        for p in placements:
+            speed = sc.spawn.main_speed if p.origin == "main" else sc.spawn.ramp_speed
+            if p.kind == "av":
+                vid = f"av_{n_av}"
+                n_av += 1
+                self.sim.add_vehicle(vid, f"av_{p.origin}", "av", p.lane, p.pos, speed)
+                self._spec[vid] = (av_spec.length, av_spec.accel, av_spec.decel, av_spec.max_speed, True, False)
+                self._target[vid] = closest_target_index(speed, self._target_speeds)
+            else:
+                vid = f"env_{n_env}"
+                n_env += 1
+                self.sim.add_vehicle(vid, f"env_{p.origin}", "env", p.lane, p.pos, speed)
+                self._spec[vid] = (env_spec.length, env_spec.accel, env_spec.decel, env_spec.max_speed, False, False)
+        self._obstacles = set()
+        for k, ob in enumerate(sc.obstacles):
+            vid = f"obstacle_{k}"
+            self.sim.add_vehicle(vid, "obstacle", f"obstacle_{k}", ob.lane, ob.position, 0.0)
+            self._spec[vid] = (ob.length, 1.0, 1.0, 0.0, False, True)
+            self._obstacles.add(vid)
+        self.sim.step()  # inserts everything (insertion checks are off)
+        missing = set(self._spec) - set(self.sim.vehicle_ids())
+        if missing:
+            raise RuntimeError(f"SUMO did not insert {sorted(missing)}; check the spawn settings")
+        for vid in self._obstacles:
+            self.sim.hold(vid)
+        for vid in self.possible_agents:
+            if self.av_driver == "policy":
+                self.sim.set_manual(vid)
+                self.sim.set_speed(vid, float(self._target_speeds[self._target[vid]]))
+        self._t0 = self.sim.time
+        self.agents = list(self.possible_agents)
+        self.metrics = EpisodeMetrics()
+        self._read_state()
+        obs = self._observe(self.agents)
+        infos = {a: {} for a in self.agents}
+        return obs, infos
+
+    def step(self, actions: dict[str, int]):
+        if not self.agents:
+            raise RuntimeError("step() called with no AV left; call reset() first")
+        sc = self.scenario
+        proposed = {a: self._validate_action(a, actions.get(a, int(Action.IDLE))) for a in self.agents}
+        executed = dict(proposed)
+        lane_changed = dict.fromkeys(self.agents, False)
+        if self.av_driver == "policy":
+            for a in self.agents:
+                lane_changed[a] = self._apply(a, executed[a])
+        outcome: dict[str, str] = {}
+        self._reroute_missed(executed, outcome)
+        for _ in range(sc.steps_per_decision):
+            for pair in self.sim.step():
+                for vid in pair:
+                    if vid in lane_changed and vid not in outcome:
+                        outcome[vid] = "crashed"
+                    if vid not in self._obstacles:
+                        self.sim.remove(vid)
+        self._read_state()
+        self._detect_arrivals_and_barrier(outcome)
+
+        self.metrics.steps += 1
+        self.metrics.sim_time = self.sim.time - self._t0
+        truncate = self.metrics.sim_time >= sc.time_limit - 1e-9
+        w = sc.reward
+        v_lo, v_hi = self._target_speeds[0], self._target_speeds[-1]
+        rewards, terms, truncs, infos = {}, {}, {}, {}
+        for a in self.agents:
+            result = outcome.get(a)
+            speed = self._speed_of(a) if result != "crashed" else 0.0
+            if result != "crashed":
+                self.metrics.speed_sum += speed
+                self.metrics.speed_samples += 1
+            scaled = float(np.clip((speed - v_lo) / (v_hi - v_lo), 0.0, 1.0)) if v_hi > v_lo else 1.0
+            parts = {
+                "collision": w.collision if result == "crashed" else 0.0,
+                "arrival": w.arrival if result == "arrived" else 0.0,
+                "speed": w.speed * scaled if result != "crashed" else 0.0,
+                "lane_change": w.lane_change if lane_changed[a] else 0.0,
+                "missed": w.missed if result == "missed" else 0.0,
+            }
+            rewards[a] = float(sum(parts.values()))
+            terms[a] = result is not None
+            truncs[a] = truncate and result is None
+            infos[a] = {
+                "reward_terms": parts,
+                "proposed_action": proposed[a],
+                "executed_action": executed[a],
+                "outcome": result or ("timeout" if truncs[a] else "driving"),
+            }
+            if result == "crashed":
+                self.metrics.collisions += 1
+            elif result == "arrived":
+                self.metrics.arrivals += 1
+            elif result == "missed":
+                self.metrics.missed += 1
+            elif truncs[a]:
+                self.metrics.timeouts += 1
+        obs = self._observe(self.agents)
+        self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
+        if not self.agents:
+            final = self.metrics.as_dict()
+            for a in infos:
+                infos[a]["episode"] = final
+        return obs, rewards, terms, truncs, infos
+
+    # -- actions ---------------------------------------------------------------------
+
+    def _validate_action(self, agent: str, action: Any) -> int:
+        try:
+            a = int(action)
+        except (TypeError, ValueError):
+            raise ValueError(f"action for {agent} must be an int in 0..{N_ACTIONS - 1}, got {action!r}") from None
+        if not 0 <= a < N_ACTIONS or a != action:
+            raise ValueError(f"action for {agent} must be an int in 0..{N_ACTIONS - 1}, got {action!r}")
+        return a
+
+    def _apply(self, vid: str, action: int) -> bool:
+        """Send ``action`` to SUMO; True if it changed lanes."""
+        changed = False
+        delta = int(LANE_DELTA[action])
+        lane_id = self._lane_of(vid)
+        if delta and lane_id is not None:
+            info = self.frame.lanes[lane_id]
+            target = info.index + delta
+            if 0 <= target < info.n_lanes:
+                self.sim.change_lane(vid, target)
+                self._planned_lane[vid] = target
+                changed = True
+        new = next_target_index(self._target[vid], action, len(self._target_speeds))
+        if new != self._target[vid]:
+            self._target[vid] = new
+            self.sim.set_speed(vid, float(self._target_speeds[new]))
+        return changed
+
+    def _reroute_missed(self, executed: dict[str, int], outcome: dict[str, str]) -> None:
+        """An AV in a main lane of ``decel`` that may reach the lane's end before the next
+        decision has missed the exit: send it downstream under SUMO's control."""
+        period = self.scenario.decision_period
+        accel = self.scenario.autonomous.vehicle.accel
+        for vid in self.agents:
+            lane_id = self._lane_of(vid)
+            if lane_id is None:
+                continue
+            info = self.frame.lanes[lane_id]
+            if info.edge != "decel":
+                continue
+            lane_index = self._planned_lane.get(vid, info.index)
+            if lane_index == 0:
+                continue
+            i = self._index[vid]
+            v = self._speed[i]
+            reach = v * period + 0.5 * accel * period**2 + 1.0
+            if info.length - self._pos[i] <= reach:
+                self.sim.set_route(vid, ("decel", "downstream"))
+                self.sim.set_sumo_driven(vid)
+                outcome[vid] = "missed"
+
+    def _detect_arrivals_and_barrier(self, outcome: dict[str, str]) -> None:
+        present = self._index
+        for vid in self.agents:
+            if vid in outcome:
+                continue
+            if vid not in present:  # removed by a collision that SUMO reported
+                outcome[vid] = "crashed"
+                continue
+            info = self.frame.lanes[self._lanes[present[vid]]]
+            if info.edge == "offramp":
+                outcome[vid] = "arrived"
+                self.sim.set_sumo_driven(vid)
+            elif (
+                info.edge == "accel" and info.index == 0 and self._pos[present[vid]] >= info.length - BARRIER_TOLERANCE
+            ):
+                outcome[vid] = "crashed"
+                self.metrics.barrier += 1
+                self.sim.remove(vid)
+
+    # -- state -----------------------------------------------------------------------
+
+    def _read_state(self) -> None:
+        """Read every vehicle once per decision."""
+        ids = self.sim.vehicle_ids()
+        self._ids = ids
+        self._index = {vid: i for i, vid in enumerate(ids)}
+        self._lanes, self._pos, self._speed = self.sim.read_lanes(ids)
+        self._s, self._road_lane = self.frame.locate(self._lanes, self._pos)
+        self._planned_lane: dict[str, int] = {}
+        self._snapshot: TrafficSnapshot | None = None
+        if self.obs_type == "kinematic":
+            self._xy, heading = self.sim.read_xy(ids)
+            self._vel = self._speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+
+    def _lane_of(self, vid: str) -> str | None:
+        i = self._index.get(vid)
+        return None if i is None else self._lanes[i]
+
+    def _speed_of(self, vid: str) -> float:
+        i = self._index.get(vid)
+        return 0.0 if i is None else float(self._speed[i])
+
+    def snapshot(self) -> TrafficSnapshot:
+        """The road-frame state of the last decision (built lazily, once per decision)."""
+        if self._snapshot is None:
+            ids = self._ids
+            spec = np.array([self._spec.get(v, self._spec_default(v)) for v in ids], dtype=float).reshape(len(ids), 6)
+            target = np.array([self._target.get(v, -1) for v in ids], dtype=np.int64)
+            self._snapshot = TrafficSnapshot(
+                ids=tuple(ids),
+                s=self._s,
+                lane=self._road_lane,
+                speed=self._speed,
+                length=spec[:, 0],
+                accel=spec[:, 1],
+                decel=spec[:, 2],
+                max_speed=spec[:, 3],
+                is_av=spec[:, 4].astype(bool),
+                is_static=spec[:, 5].astype(bool),
+                target_index=target,
+            )
+        return self._snapshot
+
+    def _spec_default(self, vid: str) -> tuple[float, float, float, float, bool, bool]:
+        v = self.scenario.environmental.vehicle
+        return (v.length, v.accel, v.decel, v.max_speed, False, False)
+
+    def _observe(self, agents: list[str]) -> dict[str, np.ndarray]:
+        space = self.observation_space(self.possible_agents[0])
+        out = {a: np.zeros(space.shape, dtype=np.float32) for a in agents}
+        idx = [self._index[a] for a in agents if a in self._index]
+        live = [a for a in agents if a in self._index]
+        if not live:
+            return out
+        ego = np.array(idx)
+        if self.obs_type == "kinematic":
+            arr = kinematic_observations(
+                self._xy, self._vel, self._s, ego, rows=KINEMATIC_ROWS, road_length=self.frame.end_s
+            )
+        else:
+            from ttc_sumo.ttc_observation import ttc_observations
+
+            arr = ttc_observations(self.snapshot(), self.frame.road, ego)
+        for a, o in zip(live, arr, strict=True):
+            out[a] = o
+        return out
+
+    # -- misc ------------------------------------------------------------------------
+
+    def render(self) -> None:
+        """With ``render_mode="human"`` sumo-gui shows the simulation; nothing to do here."""
+        return None
+
+    def close(self) -> None:
+        """Stop SUMO and delete temporary files. Idempotent."""
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        self.sim.close()
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown
+            pass

@@ -1,0 +1,244 @@
+"""The one adapter that owns libsumo: starting, stepping and reading a SUMO simulation.
+
+libsumo runs a single simulation per process and a second ``libsumo.start`` silently
+replaces the first, so this module refuses a second live :class:`SumoSimulation` in a
+process. Use subprocess-based vector envs for parallelism.
+
+Collision options (chosen for AV training; see the README):
+
+* ``--collision.mingap-factor 0``: only physical contact (gap < 0) is a collision, not a
+  gap below ``minGap`` (SUMO's default).
+* ``--collision.action warn``: SUMO reports the collision and we remove every vehicle
+  involved ourselves (collider *and* victim), except static obstacles, which stay.
+* ``--time-to-teleport -1``: vehicles never teleport away from a jam or a lane end.
+* ``--insertion-checks none``: vehicles start exactly where the scenario put them (the
+  spawn sampler guarantees they do not overlap).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import libsumo
+import numpy as np
+
+from ttc_sumo.network import NetworkError, sumo_binary
+
+log = logging.getLogger(__name__)
+
+# SUMO speed mode 6: keep the accel/decel limits, drop the safe-speed check (rear-end
+# collisions become possible). Lane-change mode 0: no autonomous lane changes, and
+# changeLane requests are executed immediately, safe or not.
+SPEED_MODE_UNSAFE = 6
+LANE_CHANGE_MODE_MANUAL = 0
+SPEED_MODE_DEFAULT = 31
+LANE_CHANGE_MODE_DEFAULT = 1621
+
+_owner: SumoSimulation | None = None
+
+
+class SimulationError(RuntimeError):
+    """SUMO could not be started or driven; the message says what to fix."""
+
+
+class SumoSimulation:
+    """A SUMO run driven through libsumo.
+
+    Args:
+        net: the ``.net.xml``.
+        route_files: route files with vTypes and routes (vehicles are added at runtime).
+        step_length: SUMO step (s).
+        gui: run ``sumo-gui`` instead of ``sumo`` (needs a display, e.g. Xvfb).
+        gui_delay: ms sumo-gui waits per step so that people can watch.
+        extra_args: more SUMO options, e.g. ``["--fcd-output", "fcd.xml"]``.
+    """
+
+    def __init__(
+        self,
+        net: Path,
+        route_files: Sequence[Path] = (),
+        step_length: float = 0.1,
+        gui: bool = False,
+        gui_delay: float = 50.0,
+        extra_args: Sequence[str] = (),
+    ) -> None:
+        self.net = Path(net)
+        self.route_files = [Path(p) for p in route_files]
+        self.step_length = float(step_length)
+        self.gui = gui
+        self.gui_delay = gui_delay
+        self.extra_args = list(extra_args)
+        self._running = False
+
+    # -- lifecycle -------------------------------------------------------------------
+
+    def _args(self, seed: int) -> list[str]:
+        args = [
+            "--net-file",
+            str(self.net),
+            "--step-length",
+            repr(self.step_length),
+            "--seed",
+            str(int(seed)),
+            "--collision.action",
+            "warn",
+            "--collision.mingap-factor",
+            "0",
+            "--time-to-teleport",
+            "-1",
+            "--insertion-checks",
+            "none",
+            "--no-step-log",
+            "true",
+            "--no-warnings",
+            "true",
+            "--duration-log.disable",
+            "true",
+        ]
+        if self.route_files:
+            args += ["--route-files", ",".join(str(p) for p in self.route_files)]
+        if self.gui:
+            args += ["--start", "true", "--quit-on-end", "true", "--delay", repr(self.gui_delay)]
+        return args + self.extra_args
+
+    def start(self, seed: int) -> None:
+        """Start SUMO (or reload it, which is much cheaper) with ``seed``."""
+        global _owner
+        if _owner is not None and _owner is not self:
+            raise SimulationError(
+                "another SUMO simulation is live in this process; libsumo allows one per process. "
+                "Call close() on the other environment first, or run environments in subprocesses "
+                "(e.g. stable_baselines3 SubprocVecEnv)."
+            )
+        for path in [self.net, *self.route_files]:
+            if not path.exists():
+                raise SimulationError(f"SUMO input file not found: {path}")
+        args = self._args(seed)
+        try:
+            if self._running:
+                libsumo.load(args)
+            else:
+                if self.gui and not os.environ.get("DISPLAY"):
+                    raise SimulationError(
+                        "gui=True needs a display: set DISPLAY or run under Xvfb (xvfb-run ttc-sumo ...)"
+                    )
+                binary = sumo_binary("sumo-gui" if self.gui else "sumo")
+                libsumo.start([binary, *args])
+                self._running = True
+                _owner = self
+        except NetworkError as exc:
+            raise SimulationError(str(exc)) from None
+        except libsumo.TraCIException as exc:
+            self._running = False
+            raise SimulationError(f"SUMO failed to start with net {self.net}: {exc}") from None
+
+    def close(self) -> None:
+        """Stop SUMO. Idempotent."""
+        global _owner
+        if self._running:
+            try:
+                libsumo.close()
+            finally:
+                self._running = False
+                if _owner is self:
+                    _owner = None
+
+    @property
+    def running(self) -> bool:
+        return self._running
+
+    # -- stepping --------------------------------------------------------------------
+
+    def step(self) -> list[tuple[str, str]]:
+        """Advance one SUMO step; return the (collider, victim) pairs of that step."""
+        libsumo.simulation.step()
+        cols = libsumo.simulation.getCollisions()
+        return [(c.collider, c.victim) for c in cols] if cols else []
+
+    @property
+    def time(self) -> float:
+        return libsumo.simulation.getTime()
+
+    # -- vehicles --------------------------------------------------------------------
+
+    def add_vehicle(self, vid: str, route: str, vtype: str, lane: int, pos: float, speed: float) -> None:
+        libsumo.vehicle.add(
+            vid, route, vtype, depart="now", departLane=str(lane), departPos=f"{pos:.3f}", departSpeed=f"{speed:.3f}"
+        )
+
+    def vehicle_ids(self) -> tuple[str, ...]:
+        return libsumo.vehicle.getIDList()
+
+    def remove(self, vid: str) -> None:
+        try:
+            libsumo.vehicle.remove(vid, libsumo.constants.REMOVE_VAPORIZED)
+        except libsumo.TraCIException:
+            pass  # already gone (e.g. removed earlier in the same step)
+
+    def set_manual(self, vid: str) -> None:
+        """Hand ``vid`` to the caller: SUMO's safety off, no autonomous lane changes."""
+        libsumo.vehicle.setSpeedMode(vid, SPEED_MODE_UNSAFE)
+        libsumo.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_MANUAL)
+
+    def set_sumo_driven(self, vid: str) -> None:
+        """Give ``vid`` back to SUMO's own models with safety on."""
+        libsumo.vehicle.setSpeed(vid, -1)
+        libsumo.vehicle.setSpeedMode(vid, SPEED_MODE_DEFAULT)
+        libsumo.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_DEFAULT)
+
+    def hold(self, vid: str) -> None:
+        """Keep ``vid`` standing where it is (static obstacle)."""
+        libsumo.vehicle.setSpeedMode(vid, 0)
+        libsumo.vehicle.setLaneChangeMode(vid, 0)
+        libsumo.vehicle.setSpeed(vid, 0.0)
+
+    def set_speed(self, vid: str, speed: float) -> None:
+        libsumo.vehicle.setSpeed(vid, speed)
+
+    def change_lane(self, vid: str, lane_index: int) -> None:
+        # A one-step request: lane indices differ between edges, so a longer hold
+        # would drag the vehicle to the wrong lane on the next edge.
+        libsumo.vehicle.changeLane(vid, lane_index, self.step_length)
+
+    def set_route(self, vid: str, edges: Sequence[str]) -> None:
+        """Replace the route; ``edges[0]`` must be the vehicle's current edge."""
+        libsumo.vehicle.setRoute(vid, list(edges))
+
+    def set_color(self, vid: str, rgba: tuple[int, int, int, int]) -> None:
+        libsumo.vehicle.setColor(vid, rgba)
+
+    def read_lanes(self, ids: Sequence[str]) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """Lane id, lane position (front bumper, m) and speed (m/s) of ``ids``."""
+        v = libsumo.vehicle
+        lanes = [v.getLaneID(i) for i in ids]
+        pos = np.fromiter((v.getLanePosition(i) for i in ids), dtype=float, count=len(ids))
+        speed = np.fromiter((v.getSpeed(i) for i in ids), dtype=float, count=len(ids))
+        return lanes, pos, speed
+
+    def read_xy(self, ids: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Cartesian front-bumper position ``(n, 2)`` and heading (rad, 0 = +x, ccw) of ``ids``."""
+        v = libsumo.vehicle
+        xy = np.array([v.getPosition(i) for i in ids], dtype=float).reshape(len(ids), 2)
+        # SUMO angles are navigational degrees: 0 = north, clockwise.
+        ang = np.fromiter((v.getAngle(i) for i in ids), dtype=float, count=len(ids))
+        return xy, np.radians(90.0 - ang)
+
+    # -- GUI -------------------------------------------------------------------------
+
+    def gui_track(self, vid: str) -> None:
+        if self.gui:
+            libsumo.gui.trackVehicle("View #0", vid)
+
+    def gui_screenshot(self, path: Path, width: int = -1, height: int = -1) -> None:
+        """Save the view to ``path``; written after the next :meth:`step`."""
+        if self.gui:
+            libsumo.gui.screenshot("View #0", str(path), width, height)
+
+    def gui_zoom(self, zoom: float, center: tuple[float, float] | None = None) -> None:
+        if self.gui:
+            libsumo.gui.setZoom("View #0", zoom)
+            if center is not None:
+                libsumo.gui.setOffset("View #0", *center)

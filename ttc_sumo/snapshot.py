@@ -1,0 +1,94 @@
+"""Road-frame snapshot of the traffic: the only state the pure TTC/SCS math sees.
+
+The highway is flattened into one longitudinal coordinate ``s`` (metres along the main
+road, measured at a vehicle's *front bumper*) and three road-frame lanes:
+
+* lane 0 -- the auxiliary lane: on-ramp, acceleration lane (ends in a barrier),
+  deceleration lane and off-ramp. It exists only on the ``s`` ranges in
+  :attr:`Road.aux_segments`.
+* lane 1 -- main road, right lane.
+* lane 2 -- main road, left lane.
+
+A vehicle on the on-ramp is placed at the ``s`` where it will join lane 0 of the
+acceleration lane, so ramp traffic counts for the lane it will share with an AV.
+Built once per decision by the SUMO adapter; no SUMO types here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+AUX_LANE = 0
+MAIN_RIGHT = 1
+MAIN_LEFT = 2
+N_ROAD_LANES = 3
+
+
+@dataclass(frozen=True)
+class Road:
+    """Static description of the road frame.
+
+    Attributes:
+        aux_segments: ``(k, 2)`` array of ``[s_start, s_end]`` ranges where lane 0 exists.
+        barriers: ``(m,)`` array of ``s`` positions in lane 0 where the lane ends in a
+            barrier (end of the acceleration lane). A barrier is a static obstacle of
+            zero length: a vehicle whose front reaches it has crashed.
+        target_speeds: sorted AV target speeds (m/s) used by FASTER/SLOWER.
+    """
+
+    aux_segments: np.ndarray
+    barriers: np.ndarray
+    target_speeds: np.ndarray
+
+    def lane_exists(self, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Whether road-frame ``lane`` exists at position ``s`` (broadcasting)."""
+        lane = np.asarray(lane)
+        s = np.asarray(s, dtype=float)
+        main = (lane == MAIN_RIGHT) | (lane == MAIN_LEFT)
+        seg = self.aux_segments
+        in_aux = np.zeros(np.broadcast(lane, s).shape, dtype=bool)
+        for start, end in seg:
+            in_aux |= (s >= start) & (s <= end)
+        return main | ((lane == AUX_LANE) & in_aux)
+
+
+@dataclass(frozen=True)
+class TrafficSnapshot:
+    """State of every vehicle at one decision, as parallel numpy arrays of length n.
+
+    Attributes:
+        ids: SUMO vehicle ids.
+        s: front-bumper position along the road frame (m).
+        lane: road-frame lane index (0 aux, 1 main right, 2 main left).
+        speed: longitudinal speed (m/s), >= 0.
+        length: vehicle length (m).
+        accel: maximum acceleration (m/s^2), > 0.
+        decel: (comfortable) maximum deceleration (m/s^2), > 0.
+        max_speed: speed the vehicle cannot exceed (m/s).
+        is_av: True for autonomous vehicles.
+        is_static: True for static obstacles (never move).
+        target_index: for AVs the index into ``Road.target_speeds`` of the current target
+            speed; -1 for other vehicles.
+    """
+
+    ids: tuple[str, ...]
+    s: np.ndarray
+    lane: np.ndarray
+    speed: np.ndarray
+    length: np.ndarray
+    accel: np.ndarray
+    decel: np.ndarray
+    max_speed: np.ndarray
+    is_av: np.ndarray
+    is_static: np.ndarray
+    target_index: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    @property
+    def rear(self) -> np.ndarray:
+        """Rear-bumper position (m)."""
+        return self.s - self.length
