@@ -1,6 +1,10 @@
 """ttc-sumo: safe multi-AV highway ramp merging on Eclipse SUMO."""
 
+import gymnasium
+
 from ttc_sumo.scenario import Scenario, ScenarioError, load_scenario
+
+gymnasium.register(id="ttc_sumo/RampMerge-v0", entry_point="ttc_sumo.gym_env:RampMergeGymEnv")
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "RampMergeEnv", "parallel_env"]
 __version__ = "0.1.0"

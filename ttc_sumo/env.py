@@ -25,6 +25,12 @@ Episode End:
     is rerouted downstream and driven on by SUMO). All remaining AVs are truncated at the
     scenario's ``time_limit``. When the last AV leaves, every info of that step carries
     ``info["episode"]``, the :class:`~ttc_sumo.metrics.EpisodeMetrics`.
+
+Reset:
+    ``reset(seed=s)`` fixes the episode (start positions and SUMO's own seed).
+    ``options={"placements": [{"kind": "av", "origin": "main", "lane": 0, "pos": 50.0,
+    "speed": 25.0}, ...]}`` replaces the random start with given vehicles (as many AVs
+    as the scenario has). Infos carry each AV's SUMO ``lane`` and road-frame ``position``.
 """
 
 from __future__ import annotations
@@ -177,22 +183,25 @@ class RampMergeEnv(ParallelEnv):
             "ramp": (1, self._start_length("ramp")),
         }
         placements = sample_placements(origins, geometry, sc.spawn.margin, sc.spawn.min_spacing, rng)
+        speeds = {"main": sc.spawn.main_speed, "ramp": sc.spawn.ramp_speed}
+        starts = [(p.kind, p.origin, p.lane, p.pos, speeds[p.origin]) for p in placements]
+        if options and "placements" in options:
+            starts = self._custom_starts(options["placements"])
         self._spec: dict[str, tuple[float, float, float, float, bool, bool]] = {}
         av_spec, env_spec = sc.autonomous.vehicle, sc.environmental.vehicle
         n_av = n_env = 0
         self._target: dict[str, int] = {}
-        for p in placements:
-            speed = sc.spawn.main_speed if p.origin == "main" else sc.spawn.ramp_speed
-            if p.kind == "av":
+        for kind, origin, lane, pos, speed in starts:
+            if kind == "av":
                 vid = f"av_{n_av}"
                 n_av += 1
-                self.sim.add_vehicle(vid, f"av_{p.origin}", "av", p.lane, p.pos, speed)
+                self.sim.add_vehicle(vid, f"av_{origin}", "av", lane, pos, speed)
                 self._spec[vid] = (av_spec.length, av_spec.accel, av_spec.decel, av_spec.max_speed, True, False)
                 self._target[vid] = closest_target_index(speed, self._target_speeds)
             else:
                 vid = f"env_{n_env}"
                 n_env += 1
-                self.sim.add_vehicle(vid, f"env_{p.origin}", "env", p.lane, p.pos, speed)
+                self.sim.add_vehicle(vid, f"env_{origin}", "env", lane, pos, speed)
                 self._spec[vid] = (env_spec.length, env_spec.accel, env_spec.decel, env_spec.max_speed, False, False)
         self._obstacles = set()
         for k, ob in enumerate(sc.obstacles):
@@ -215,8 +224,32 @@ class RampMergeEnv(ParallelEnv):
         self.metrics = EpisodeMetrics()
         self._read_state()
         obs = self._observe(self.agents)
-        infos = {a: {} for a in self.agents}
+        infos = {a: self._where(a) for a in self.agents}
         return obs, infos
+
+    def _custom_starts(self, items: list[dict[str, Any]]) -> list[tuple[str, str, int, float, float]]:
+        """Validate ``options["placements"]``: dicts with kind (av|env), origin (main|ramp),
+        lane (index on the start edge), pos (m) and speed (m/s)."""
+        out = []
+        for i, item in enumerate(items):
+            extra = set(item) - {"kind", "origin", "lane", "pos", "speed"}
+            if extra:
+                raise ValueError(f"placements[{i}]: unknown keys {sorted(extra)}")
+            kind, origin = item.get("kind"), item.get("origin", "main")
+            if kind not in ("av", "env") or origin not in ("main", "ramp"):
+                raise ValueError(f"placements[{i}]: kind must be av|env and origin main|ramp, got {kind!r}, {origin!r}")
+            lane = int(item.get("lane", 0))
+            n_lanes = self.frame.lanes["upstream_0" if origin == "main" else "onramp_0"].n_lanes
+            if not 0 <= lane < n_lanes:
+                raise ValueError(f"placements[{i}]: lane {lane} does not exist on the {origin} start edge")
+            pos = float(item["pos"])
+            if not 0 <= pos <= self._start_length(origin):
+                raise ValueError(f"placements[{i}]: pos {pos} is outside the {origin} start edge")
+            out.append((kind, origin, lane, pos, float(item.get("speed", 0.0))))
+        n_av = sum(1 for o in out if o[0] == "av")
+        if n_av != len(self.possible_agents):
+            raise ValueError(f"placements: {n_av} AVs given but the scenario has {len(self.possible_agents)}")
+        return out
 
     def step(self, actions: dict[str, int]):
         if not self.agents:
@@ -268,6 +301,7 @@ class RampMergeEnv(ParallelEnv):
                 "proposed_action": proposed[a],
                 "executed_action": executed[a],
                 "outcome": result or ("timeout" if truncs[a] else "driving"),
+                **self._where(a),
             }
             if result == "crashed":
                 self.metrics.collisions += 1
@@ -370,6 +404,13 @@ class RampMergeEnv(ParallelEnv):
         if self.obs_type == "kinematic":
             self._xy, heading = self.sim.read_xy(ids)
             self._vel = self._speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+
+    def _where(self, vid: str) -> dict[str, Any]:
+        """SUMO lane id and road-frame position of ``vid`` (None once it has gone)."""
+        i = self._index.get(vid)
+        if i is None:
+            return {"lane": None, "position": None}
+        return {"lane": self._lanes[i], "position": float(self._s[i])}
 
     def _lane_of(self, vid: str) -> str | None:
         i = self._index.get(vid)

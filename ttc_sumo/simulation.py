@@ -72,10 +72,11 @@ class SumoSimulation:
         self.gui_delay = gui_delay
         self.extra_args = list(extra_args)
         self._running = False
+        self._checked = False
 
     # -- lifecycle -------------------------------------------------------------------
 
-    def _args(self, seed: int) -> list[str]:
+    def _args(self, seed: int, gui: bool | None = None) -> list[str]:
         args = [
             "--net-file",
             str(self.net),
@@ -100,7 +101,7 @@ class SumoSimulation:
         ]
         if self.route_files:
             args += ["--route-files", ",".join(str(p) for p in self.route_files)]
-        if self.gui:
+        if self.gui if gui is None else gui:
             args += ["--start", "true", "--quit-on-end", "true", "--delay", repr(self.gui_delay)]
         return args + self.extra_args
 
@@ -117,6 +118,8 @@ class SumoSimulation:
             if not path.exists():
                 raise SimulationError(f"SUMO input file not found: {path}")
         args = self._args(seed)
+        if not self._checked:
+            self._preflight(self._args(seed, gui=False))
         try:
             if self._running:
                 libsumo.load(args)
@@ -134,6 +137,23 @@ class SumoSimulation:
         except libsumo.TraCIException as exc:
             self._running = False
             raise SimulationError(f"SUMO failed to start with net {self.net}: {exc}") from None
+
+    def _preflight(self, args: list[str]) -> None:
+        """Load the inputs once in a separate ``sumo`` process: libsumo crashes the whole
+        Python process on some bad inputs (an empty net segfaults) instead of raising."""
+        import subprocess
+
+        binary = sumo_binary("sumo")
+        proc = subprocess.run(
+            [binary, *args, "--end", "0"],
+            capture_output=True,
+            text=True,
+        )
+        if proc.returncode != 0:
+            detail = (proc.stderr or proc.stdout).strip().splitlines()
+            why = detail[-1] if detail else f"sumo exited with code {proc.returncode} and no message"
+            raise SimulationError(f"SUMO cannot load net {self.net} (routes {self.route_files}): {why}")
+        self._checked = True
 
     def close(self) -> None:
         """Stop SUMO. Idempotent."""

@@ -1,0 +1,69 @@
+"""Shared fixtures: a tiny ramp-merge geometry and scenario builders (real SUMO, no mocks)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+# Nets built for non-shipped geometries go to a private cache, not the user's.
+os.environ.setdefault("XDG_CACHE_HOME", tempfile.mkdtemp(prefix="ttc_sumo_test_cache_"))
+
+TINY_NETWORK = {
+    "upstream_length": 120.0,
+    "ramp_length": 80.0,
+    "accel_length": 60.0,
+    "main_length": 100.0,
+    "decel_length": 80.0,
+    "offramp_length": 40.0,
+    "downstream_length": 60.0,
+}
+
+
+def tiny_scenario_dict(**overrides: Any) -> dict[str, Any]:
+    """A small, fast scenario on the tiny geometry; ``overrides`` replace top-level keys."""
+    data: dict[str, Any] = {
+        "name": "tiny",
+        "network": dict(TINY_NETWORK),
+        "autonomous": {"main": 1, "ramp": 1},
+        "environmental": {"main": 2, "ramp": 0},
+        "time_limit": 40.0,
+    }
+    data.update(overrides)
+    return data
+
+
+@pytest.fixture
+def write_scenario(tmp_path: Path):
+    """Write a scenario mapping (or raw text) to a YAML file and return its path."""
+
+    def _write(data: dict[str, Any] | str, name: str = "scenario.yaml") -> Path:
+        path = tmp_path / name
+        path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
+        return path
+
+    return _write
+
+
+@pytest.fixture
+def make_env() -> Iterator:
+    """Build RampMergeEnv instances and always close them (libsumo: one per process)."""
+    from ttc_sumo.env import RampMergeEnv
+    from ttc_sumo.scenario import scenario_from_dict
+
+    made = []
+
+    def _make(scenario: dict[str, Any] | str = "simple", **kwargs: Any) -> RampMergeEnv:
+        sc = scenario_from_dict(scenario) if isinstance(scenario, dict) else scenario
+        env = RampMergeEnv(sc, **kwargs)
+        made.append(env)
+        return env
+
+    yield _make
+    for env in made:
+        env.close()

@@ -1,0 +1,75 @@
+"""The PettingZoo and Gymnasium APIs and the CLI, on the real SUMO."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test
+
+import ttc_sumo  # noqa: F401  (registers ttc_sumo/RampMerge-v0)
+from ttc_sumo.cli import main
+
+pytestmark = pytest.mark.sumo
+
+
+@pytest.mark.parametrize("obs", ["kinematic"])
+def test_parallel_api(make_env, obs):
+    env = make_env("simple", obs=obs)
+    parallel_api_test(env, num_cycles=200)
+
+
+def test_gymnasium_make_and_check_env():
+    env = gymnasium.make("ttc_sumo/RampMerge-v0", scenario="single")
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+        obs, info = env.reset(seed=1)
+        assert env.observation_space.contains(obs)
+        obs, reward, term, trunc, info = env.step(1)
+        assert set(info["reward_terms"]) == {"collision", "arrival", "speed", "lane_change", "missed"}
+    finally:
+        env.close()
+
+
+def test_gymnasium_view_refuses_multi_av_scenarios():
+    with pytest.raises(ValueError, match="exactly one"):
+        gymnasium.make("ttc_sumo/RampMerge-v0", scenario="simple")
+
+
+def test_cli_run_writes_json(tmp_path, capsys):
+    out = tmp_path / "m.json"
+    assert (
+        main(
+            ["run", "--scenario", "simple", "--policy", "random", "--episodes", "2", "--seed", "3", "--json", str(out)]
+        )
+        == 0
+    )
+    printed = capsys.readouterr().out
+    assert "mean" in printed and "arrivals" in printed
+    data = json.loads(out.read_text())
+    assert data["scenario"] == "simple" and data["policy"] == "random" and data["seed"] == 3
+    assert len(data["episodes"]) == 2
+    for key in ("arrivals", "collisions", "missed", "mean_speed", "steps", "sim_time"):
+        assert key in data["episodes"][0] and key in data["mean"]
+    ep = data["episodes"][0]
+    assert 0 <= ep["arrivals"] + ep["collisions"] + ep["missed"] + ep["timeouts"] == 4
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys, write_scenario):
+    bad = write_scenario({"name": "x", "autonomous": {"main": 1}, "speed": 3})
+    assert main(["run", "--scenario", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ttc-sumo: error:") and "speed: unknown field" in err and "Traceback" not in err
+    broken = tmp_path / "broken.net.xml"
+    broken.write_text("<net><edge id='x'")
+    bad_net = write_scenario({"name": "x", "autonomous": {"main": 1}, "net_file": str(broken)}, "b.yaml")
+    assert main(["run", "--scenario", str(bad_net), "--episodes", "1"]) == 2
+    assert "cannot read net file" in capsys.readouterr().err
+
+
+def test_cli_netgen(tmp_path):
+    assert main(["netgen", "--scenario", "hard", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "ramp_merge.net.xml").exists() and (tmp_path / "ramp_merge.sumocfg").exists()
+    assert (tmp_path / "ramp_merge.nod.xml").exists() and (tmp_path / "ramp_merge.edg.xml").exists()

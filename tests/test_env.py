@@ -1,0 +1,186 @@
+"""Episode semantics on the real SUMO: collisions, the barrier, the exit, determinism."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tests.conftest import tiny_scenario_dict
+from ttc_sumo.actions import Action
+from ttc_sumo.simulation import SimulationError
+
+pytestmark = pytest.mark.sumo
+
+
+def run(env, choose, seed=0, options=None, max_steps=200):
+    """Run one episode; ``choose(agent, info) -> action``. Returns (infos per step, final metrics)."""
+    obs, infos = env.reset(seed=seed, options=options)
+    history = []
+    last = {}
+    for _ in range(max_steps):
+        if not env.agents:
+            break
+        actions = {a: int(choose(a, infos[a])) for a in env.agents}
+        obs, rewards, terms, truncs, step_infos = env.step(actions)
+        history.append((actions, rewards, step_infos))
+        last.update(step_infos)
+        infos = {a: step_infos[a] for a in env.agents}
+    return history, next(iter(history[-1][2].values()))["episode"], last
+
+
+def test_forced_faster_into_slow_leader_collides_and_counts_both(make_env):
+    sc = tiny_scenario_dict(
+        autonomous={"main": 2, "ramp": 0, "target_speeds": [5.0, 30.0]},
+        environmental={"main": 0, "ramp": 0},
+    )
+    env = make_env(sc)
+    placements = [
+        {"kind": "av", "origin": "main", "lane": 0, "pos": 60.0, "speed": 5.0},  # av_0: slow leader
+        {"kind": "av", "origin": "main", "lane": 0, "pos": 20.0, "speed": 30.0},  # av_1: fast follower
+    ]
+    choose = {"av_0": Action.IDLE, "av_1": Action.FASTER}
+    history, metrics, last = run(env, lambda a, i: choose[a], options={"placements": placements})
+    assert metrics["collisions"] == 2
+    assert last["av_0"]["outcome"] == last["av_1"]["outcome"] == "crashed"
+    assert last["av_1"]["reward_terms"]["collision"] == pytest.approx(-10.0)
+    assert len(history) <= 3  # 40 m closing at 25 m/s: contact within the second decision
+    assert not {"av_0", "av_1"} & set(env.sim.vehicle_ids())  # both removed from SUMO
+
+
+def test_with_sumo_safety_on_the_same_situation_does_not_collide(make_env):
+    sc = tiny_scenario_dict(
+        autonomous={"main": 2, "ramp": 0, "target_speeds": [5.0, 30.0]},
+        environmental={"main": 0, "ramp": 0},
+    )
+    env = make_env(sc, av_driver="sumo")
+    placements = [
+        {"kind": "av", "origin": "main", "lane": 0, "pos": 60.0, "speed": 5.0},
+        {"kind": "av", "origin": "main", "lane": 0, "pos": 20.0, "speed": 30.0},
+    ]
+    _, metrics, _ = run(env, lambda a, i: Action.IDLE, options={"placements": placements})
+    assert metrics["collisions"] == 0
+    assert metrics["arrivals"] == 2  # SUMO's LC2013 takes the exit on its own
+
+
+def test_ramp_av_that_never_changes_lane_hits_the_barrier(make_env):
+    sc = tiny_scenario_dict(autonomous={"main": 0, "ramp": 1}, environmental={"main": 0, "ramp": 0})
+    env = make_env(sc)
+    placements = [{"kind": "av", "origin": "ramp", "lane": 0, "pos": 10.0, "speed": 20.0}]
+    _, metrics, last = run(env, lambda a, i: Action.IDLE, options={"placements": placements})
+    assert metrics["collisions"] == 1 and metrics["barrier"] == 1
+    info = last["av_0"]
+    assert info["outcome"] == "crashed"
+    assert metrics["sim_time"] < 15  # crashed when reaching the lane end, not frozen until the time limit
+
+
+def _exit_taker(agent, info):
+    lane = info.get("lane") or ""
+    if lane.startswith("accel_0"):
+        return Action.LANE_LEFT  # merge
+    if lane.startswith("decel_") and not lane.endswith("_0"):
+        return Action.LANE_RIGHT  # take the deceleration lane
+    return Action.IDLE
+
+
+def test_av_steered_onto_the_deceleration_lane_arrives(make_env):
+    sc = tiny_scenario_dict(autonomous={"main": 1, "ramp": 1}, environmental={"main": 0, "ramp": 0})
+    env = make_env(sc)
+    placements = [
+        {"kind": "av", "origin": "main", "lane": 1, "pos": 30.0, "speed": 25.0},
+        {"kind": "av", "origin": "ramp", "lane": 0, "pos": 10.0, "speed": 20.0},
+    ]
+    _, metrics, last = run(env, _exit_taker, options={"placements": placements})
+    assert metrics["arrivals"] == 2 and metrics["collisions"] == 0 and metrics["missed"] == 0
+    assert last["av_0"]["reward_terms"]["arrival"] == pytest.approx(10.0)
+    assert all(last[a]["outcome"] == "arrived" for a in ("av_0", "av_1"))
+
+
+def test_av_staying_in_a_main_lane_is_missed_and_drives_on(make_env):
+    sc = tiny_scenario_dict(autonomous={"main": 1, "ramp": 0}, environmental={"main": 0, "ramp": 0})
+    env = make_env(sc)
+    placements = [{"kind": "av", "origin": "main", "lane": 0, "pos": 30.0, "speed": 25.0}]
+    _, metrics, last = run(env, lambda a, i: Action.IDLE, options={"placements": placements})
+    assert metrics["missed"] == 1 and metrics["arrivals"] == 0 and metrics["collisions"] == 0
+    # SUMO drives it on downstream instead of leaving it stuck at the lane end
+    sim = env.sim
+    for _ in range(30):
+        sim.step()
+        if "av_0" not in sim.vehicle_ids():
+            break
+        lanes, pos, speed = sim.read_lanes(["av_0"])
+        assert speed[0] > 1.0, f"missed AV stands still on {lanes[0]}"
+    assert "av_0" not in sim.vehicle_ids()  # reached the end of downstream and left
+
+
+def _episode_trace(env, seed):
+    rng = np.random.default_rng(seed)
+    obs, infos = env.reset(seed=seed)
+    trace = [[round(float(infos[a]["position"]), 6) for a in sorted(infos)]]
+    while env.agents:
+        actions = {a: int(rng.integers(5)) for a in sorted(env.agents)}
+        obs, rewards, terms, truncs, infos = env.step(actions)
+        trace.append([sorted(actions.items()), sorted((a, round(r, 6)) for a, r in rewards.items())])
+    return trace, next(iter(infos.values()))["episode"]
+
+
+def test_same_seed_same_episode_and_different_seed_differs(make_env):
+    env = make_env("simple")
+    t1, m1 = _episode_trace(env, 7)
+    t2, m2 = _episode_trace(env, 7)
+    t3, _ = _episode_trace(env, 8)
+    assert t1 == t2 and m1 == m2
+    assert t1[0] != t3[0]  # start positions differ
+
+
+def test_same_seed_same_episode_across_processes(make_env):
+    env = make_env("simple")
+    trace, metrics = _episode_trace(env, 11)
+    code = (
+        "import json; from ttc_sumo.env import RampMergeEnv; from tests.test_env import _episode_trace;"
+        "env = RampMergeEnv('simple'); t, m = _episode_trace(env, 11); env.close();"
+        "print(json.dumps([t, m]))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    other = json.loads(out.stdout.strip().splitlines()[-1])
+    assert json.loads(json.dumps([trace, metrics])) == other
+
+
+def test_second_live_env_in_one_process_is_refused(make_env):
+    first = make_env("simple")
+    first.reset(seed=0)
+    second = make_env("simple")
+    with pytest.raises(SimulationError, match="one per process"):
+        second.reset(seed=0)
+    first.close()
+    first.close()  # idempotent
+    second.reset(seed=0)  # now allowed
+    assert second.agents
+
+
+def test_episode_truncates_at_time_limit(make_env):
+    sc = tiny_scenario_dict(time_limit=3.0, autonomous={"main": 1, "ramp": 0}, environmental={"main": 0, "ramp": 0})
+    env = make_env(sc)
+    history, metrics, last = run(env, lambda a, i: Action.IDLE)
+    assert len(history) == 3 and metrics["timeouts"] == 1
+    assert last["av_0"]["outcome"] == "timeout"
+
+
+def test_invalid_action_names_the_agent(make_env):
+    env = make_env("simple")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="av_2"):
+        env.step({"av_2": 7})
+
+
+def test_reward_terms_add_up_and_lane_change_is_penalised(make_env):
+    env = make_env("simple")
+    env.reset(seed=3)
+    _, rewards, _, _, infos = env.step({a: Action.LANE_LEFT for a in env.agents})
+    for a, r in rewards.items():
+        assert r == pytest.approx(sum(infos[a]["reward_terms"].values()))
+    changed = [a for a in infos if infos[a]["reward_terms"]["lane_change"] < 0]
+    assert changed, "some AV on a right lane must have changed left"
