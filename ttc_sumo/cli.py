@@ -39,7 +39,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     policy = make_policy(args.policy)
-    env = RampMergeEnv(scenario, obs=args.obs, av_driver=policy.av_driver, gui=args.gui)
+    if args.scs and policy.av_driver == "sumo":
+        raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
+    env = RampMergeEnv(
+        scenario, obs=args.obs, av_driver=policy.av_driver, gui=args.gui, scs=args.scs,
+        ttc_threshold=args.ttc_threshold,
+    )
     try:
         rows: list[tuple[str, dict[str, float]]] = []
 
@@ -51,13 +56,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         env.close()
     mean = mean_metrics(episodes)
-    print(f"scenario={scenario.name} policy={policy.name} obs={args.obs} seed={args.seed}")
+    scs = f"scs(threshold={args.ttc_threshold})" if args.scs else "no-scs"
+    print(f"scenario={scenario.name} policy={policy.name} obs={args.obs} {scs} seed={args.seed}")
     print(_table([*rows, ("mean", mean)]))
     if args.json:
         out = {
             "scenario": scenario.name,
             "policy": policy.name,
             "obs": args.obs,
+            "scs": args.scs,
+            "ttc_threshold": args.ttc_threshold,
             "seed": args.seed,
             "episodes": episodes,
             "mean": mean,
@@ -77,6 +85,13 @@ def cmd_netgen(args: argparse.Namespace) -> int:
     return 0
 
 
+def _safety_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--scs", action=argparse.BooleanOptionalAction, default=False, help="safety check system (default: off)"
+    )
+    p.add_argument("--ttc-threshold", type=float, default=3.0, help="SCS TTC threshold, s (default 3)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ttc-sumo", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
@@ -88,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--episodes", type=int, default=5)
     run.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED+k")
     run.add_argument("--obs", choices=("kinematic", "ttc"), default="kinematic")
+    _safety_args(run)
     run.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs a display)")
     run.add_argument("--json", metavar="OUT", help="also write the metrics as JSON")
     run.set_defaults(func=cmd_run)

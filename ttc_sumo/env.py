@@ -14,6 +14,12 @@ Observation:
     :mod:`ttc_sumo.kinematic`. ``obs="ttc"``: ``Box(0, 1, (3, 3, 10))`` TTC grid, see
     :mod:`ttc_sumo.ttc_observation`.
 
+Safety:
+    With ``scs=True`` the proposed actions pass through the safety check system before
+    SUMO executes them; ``info[agent]["scs"]`` is ``None`` or the record of the
+    replacement (proposed, chosen, ttc_before, ttc_after), ``info[agent]["executed_action"]``
+    what was executed, and the episode metrics count ``interventions``.
+
 Reward:
     Per AV and decision, the sum of the named terms of :class:`~ttc_sumo.scenario.RewardWeights`
     (collision, arrival, speed, lane_change, missed); ``info[agent]["reward_terms"]`` has them.
@@ -52,10 +58,12 @@ from ttc_sumo.metrics import EpisodeMetrics
 from ttc_sumo.network import NetworkFiles, ensure_ramp_net
 from ttc_sumo.road_frame import RoadFrame
 from ttc_sumo.scenario import Scenario, ScenarioError, load_scenario
+from ttc_sumo.scs import SafetyCheck, SafetyLayer
 from ttc_sumo.simulation import SumoSimulation
 from ttc_sumo.snapshot import TrafficSnapshot
 from ttc_sumo.spawn import sample_placements
 from ttc_sumo.traffic import write_route_file
+from ttc_sumo.ttc_observation import n_bins, ttc_observations
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +83,12 @@ class RampMergeEnv(ParallelEnv):
         gui: run sumo-gui (needs a display).
         render_mode: ``None`` or ``"human"`` (same as ``gui=True``).
         sumo_args: extra SUMO options (e.g. output files).
+        scs: wrap the AVs' actions in the paper's safety check system
+            (:class:`~ttc_sumo.scs.SafetyCheck` with ``ttc_threshold``).
+        ttc_threshold: SCS threshold (s); an AV whose TTC is below it is re-examined.
+        safety: your own :class:`~ttc_sumo.scs.SafetyLayer` instead (overrides ``scs``).
+        ttc_horizon, ttc_bin_width: TTC look-ahead and bin width (s) of the TTC
+            observation and the SCS.
     """
 
     metadata = {"render_modes": ["human"], "name": "ttc_sumo_ramp_merge_v0", "is_parallelizable": True}
@@ -87,6 +101,11 @@ class RampMergeEnv(ParallelEnv):
         gui: bool = False,
         render_mode: str | None = None,
         sumo_args: tuple[str, ...] | list[str] = (),
+        scs: bool = False,
+        ttc_threshold: float = 3.0,
+        safety: SafetyLayer | None = None,
+        ttc_horizon: float = 10.0,
+        ttc_bin_width: float = 1.0,
     ) -> None:
         self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         if obs not in ("kinematic", "ttc"):
@@ -95,6 +114,15 @@ class RampMergeEnv(ParallelEnv):
             raise ValueError(f"av_driver must be 'policy' or 'sumo', got {av_driver!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        if ttc_threshold <= 0 or ttc_horizon <= 0 or ttc_bin_width <= 0:
+            raise ValueError("ttc_threshold, ttc_horizon and ttc_bin_width must be > 0")
+        if round(ttc_horizon / ttc_bin_width) < 1:
+            raise ValueError(f"ttc_horizon {ttc_horizon} must be at least one ttc_bin_width {ttc_bin_width}")
+        if (scs or safety is not None) and av_driver == "sumo":
+            raise ValueError("the safety check acts on the policy's actions; it cannot wrap av_driver='sumo'")
+        self.safety: SafetyLayer | None = safety or (SafetyCheck(ttc_threshold, ttc_horizon) if scs else None)
+        self.ttc_horizon = ttc_horizon
+        self.ttc_bin_width = ttc_bin_width
         self.obs_type: ObsType = obs
         self.av_driver = av_driver
         self.render_mode = render_mode
@@ -156,9 +184,7 @@ class RampMergeEnv(ParallelEnv):
     def observation_space(self, agent: str) -> spaces.Box:
         if self.obs_type == "kinematic":
             return spaces.Box(-1.0, 1.0, (KINEMATIC_ROWS, 5), dtype=np.float32)
-        from ttc_sumo.ttc_observation import DEFAULT_BINS
-
-        return spaces.Box(0.0, 1.0, (3, 3, DEFAULT_BINS), dtype=np.float32)
+        return spaces.Box(0.0, 1.0, (3, 3, n_bins(self.ttc_horizon, self.ttc_bin_width)), dtype=np.float32)
 
     @functools.cache
     def action_space(self, agent: str) -> spaces.Discrete:
@@ -257,6 +283,7 @@ class RampMergeEnv(ParallelEnv):
         sc = self.scenario
         proposed = {a: self._validate_action(a, actions.get(a, int(Action.IDLE))) for a in self.agents}
         executed = dict(proposed)
+        records = self._safety_check(proposed, executed) if self.safety is not None else {}
         lane_changed = dict.fromkeys(self.agents, False)
         if self.av_driver == "policy":
             for a in self.agents:
@@ -300,6 +327,7 @@ class RampMergeEnv(ParallelEnv):
                 "reward_terms": parts,
                 "proposed_action": proposed[a],
                 "executed_action": executed[a],
+                "scs": records.get(a),
                 "outcome": result or ("timeout" if truncs[a] else "driving"),
                 **self._where(a),
             }
@@ -329,6 +357,26 @@ class RampMergeEnv(ParallelEnv):
         if not 0 <= a < N_ACTIONS or a != action:
             raise ValueError(f"action for {agent} must be an int in 0..{N_ACTIONS - 1}, got {action!r}")
         return a
+
+    def _safety_check(self, proposed: dict[str, int], executed: dict[str, int]) -> dict[str, dict[str, Any]]:
+        """Replace risky actions in ``executed``; return per replaced AV its record."""
+        assert self.safety is not None
+        idx = {a: self._index[a] for a in proposed if a in self._index}
+        result = self.safety.check(self.snapshot(), self.frame.road, {i: proposed[a] for a, i in idx.items()})
+        replaced = result.replaced
+        records = {}
+        for a, i in idx.items():
+            executed[a] = int(result.executed.get(i, proposed[a]))
+            if i in replaced:
+                r = replaced[i]
+                records[a] = {
+                    "proposed": r.proposed,
+                    "chosen": r.chosen,
+                    "ttc_before": float(r.ttc_before),
+                    "ttc_after": float(r.ttc_after),
+                }
+        self.metrics.interventions += len(records)
+        return records
 
     def _apply(self, vid: str, action: int) -> bool:
         """Send ``action`` to SUMO; True if it changed lanes."""
@@ -458,9 +506,7 @@ class RampMergeEnv(ParallelEnv):
                 self._xy, self._vel, self._s, ego, rows=KINEMATIC_ROWS, road_length=self.frame.end_s
             )
         else:
-            from ttc_sumo.ttc_observation import ttc_observations
-
-            arr = ttc_observations(self.snapshot(), self.frame.road, ego)
+            arr = ttc_observations(self.snapshot(), self.frame.road, ego, self.ttc_horizon, self.ttc_bin_width)
         for a, o in zip(live, arr, strict=True):
             out[a] = o
         return out

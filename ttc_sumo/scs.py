@@ -16,7 +16,8 @@ exact piecewise-quadratic :func:`ttc_sumo.ttc.gap_ttc`. Other vehicles move as f
 * static obstacles never move.
 
 A lane change into a lane that does not exist at the AV's ``s`` is certain collision
-(TTC 0).
+(TTC 0) for that action; if such a plan is nevertheless broadcast (every action had TTC
+0), the others see the AV in its current lane, as the simulator ignores the change.
 
 :class:`SafetyCheck` algorithm (deterministic, pure):
 
@@ -32,6 +33,7 @@ A lane change into a lane that does not exist at the AV's ``s`` is certain colli
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -60,6 +62,7 @@ class Plan:
         target_speed: speed held afterwards (m/s).
         target_index: index into ``Road.target_speeds`` after the action.
         lane_ok: False if the plan changes into a lane that does not exist (TTC 0).
+        from_lane: lane before the action.
     """
 
     lane: int
@@ -68,6 +71,13 @@ class Plan:
     target_speed: float
     target_index: int
     lane_ok: bool = True
+    from_lane: int | None = None
+
+    @property
+    def occupied_lane(self) -> int:
+        """Lane the AV is in after the action, as broadcast to the others: the simulator
+        ignores a lane change toward a lane that does not exist, so the AV stays put."""
+        return self.lane if self.lane_ok or self.from_lane is None else self.from_lane
 
 
 def plan_for_action(snap: TrafficSnapshot, road: Road, av_index: int, action: int) -> Plan:
@@ -96,7 +106,7 @@ def plan_for_action(snap: TrafficSnapshot, road: Road, av_index: int, action: in
     vt = min(float(ts[ti]), float(snap.max_speed[i]))
     accel = float(snap.accel[i]) if vt > v else (-float(snap.decel[i]) if vt < v else 0.0)
     lane_ok = lane == int(snap.lane[i]) or bool(road.lane_exists(lane, snap.s[i]))
-    return Plan(lane=lane, v0=v, accel=accel, target_speed=vt, target_index=ti, lane_ok=lane_ok)
+    return Plan(lane, v, accel, vt, ti, lane_ok, int(snap.lane[i]))
 
 
 def _world(snap: TrafficSnapshot, plans: Mapping[int, Plan]):
@@ -116,7 +126,7 @@ def _world(snap: TrafficSnapshot, plans: Mapping[int, Plan]):
 
 def _set_plan(lane, pv, pa, pvt, j: int, p: Plan) -> None:
     """Overwrite vehicle ``j``'s lane and profiles with a broadcast plan."""
-    lane[j] = p.lane
+    lane[j] = p.occupied_lane
     pv[:, j] = p.v0
     pa[:, j] = p.accel
     pvt[:, j] = p.target_speed
@@ -153,9 +163,7 @@ def action_ttc(
     return float(_plans_ttc(snap, road, [int(av_index)], [[plan]], _world(snap, plans), horizon)[0, 0])
 
 
-def plans_ttc(
-    snap: TrafficSnapshot, road: Road, plans: Mapping[int, Plan], horizon: float = 10.0
-) -> dict[int, float]:
+def plans_ttc(snap: TrafficSnapshot, road: Road, plans: Mapping[int, Plan], horizon: float = 10.0) -> dict[int, float]:
     """TTC of every planned AV given everyone's plans (one vectorised evaluation)."""
     egos = sorted(int(i) for i in plans)
     if not egos:
@@ -243,8 +251,8 @@ class SafetyCheck:
     @staticmethod
     def _choose(ttcs: np.ndarray, proposed: int) -> int:
         """Highest TTC; ties keep ``proposed``, then IDLE, then the lowest index."""
-        best = ttcs.max()
-        tie = (ttcs == best) | np.isclose(ttcs, best, rtol=_TIE_RTOL, atol=_TIE_RTOL)
+        best = float(ttcs.max())
+        tie = ttcs == best if math.isinf(best) else ttcs >= best - _TIE_RTOL * max(1.0, abs(best))
         if tie[proposed]:
             return proposed
         if tie[IDLE]:

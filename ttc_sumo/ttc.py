@@ -8,6 +8,8 @@ Two flavours:
   constant rate until it reaches a target speed and then holds it. The gap is then a
   piecewise-quadratic function of time with at most two breakpoints (the moments each
   vehicle reaches its target speed); the earliest root is found in closed form.
+* :func:`pair_ttc` -- the same for an ego and another vehicle on one lane, whichever of
+  the two is ahead (longitudinal overlap = TTC 0).
 
 With both accelerations 0 :func:`gap_ttc` reduces to ``gap / (v_f - v_l)`` when the
 follower is faster (``inf`` otherwise), which is what SUMO's ssm device reports as TTC.
@@ -38,9 +40,7 @@ def ttc_vector(rel_pos: np.ndarray, rel_vel: np.ndarray) -> np.ndarray:
     return np.where(rr == 0, 0.0, ttc)
 
 
-def speed_profile(
-    v: ArrayLike, a: ArrayLike, vt: ArrayLike
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def speed_profile(v: ArrayLike, a: ArrayLike, vt: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Normalise a "constant acceleration until target speed, then hold" profile.
 
     Args:
@@ -175,6 +175,4 @@ def pair_ttc(
     # Other ahead: gap(t) = gap_ahead + x_o - x_e; behind: gap_behind - (x_o - x_e).
     gap = np.where(ahead, gap_ahead, np.maximum(gap_behind, 0.0))
     sign = np.where(ahead, 1.0, -1.0)
-    return _relative_ttc(
-        gap, sign, speed_profile(ego_v, ego_a, ego_vt), speed_profile(oth_v, oth_a, oth_vt), horizon
-    )
+    return _relative_ttc(gap, sign, speed_profile(ego_v, ego_a, ego_vt), speed_profile(oth_v, oth_a, oth_vt), horizon)

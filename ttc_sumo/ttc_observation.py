@@ -43,6 +43,11 @@ import numpy as np
 from ttc_sumo.snapshot import Road, TrafficSnapshot
 from ttc_sumo.ttc import pair_ttc
 
+DEFAULT_HORIZON = 10.0
+DEFAULT_BIN_WIDTH = 1.0
+#: Number of TTC bins of the default observation (3 x 3 x DEFAULT_BINS).
+DEFAULT_BINS = round(DEFAULT_HORIZON / DEFAULT_BIN_WIDTH)
+
 UNIFORM, SLOW_DOWN, SPEED_UP = 0, 1, 2
 LEFT, CURRENT, RIGHT = 0, 1, 2
 #: Road-frame lane offset of each relative-lane column (left, current, right).
@@ -156,9 +161,7 @@ def candidate_ttc(
     ego excluded) and the barriers at or ahead of the ego in lane 0. Lane existence is
     *not* checked here. Shared core of the observation and of the safety check.
     """
-    ttc, relevant = pairwise_ttc(
-        snap, road, ego_idx, cand_v, cand_a, cand_vt, oth_v, oth_a, oth_vt, horizon
-    )
+    ttc, relevant = pairwise_ttc(snap, road, ego_idx, cand_v, cand_a, cand_vt, oth_v, oth_a, oth_vt, horizon)
     lane_all = with_barrier_lanes(road, oth_lane)
     valid = relevant[:, None, :] & (lane_all[None, None, :] == np.asarray(cand_lane)[:, :, None])
     return np.where(valid, ttc, np.inf).min(axis=-1, initial=np.inf)

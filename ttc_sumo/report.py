@@ -1,0 +1,367 @@
+"""Traffic-engineer report from SUMO output files (ssm device, tripinfo).
+
+Reads SUMO's own surrogate-safety-measure output (``--device.ssm.*``), so the numbers
+are SUMO's, independent of the environment's TTC code::
+
+    sumo -c ramp_merge.sumocfg --device.ssm.probability 1 \\
+         --device.ssm.measures "TTC DRAC PET" --device.ssm.trajectories true \\
+         --device.ssm.file /abs/run/ssm.xml --tripinfo-output /abs/run/tripinfo.xml
+
+Give absolute output paths: SUMO resolves a relative ``--device.ssm.file`` against the
+``.sumocfg``'s directory, not the working directory.
+
+SUMO logs a conflict only while a measure passes its ``--device.ssm.thresholds``
+(default TTC < 3 s, DRAC > 3 m/s², PET < 2 s), so min-TTC values above the TTC
+threshold are rare unless it was raised. When both vehicles of an encounter carry the
+device, SUMO writes it twice (ego and foe swapped); :func:`unique_conflicts` merges the
+pair, and :func:`build_report` counts encounters, not records.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from lxml import etree
+
+TTC_THRESHOLDS = (1.5, 3.0)
+"""TTC thresholds (s) of the conflict-count chart: below 1.5 s is serious, below 3 s a conflict."""
+DRAC_THRESHOLD = 3.4
+"""DRAC (m/s²) above which a conflict counts as severe (AASHTO's 3.4 m/s² comfortable braking)."""
+
+SSM_FILE = "ssm.xml"
+TRIPINFO_FILE = "tripinfo.xml"
+
+_NAN = float("nan")
+
+
+def _num(value: str | None) -> float:
+    """SUMO's number text to float; ``None``, ``"NA"`` or junk give NaN."""
+    if value is None:
+        return _NAN
+    try:
+        return float(value)
+    except ValueError:
+        return _NAN
+
+
+def _span(values: str | None) -> np.ndarray:
+    if not values:
+        return np.empty(0)
+    return np.array([_num(v) for v in values.split()], dtype=float)
+
+
+def _iter_root_children(path: Path, root_tag: str, child_tags: tuple[str, ...], what: str):
+    """Stream ``child_tags`` elements of a file whose root must be ``root_tag``.
+
+    Each yielded element is cleared (with its earlier siblings) after use, so memory stays
+    flat on large files. Raises ValueError naming the file if it is not that kind of output.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    depth = 0
+    try:
+        for event, elem in etree.iterparse(str(path), events=("start", "end"), huge_tree=True):
+            if event == "start":
+                depth += 1
+                if depth == 1 and elem.tag != root_tag:
+                    raise ValueError(f"{path}: not a SUMO {what} file (root <{elem.tag}>, expected <{root_tag}>)")
+                continue
+            depth -= 1
+            if depth == 1:
+                if elem.tag in child_tags:
+                    yield elem
+                elem.clear()
+                while elem.getprevious() is not None:
+                    del elem.getparent()[0]
+    except etree.XMLSyntaxError as err:
+        raise ValueError(f"{path}: not a SUMO {what} file (XML error: {err})") from err
+    if depth != 0:  # pragma: no cover - iterparse raises on truncated input
+        raise ValueError(f"{path}: truncated {what} file")
+
+
+def read_ssm(path: str | Path) -> list[dict[str, Any]]:
+    """Parse an ssm device output file into one record per ``<conflict>``.
+
+    Each record has:
+
+    * ``ego``, ``foe`` (str), ``begin``, ``end`` (float, s);
+    * ``min_ttc``, ``min_ttc_time``, ``max_drac``, ``max_drac_time``, ``pet``, ``pet_time``
+      (float; NaN when the measure was not logged or is ``NA``);
+    * ``extremes``: every ``min*``/``max*``/``PET`` child as ``{tag: value}`` (e.g. ``maxMDRAC``);
+    * ``time``, ``ttc``, ``drac`` (``np.ndarray`` or ``None``): the per-step series, present
+      with ``--device.ssm.trajectories true`` (``NA`` steps are NaN);
+    * ``conflict_type``: SUMO's encounter type code at the min-TTC step (``None`` if absent).
+
+    ``<globalMeasures>`` (BR, SGAP, TGAP) are skipped. An empty log gives ``[]``.
+    Raises ValueError naming the file when it is not ssm output.
+    """
+    records: list[dict[str, Any]] = []
+    for elem in _iter_root_children(Path(path), "SSMLog", ("conflict",), "ssm output"):
+        extremes: dict[str, float] = {}
+        attrs: dict[str, dict[str, str]] = {}
+        spans: dict[str, np.ndarray] = {}
+        for child in elem:
+            tag = child.tag
+            if not isinstance(tag, str):  # comments
+                continue
+            if tag.endswith("Span") and tag in ("timeSpan", "TTCSpan", "DRACSpan"):
+                spans[tag] = _span(child.get("values"))
+            elif tag.startswith(("min", "max")) or tag == "PET":
+                extremes[tag] = _num(child.get("value"))
+                attrs[tag] = dict(child.attrib)
+        ttc_type = attrs.get("minTTC", {}).get("type")
+        records.append(
+            {
+                "ego": elem.get("ego"),
+                "foe": elem.get("foe"),
+                "begin": _num(elem.get("begin")),
+                "end": _num(elem.get("end")),
+                "min_ttc": extremes.get("minTTC", _NAN),
+                "min_ttc_time": _num(attrs.get("minTTC", {}).get("time")),
+                "max_drac": extremes.get("maxDRAC", _NAN),
+                "max_drac_time": _num(attrs.get("maxDRAC", {}).get("time")),
+                "pet": extremes.get("PET", _NAN),
+                "pet_time": _num(attrs.get("PET", {}).get("time")),
+                "extremes": extremes,
+                "conflict_type": None if ttc_type in (None, "NA") else ttc_type,
+                "time": spans.get("timeSpan"),
+                "ttc": spans.get("TTCSpan"),
+                "drac": spans.get("DRACSpan"),
+            }
+        )
+    return records
+
+
+def unique_conflicts(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Merge the two records SUMO writes for one encounter (ego and foe swapped).
+
+    Records are the same encounter when they have the same unordered vehicle pair and the
+    same begin and end; the first one is kept, with the most critical extremes of both.
+    """
+    out: dict[tuple, dict[str, Any]] = {}
+    for rec in records:
+        key = (frozenset((rec["ego"], rec["foe"])), rec["begin"], rec["end"])
+        kept = out.get(key)
+        if kept is None:
+            out[key] = dict(rec)
+            continue
+        for field, pick in (("min_ttc", min), ("max_drac", max), ("pet", min)):
+            vals = [v for v in (kept[field], rec[field]) if not math.isnan(v)]
+            if vals:
+                kept[field] = pick(vals)
+    return list(out.values())
+
+
+def read_tripinfo(path: str | Path) -> list[dict[str, Any]]:
+    """Parse a ``--tripinfo-output`` file: one dict per ``<tripinfo>``.
+
+    Keys: ``id``, ``vType`` (str), ``depart``, ``arrival``, ``duration``, ``routeLength``,
+    ``timeLoss`` (float; NaN if absent). Raises ValueError naming the file when it is not
+    tripinfo output.
+    """
+    out = []
+    for elem in _iter_root_children(Path(path), "tripinfos", ("tripinfo",), "tripinfo output"):
+        out.append(
+            {
+                "id": elem.get("id"),
+                "vType": elem.get("vType"),
+                **{k: _num(elem.get(k)) for k in ("depart", "arrival", "duration", "routeLength", "timeLoss")},
+            }
+        )
+    return out
+
+
+# -- report -------------------------------------------------------------------------------
+
+
+def _labelled_dirs(run_dirs: Mapping[str, str | Path] | Sequence[str | Path] | str | Path) -> dict[str, Path]:
+    if isinstance(run_dirs, (str, Path)):
+        return {Path(run_dirs).name: Path(run_dirs)}
+    if isinstance(run_dirs, Mapping):
+        return {str(k): Path(v) for k, v in run_dirs.items()}
+    paths = [Path(p) for p in run_dirs]
+    labels = [p.name for p in paths]
+    if len(set(labels)) != len(labels):  # e.g. ppo/seed0 and idm/seed0
+        labels = ["/".join(p.parts[-2:]) for p in paths]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"run directories do not have distinct names: {[str(p) for p in paths]}; pass a dict")
+    return dict(zip(labels, paths, strict=True))
+
+
+def _ssm_files(run_dir: Path) -> list[Path]:
+    if run_dir.is_file():
+        return [run_dir]
+    main = run_dir / SSM_FILE
+    if main.is_file():
+        return [main]
+    found = sorted(run_dir.glob("ssm*.xml"))  # per-vehicle files when no global ssm file was set
+    if not found:
+        raise FileNotFoundError(f"{run_dir}: no {SSM_FILE} (nor ssm*.xml)")
+    return found
+
+
+def _quantiles(values: np.ndarray) -> dict[str, float]:
+    if values.size == 0:
+        return {"min": _NAN, "p05": _NAN, "p25": _NAN, "median": _NAN}
+    q = np.quantile(values, [0.05, 0.25, 0.5])
+    return {"min": float(values.min()), "p05": float(q[0]), "p25": float(q[1]), "median": float(q[2])}
+
+
+def _fmt(v: Any) -> Any:
+    if isinstance(v, float):
+        return "" if math.isnan(v) else f"{v:.4g}"
+    return v
+
+
+def _note_empty(ax, text: str = "no conflicts") -> None:
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=12, color="0.4")
+
+
+def build_report(
+    run_dirs: Mapping[str, str | Path] | Sequence[str | Path] | str | Path,
+    out_dir: str | Path,
+    ttc_max: float = 10.0,
+    *,
+    ttc_thresholds: Sequence[float] = TTC_THRESHOLDS,
+    drac_threshold: float = DRAC_THRESHOLD,
+    dedupe: bool = True,
+) -> list[Path]:
+    """Write the safety report of one or more runs; return the written paths.
+
+    Args:
+        run_dirs: ``{label: directory}``, a list of directories (label = directory name,
+            or its last two parts when names repeat), or one directory. Each directory holds
+            ``ssm.xml`` (else every ``ssm*.xml``) and optionally ``tripinfo.xml``; a label
+            may also map straight to an ssm file.
+        out_dir: created if missing.
+        ttc_max: upper end (s) of the TTC axes; larger min-TTC values are left out of the
+            histogram (the ECDF and the CSV use them all).
+        ttc_thresholds: TTC thresholds (s) of the count chart and CSV.
+        drac_threshold: DRAC threshold (m/s²); its bars appear when any run logged DRAC.
+        dedupe: count an encounter once though both vehicles logged it (:func:`unique_conflicts`).
+
+    Writes ``ttc_distribution.png`` (histogram and ECDF of conflict min TTC per label),
+    ``conflict_counts.png`` (conflicts per label under each threshold) and ``summary.csv``.
+    """
+    from matplotlib.figure import Figure  # Agg canvas, no pyplot: no display, no global state
+
+    runs = _labelled_dirs(run_dirs)
+    if not runs:
+        raise ValueError("build_report needs at least one run directory")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    data: dict[str, dict[str, Any]] = {}
+    for label, run_dir in runs.items():
+        records = [r for f in _ssm_files(run_dir) for r in read_ssm(f)]
+        if dedupe:
+            records = unique_conflicts(records)
+        trip_path = run_dir / TRIPINFO_FILE if run_dir.is_dir() else run_dir.parent / TRIPINFO_FILE
+        trips = read_tripinfo(trip_path) if trip_path.is_file() else None
+        ttc = np.array([r["min_ttc"] for r in records], dtype=float)
+        drac = np.array([r["max_drac"] for r in records], dtype=float)
+        pet = np.array([r["pet"] for r in records], dtype=float)
+        data[label] = {
+            "records": records,
+            "ttc": ttc[np.isfinite(ttc)],
+            "drac": drac[np.isfinite(drac)],
+            "pet": pet[np.isfinite(pet)],
+            "trips": trips,
+        }
+    labels = list(data)
+    any_conflict = any(d["records"] for d in data.values())
+    has_drac = any(d["drac"].size for d in data.values())
+    colors = [f"C{i % 10}" for i in range(len(labels))]
+    written: list[Path] = []
+
+    # (a) distribution of conflict min TTC
+    fig = Figure(figsize=(10, 4), layout="constrained")
+    ax_h, ax_e = fig.subplots(1, 2)
+    bins = np.linspace(0.0, ttc_max, max(int(round(ttc_max / 0.25)), 1) + 1)
+    for label, color in zip(labels, colors, strict=True):
+        ttc = data[label]["ttc"]
+        legend = f"{label} (n={ttc.size})"
+        ax_h.hist(ttc[ttc <= ttc_max], bins=bins, histtype="step", linewidth=1.8, color=color, label=legend)
+        if ttc.size:
+            xs = np.sort(ttc)
+            ys = np.arange(1, xs.size + 1) / xs.size
+            ax_e.step(np.concatenate([[0.0], xs]), np.concatenate([[0.0], ys]), where="post", color=color, label=legend)
+        else:
+            ax_e.plot([], [], color=color, label=legend)
+    for ax in (ax_h, ax_e):
+        for thr in ttc_thresholds:
+            ax.axvline(thr, color="0.5", linestyle="--", linewidth=0.8)
+        ax.set_xlim(0.0, ttc_max)
+        ax.set_xlabel("conflict min TTC [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        if not any_conflict:
+            _note_empty(ax)
+    ax_h.set_ylabel("conflicts")
+    ax_h.set_title("min TTC per conflict")
+    ax_e.set_ylim(0.0, 1.02)
+    ax_e.set_ylabel("fraction of conflicts with min TTC ≤ x")
+    ax_e.set_title("ECDF of min TTC")
+    path = out_dir / "ttc_distribution.png"
+    fig.savefig(path, dpi=100)
+    written.append(path)
+
+    # (b) counts under thresholds
+    groups = [(f"TTC < {t:g} s", lambda d, t=t: int((d["ttc"] < t).sum())) for t in ttc_thresholds]
+    if has_drac:
+        groups.append((f"DRAC > {drac_threshold:g} m/s²", lambda d: int((d["drac"] > drac_threshold).sum())))
+    fig = Figure(figsize=(max(6.0, 1.5 + 1.6 * len(labels)), 4), layout="constrained")
+    ax = fig.subplots()
+    x = np.arange(len(labels))
+    bar_w = 0.8 / len(groups)
+    top = 0
+    for gi, (gname, count) in enumerate(groups):
+        counts = [count(data[label]) for label in labels]
+        top = max(top, *counts)
+        bars = ax.bar(x + (gi - (len(groups) - 1) / 2) * bar_w, counts, bar_w, label=gname, color=f"C{gi}")
+        ax.bar_label(bars, fontsize=8)
+    ax.set_xticks(x, labels)
+    ax.set_ylabel("conflicts")
+    ax.set_ylim(0, max(1, top) * 1.15)
+    ax.set_title("conflicts per run")
+    ax.legend(fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    if not any_conflict:
+        _note_empty(ax)
+    path = out_dir / "conflict_counts.png"
+    fig.savefig(path, dpi=100)
+    written.append(path)
+
+    # summary CSV
+    fields = ["label", "conflicts", "conflicts_with_ttc"]
+    fields += [f"ttc_{k}" for k in ("min", "p05", "p25", "median")]
+    fields += [f"ttc_lt_{t:g}" for t in ttc_thresholds]
+    fields += ["drac_max", f"drac_gt_{drac_threshold:g}", "pet_min", "trips", "mean_duration", "mean_time_loss"]
+    path = out_dir / "summary.csv"
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields)
+        writer.writeheader()
+        for label in labels:
+            d = data[label]
+            row: dict[str, Any] = {"label": label, "conflicts": len(d["records"]), "conflicts_with_ttc": d["ttc"].size}
+            row.update({f"ttc_{k}": v for k, v in _quantiles(d["ttc"]).items()})
+            row.update({f"ttc_lt_{t:g}": int((d["ttc"] < t).sum()) for t in ttc_thresholds})
+            row["drac_max"] = float(d["drac"].max()) if d["drac"].size else _NAN
+            row[f"drac_gt_{drac_threshold:g}"] = int((d["drac"] > drac_threshold).sum())
+            row["pet_min"] = float(d["pet"].min()) if d["pet"].size else _NAN
+            trips = d["trips"]
+            if trips is None:
+                row.update(trips="", mean_duration=_NAN, mean_time_loss=_NAN)
+            else:
+                row["trips"] = len(trips)
+                row["mean_duration"] = float(np.nanmean([t["duration"] for t in trips])) if trips else _NAN
+                row["mean_time_loss"] = float(np.nanmean([t["timeLoss"] for t in trips])) if trips else _NAN
+            writer.writerow({k: _fmt(v) for k, v in row.items()})
+    written.append(path)
+    return written
