@@ -76,7 +76,15 @@ REFERENCE_POLICIES = {"idle": IdlePolicy, "random": RandomPolicy, "sumo": SumoPo
 
 
 def make_policy(spec: str) -> Policy:
-    """A policy from its CLI name: ``idle``, ``random`` or ``sumo``."""
+    """A policy from its CLI name: ``idle``, ``random``, ``sumo`` or ``ppo:PATH`` (a model
+    zip or a training output directory)."""
     if spec in REFERENCE_POLICIES:
         return REFERENCE_POLICIES[spec]()
-    raise ValueError(f"unknown policy '{spec}'; choose one of {', '.join(REFERENCE_POLICIES)}")
+    if spec.startswith("ppo:"):
+        from agents.ppo import PPOPolicy
+
+        try:
+            return PPOPolicy(spec[4:])
+        except FileNotFoundError as exc:
+            raise ValueError(f"policy '{spec}': {exc}") from None
+    raise ValueError(f"unknown policy '{spec}'; choose one of {', '.join(REFERENCE_POLICIES)} or ppo:PATH")

@@ -4,8 +4,8 @@
 
 (a) ``raw``: after the same reset, only ``simulation.step()`` for as many decisions as
     the env episode with that seed took (the same traffic, no reads, no control);
-(b) the env with random actions and the kinematic observation (and, when available, the
-    TTC observation and the safety check system).
+(b) the env with random actions: kinematic observation, TTC observation, and TTC
+    observation + safety check system.
 Prints decisions/s per variant and its time per decision relative to (a).
 """
 
@@ -47,7 +47,11 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=3, help="best of N per variant")
     args = p.parse_args()
 
-    variants: dict[str, dict] = {"env kinematic": {"obs": "kinematic"}}
+    variants: dict[str, dict] = {
+        "env kinematic": {"obs": "kinematic"},
+        "env ttc": {"obs": "ttc"},
+        "env ttc + scs": {"obs": "ttc", "scs": True},
+    }
 
     seeds = list(range(args.episodes))
     # Decisions per seed come from the kinematic env; the raw run repeats that count.

@@ -1,7 +1,9 @@
 """The ``ttc-sumo`` command line.
 
-``ttc-sumo run``     run a policy on a scenario and print per-episode metrics.
-``ttc-sumo netgen``  write a scenario's network (plain XML, .net.xml, .sumocfg).
+run         run a policy (idle, random, sumo, ppo:PATH) and print per-episode metrics
+eval        evaluate a trained model (defaults from its training config)
+train       train the shared PPO policy of the AVs
+netgen      write a scenario's network (plain XML, .net.xml, .sumocfg)
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import json
 import logging
 import sys
 from pathlib import Path
+from typing import Any
 
 from ttc_sumo.network import NetworkError
 from ttc_sumo.scenario import ScenarioError, load_scenario
@@ -32,47 +35,110 @@ def _table(rows: list[tuple[str, dict[str, float]]]) -> str:
     return "\n".join(lines)
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def evaluate_and_report(
+    scenario_spec: str,
+    policy_spec: str,
+    obs: str,
+    scs: bool,
+    ttc_threshold: float,
+    episodes: int,
+    seed: int,
+    gui: bool = False,
+    json_out: str | None = None,
+) -> dict[str, Any]:
+    """Run ``episodes`` episodes, print the table, optionally write the JSON; return it."""
     from agents.evaluate import mean_metrics, run_episodes
     from agents.reference import make_policy
     from ttc_sumo.env import RampMergeEnv
 
-    scenario = load_scenario(args.scenario)
-    policy = make_policy(args.policy)
-    if args.scs and policy.av_driver == "sumo":
+    scenario = load_scenario(scenario_spec)
+    policy = make_policy(policy_spec)
+    if scs and policy.av_driver == "sumo":
         raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
-    env = RampMergeEnv(
-        scenario, obs=args.obs, av_driver=policy.av_driver, gui=args.gui, scs=args.scs,
-        ttc_threshold=args.ttc_threshold,
-    )
+    env = RampMergeEnv(scenario, obs=obs, av_driver=policy.av_driver, gui=gui, scs=scs, ttc_threshold=ttc_threshold)
     try:
         rows: list[tuple[str, dict[str, float]]] = []
 
         def show(k: int, m: dict[str, float]) -> None:
             rows.append((str(k), m))
-            log.info("episode %d: %s", k, {f: m[f] for f in ("arrivals", "collisions", "missed")})
+            log.debug("episode %d: %s", k, m)
 
-        episodes = run_episodes(env, policy, args.episodes, args.seed, on_episode=show)
+        episodes_out = run_episodes(env, policy, episodes, seed, on_episode=show)
     finally:
         env.close()
-    mean = mean_metrics(episodes)
-    scs = f"scs(threshold={args.ttc_threshold})" if args.scs else "no-scs"
-    print(f"scenario={scenario.name} policy={policy.name} obs={args.obs} {scs} seed={args.seed}")
+    mean = mean_metrics(episodes_out)
+    scs_txt = f"scs(threshold={ttc_threshold})" if scs else "no-scs"
+    print(f"scenario={scenario.name} policy={policy.name} obs={obs} {scs_txt} seed={seed}")
     print(_table([*rows, ("mean", mean)]))
-    if args.json:
-        out = {
-            "scenario": scenario.name,
-            "policy": policy.name,
-            "obs": args.obs,
-            "scs": args.scs,
-            "ttc_threshold": args.ttc_threshold,
-            "seed": args.seed,
-            "episodes": episodes,
-            "mean": mean,
-        }
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
-        log.info("wrote %s", args.json)
+    out = {
+        "scenario": scenario.name,
+        "policy": policy.name,
+        "obs": obs,
+        "scs": scs,
+        "ttc_threshold": ttc_threshold,
+        "seed": seed,
+        "episodes": episodes_out,
+        "mean": mean,
+    }
+    if json_out:
+        Path(json_out).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_out).write_text(json.dumps(out, indent=2) + "\n")
+        log.info("wrote %s", json_out)
+    return out
+
+
+def _policy_obs(policy_spec: str) -> str | None:
+    if policy_spec.startswith("ppo:"):
+        from agents.ppo import model_config
+
+        cfg = model_config(policy_spec[4:])
+        return cfg["train"]["obs"] if cfg else None
+    return None
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    obs = args.obs or _policy_obs(args.policy) or "kinematic"
+    evaluate_and_report(
+        args.scenario, args.policy, obs, args.scs, args.ttc_threshold, args.episodes, args.seed, args.gui, args.json
+    )
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from agents.ppo import model_config, resolve_model_path
+
+    model = resolve_model_path(args.model)
+    cfg = (model_config(model) or {}).get("train", {})
+    scenario = args.scenario or cfg.get("scenario", "simple")
+    obs = args.obs or cfg.get("obs", "ttc")
+    scs = cfg.get("scs", False) if args.scs is None else args.scs
+    threshold = args.ttc_threshold if args.ttc_threshold is not None else cfg.get("ttc_threshold", 3.0)
+    evaluate_and_report(scenario, f"ppo:{model}", obs, scs, threshold, args.episodes, args.seed, args.gui, args.json)
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from agents.train import TrainConfig, train
+
+    cfg = TrainConfig(
+        scenario=args.scenario,
+        obs=args.obs,
+        scs=args.scs,
+        ttc_threshold=args.ttc_threshold,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_workers=args.workers,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        n_steps=args.n_steps,
+        n_envs=args.n_envs,
+        batch_size=args.batch_size,
+        learning_rate=args.learning_rate,
+        checkpoint_every=args.checkpoint_every,
+    )
+    load_scenario(cfg.scenario)  # fail early on a bad scenario
+    final = train(cfg, args.out, resume=args.resume)
+    print(f"model: {final}\nmetrics: {args.out / 'metrics.csv'}\ntensorboard --logdir {args.out / 'tb'}")
     return 0
 
 
@@ -85,11 +151,23 @@ def cmd_netgen(args: argparse.Namespace) -> int:
     return 0
 
 
-def _safety_args(p: argparse.ArgumentParser) -> None:
+def _safety_args(p: argparse.ArgumentParser, default: bool | None = False) -> None:
     p.add_argument(
-        "--scs", action=argparse.BooleanOptionalAction, default=False, help="safety check system (default: off)"
+        "--scs",
+        action=argparse.BooleanOptionalAction,
+        default=default,
+        help=f"safety check system (default: {default})",
     )
-    p.add_argument("--ttc-threshold", type=float, default=3.0, help="SCS TTC threshold, s (default 3)")
+    p.add_argument(
+        "--ttc-threshold", type=float, default=3.0 if default is not None else None, help="SCS TTC threshold, s"
+    )
+
+
+def _episodes_args(p: argparse.ArgumentParser, episodes: int) -> None:
+    p.add_argument("--episodes", type=int, default=episodes)
+    p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED+k")
+    p.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs a display)")
+    p.add_argument("--json", metavar="OUT", help="also write the metrics as JSON")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -99,14 +177,42 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run a policy and print episode metrics")
     run.add_argument("--scenario", default="simple", help="simple | hard | single | path/to/scenario.yaml")
-    run.add_argument("--policy", default="random", help="idle | random | sumo")
-    run.add_argument("--episodes", type=int, default=5)
-    run.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED+k")
-    run.add_argument("--obs", choices=("kinematic", "ttc"), default="kinematic")
+    run.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
+    run.add_argument("--obs", choices=("kinematic", "ttc"), default=None, help="default: the model's, else kinematic")
     _safety_args(run)
-    run.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs a display)")
-    run.add_argument("--json", metavar="OUT", help="also write the metrics as JSON")
+    _episodes_args(run, 5)
     run.set_defaults(func=cmd_run)
+
+    ev = sub.add_parser("eval", help="evaluate a trained model")
+    ev.add_argument("--model", required=True, help="model zip or training output directory")
+    ev.add_argument("--scenario", default=None, help="default: the training scenario")
+    ev.add_argument("--obs", choices=("kinematic", "ttc"), default=None, help="default: the model's")
+    _safety_args(ev, default=None)
+    _episodes_args(ev, 50)
+    ev.set_defaults(func=cmd_eval)
+
+    tr = sub.add_parser("train", help="train the shared PPO policy")
+    tr.add_argument("--scenario", default="simple")
+    tr.add_argument("--obs", choices=("kinematic", "ttc"), default="ttc")
+    _safety_args(tr, default=True)
+    tr.add_argument("--timesteps", type=int, default=300_000)
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--out", type=Path, required=True)
+    tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    tr.add_argument("--workers", type=int, default=2, help="SUMO worker processes (0: in this process)")
+    tr.add_argument("--eval-every", type=int, default=15_360, help="timesteps between evaluations")
+    tr.add_argument("--eval-episodes", type=int, default=5)
+    tr.add_argument("--n-steps", type=int, default=240, help="Table 1 buffer size (per 'environment')")
+    tr.add_argument(
+        "--n-envs",
+        type=int,
+        default=32,
+        help="Table 1 parallel environments: AV transitions per update = n_steps * n_envs",
+    )
+    tr.add_argument("--batch-size", type=int, default=64)
+    tr.add_argument("--learning-rate", type=float, default=5e-4)
+    tr.add_argument("--checkpoint-every", type=int, default=4, help="updates between checkpoints")
+    tr.set_defaults(func=cmd_train)
 
     net = sub.add_parser("netgen", help="write a scenario's SUMO network")
     net.add_argument("--scenario", default="simple")
@@ -125,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return args.func(args)
-    except (ScenarioError, SimulationError, NetworkError, ValueError) as exc:
+    except (ScenarioError, SimulationError, NetworkError, ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f"ttc-sumo: error: {exc}", file=sys.stderr)
         return 2
 

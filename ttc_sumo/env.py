@@ -72,6 +72,13 @@ BARRIER_TOLERANCE = 1.0  # m: an AV's front this close to the acceleration lane'
 KINEMATIC_ROWS = 16
 
 
+def make_observation_space(obs: ObsType, ttc_horizon: float = 10.0, ttc_bin_width: float = 1.0) -> spaces.Box:
+    """The observation space of one AV for an observation type."""
+    if obs == "kinematic":
+        return spaces.Box(-1.0, 1.0, (KINEMATIC_ROWS, 5), dtype=np.float32)
+    return spaces.Box(0.0, 1.0, (3, 3, n_bins(ttc_horizon, ttc_bin_width)), dtype=np.float32)
+
+
 class RampMergeEnv(ParallelEnv):
     """Multi-AV ramp merging on SUMO through libsumo.
 
@@ -182,9 +189,7 @@ class RampMergeEnv(ParallelEnv):
 
     @functools.cache
     def observation_space(self, agent: str) -> spaces.Box:
-        if self.obs_type == "kinematic":
-            return spaces.Box(-1.0, 1.0, (KINEMATIC_ROWS, 5), dtype=np.float32)
-        return spaces.Box(0.0, 1.0, (3, 3, n_bins(self.ttc_horizon, self.ttc_bin_width)), dtype=np.float32)
+        return make_observation_space(self.obs_type, self.ttc_horizon, self.ttc_bin_width)
 
     @functools.cache
     def action_space(self, agent: str) -> spaces.Discrete:

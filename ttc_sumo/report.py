@@ -110,7 +110,7 @@ def read_ssm(path: str | Path) -> list[dict[str, Any]]:
             tag = child.tag
             if not isinstance(tag, str):  # comments
                 continue
-            if tag.endswith("Span") and tag in ("timeSpan", "TTCSpan", "DRACSpan"):
+            if tag in ("timeSpan", "TTCSpan", "DRACSpan"):
                 spans[tag] = _span(child.get("values"))
             elif tag.startswith(("min", "max")) or tag == "PET":
                 extremes[tag] = _num(child.get("value"))
@@ -250,6 +250,7 @@ def build_report(
     ``conflict_counts.png`` (conflicts per label under each threshold) and ``summary.csv``.
     """
     from matplotlib.figure import Figure  # Agg canvas, no pyplot: no display, no global state
+    from matplotlib.ticker import MaxNLocator
 
     runs = _labelled_dirs(run_dirs)
     if not runs:
@@ -287,12 +288,15 @@ def build_report(
     for label, color in zip(labels, colors, strict=True):
         ttc = data[label]["ttc"]
         legend = f"{label} (n={ttc.size})"
-        ax_h.hist(ttc[ttc <= ttc_max], bins=bins, histtype="step", linewidth=1.8, color=color, label=legend)
         if ttc.size:
+            ax_h.hist(ttc[ttc <= ttc_max], bins=bins, histtype="step", linewidth=1.8, color=color, label=legend)
             xs = np.sort(ttc)
             ys = np.arange(1, xs.size + 1) / xs.size
-            ax_e.step(np.concatenate([[0.0], xs]), np.concatenate([[0.0], ys]), where="post", color=color, label=legend)
+            xs = np.concatenate([[0.0], xs, [max(ttc_max, xs[-1])]])
+            ys = np.concatenate([[0.0], ys, [1.0]])
+            ax_e.step(xs, ys, where="post", color=color, linewidth=1.5, label=legend)
         else:
+            ax_h.plot([], [], color=color, label=legend)
             ax_e.plot([], [], color=color, label=legend)
     for ax in (ax_h, ax_e):
         for thr in ttc_thresholds:
@@ -304,6 +308,8 @@ def build_report(
         if not any_conflict:
             _note_empty(ax)
     ax_h.set_ylabel("conflicts")
+    ax_h.set_ylim(bottom=0.0, top=max(1.0, ax_h.get_ylim()[1]))
+    ax_h.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax_h.set_title("min TTC per conflict")
     ax_e.set_ylim(0.0, 1.02)
     ax_e.set_ylabel("fraction of conflicts with min TTC ≤ x")
@@ -329,6 +335,7 @@ def build_report(
     ax.set_xticks(x, labels)
     ax.set_ylabel("conflicts")
     ax.set_ylim(0, max(1, top) * 1.15)
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title("conflicts per run")
     ax.legend(fontsize=8)
     ax.grid(axis="y", alpha=0.3)

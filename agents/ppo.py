@@ -1,0 +1,164 @@
+"""PPO with one policy shared by all AVs (stable-baselines3), and loading it as a policy."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+from agents.rollout import SharedPolicyCollector
+
+
+class SpacesOnlyEnv(gym.Env):
+    """An env with the AVs' spaces and trivial dynamics.
+
+    It stands in for SB3's ``env`` argument (PPO reads its spaces; the real rollouts
+    come from :class:`SharedPolicyCollector`) and is the learner's own speed bound in the
+    benchmark: stepping it costs nearly nothing.
+    """
+
+    def __init__(self, observation_space: gym.Space, action_space: gym.Space, episode_length: int = 40) -> None:
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.episode_length = episode_length
+        self._t = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._t = 0
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        self._t += 1
+        return self.observation_space.sample(), 0.1, self._t >= self.episode_length, False, {}
+
+
+class SharedPPO(PPO):
+    """PPO whose rollouts are every AV's real transitions (see :mod:`agents.rollout`).
+
+    ``n_steps`` here is the number of AV transitions per update (the config's
+    ``n_steps * n_envs``), stored as one sequence (``n_envs = 1``).
+    """
+
+    collector: SharedPolicyCollector | None = None
+
+    def collect_rollouts(
+        self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
+    ) -> bool:
+        if self.collector is None:
+            raise RuntimeError("SharedPPO needs a collector: set model.collector before learn()")
+        self.policy.set_training_mode(False)
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        before = len(self.collector.agent_returns)
+        keep_going = self.collector.collect(self, rollout_buffer, n_rollout_steps, callback)
+        for ret, length in self.collector.agent_returns[before:]:
+            self.ep_info_buffer.extend([{"r": ret, "l": length}])
+        if rollout_buffer.full:
+            rollout_buffer.compute_returns_and_advantage(last_values=th.zeros(1), dones=np.ones(1))
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return keep_going and rollout_buffer.full
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "collector"]
+
+
+def build_model(
+    observation_space: gym.Space,
+    action_space: gym.Space,
+    *,
+    transitions_per_update: int,
+    batch_size: int,
+    learning_rate: float,
+    clip_range: float,
+    n_epochs: int,
+    gamma: float,
+    gae_lambda: float,
+    ent_coef: float,
+    net_arch: list[int],
+    seed: int,
+    tensorboard_log: str | None,
+) -> SharedPPO:
+    """A :class:`SharedPPO` with separate actor and critic MLPs of ``net_arch``."""
+    placeholder = DummyVecEnv([lambda: SpacesOnlyEnv(observation_space, action_space)])
+    return SharedPPO(
+        "MlpPolicy",
+        placeholder,
+        n_steps=transitions_per_update,
+        batch_size=batch_size,
+        learning_rate=learning_rate,
+        clip_range=clip_range,
+        n_epochs=n_epochs,
+        gamma=gamma,
+        gae_lambda=gae_lambda,
+        ent_coef=ent_coef,
+        policy_kwargs={"net_arch": {"pi": list(net_arch), "vf": list(net_arch)}},
+        seed=seed,
+        tensorboard_log=tensorboard_log,
+        device="cpu",
+        verbose=0,
+    )
+
+
+def resolve_model_path(path: str | Path) -> Path:
+    """A model zip from a zip path or a training output directory."""
+    p = Path(path)
+    if p.is_dir():
+        for candidate in (p / "model.zip", *sorted((p / "checkpoints").glob("*.zip"))[-1:]):
+            if candidate.exists():
+                return candidate
+        raise FileNotFoundError(f"no model.zip (or checkpoint) in {p}")
+    if not p.exists():
+        raise FileNotFoundError(f"model not found: {p}")
+    return p
+
+
+class PPOPolicy:
+    """A trained policy (``ppo:PATH``) acting greedily (or sampling) for every AV at once."""
+
+    av_driver: Literal["policy", "sumo"] = "policy"
+
+    def __init__(self, path: str | Path, deterministic: bool = True) -> None:
+        th.set_num_threads(1)
+        self.path = resolve_model_path(path)
+        self.model = PPO.load(str(self.path), device="cpu")
+        self.name = f"ppo:{self.path}"
+        self.deterministic = deterministic
+        self.observation_shape = self.model.observation_space.shape
+
+    def reset(self, seed: int | None) -> None:
+        if seed is not None:
+            th.manual_seed(seed)
+
+    def act(self, observations: dict[str, np.ndarray]) -> dict[str, int]:
+        if not observations:
+            return {}
+        agents = sorted(observations)
+        batch = np.stack([observations[a] for a in agents])
+        if batch.shape[1:] != self.observation_shape:
+            raise ValueError(
+                f"model {self.path} expects observations of shape {self.observation_shape}, got {batch.shape[1:]}: "
+                "evaluate with the observation type it was trained with (--obs)"
+            )
+        actions, _ = self.model.predict(batch, deterministic=self.deterministic)
+        return {a: int(x) for a, x in zip(agents, np.asarray(actions).reshape(-1), strict=True)}
+
+
+def model_config(path: str | Path) -> dict[str, Any] | None:
+    """The training config saved next to a model, if any."""
+    import json
+
+    p = resolve_model_path(path)
+    for d in (p.parent, p.parent.parent):
+        cfg = d / "config.json"
+        if cfg.exists():
+            return json.loads(cfg.read_text())
+    return None

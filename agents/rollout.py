@@ -1,0 +1,197 @@
+"""Parameter-sharing rollouts: every AV's real transitions, and nothing else, train one PPO.
+
+SB3's PPO expects ``n_envs`` slots that all step together; our AVs leave mid-episode, so
+fixed slots would need made-up transitions for AVs that are gone. Instead each AV's
+trajectory piece is a *segment* and the rollout buffer is one long sequence
+(``n_envs = 1``, ``buffer_size = n_steps * n_envs`` of the config) of whole segments:
+
+* a segment starts with ``episode_start = 1``, so GAE never links two segments;
+* an AV that arrives, crashes or misses ends its segment as terminal;
+* a segment cut by the time limit, by the end of the rollout or by the buffer filling up
+  is bootstrapped the SB3 way: ``reward += gamma * V(next observation)``.
+
+So every stored transition is one an AV really made, and advantages are exactly those of
+per-AV GAE. Which action is stored with SCS on is ``learn_from`` (see README): the
+``executed`` one (default: the reward and the next state are its consequences; its
+log-probability under the behaviour policy is recomputed) or the ``proposed`` one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import obs_as_tensor
+
+from agents.workers import EnvPool
+
+LearnFrom = Literal["executed", "proposed"]
+
+
+@dataclass
+class Transition:
+    obs: np.ndarray
+    action: int
+    reward: float
+    value: float
+    log_prob: float
+
+
+@dataclass
+class Segment:
+    """Consecutive transitions of one AV; ``steps`` are in order."""
+
+    steps: list[Transition] = field(default_factory=list)
+
+
+def write_segments(buffer: RolloutBuffer, segments: list[Segment], gamma: float) -> int:
+    """Fill ``buffer`` (``n_envs == 1``) with whole segments, in order, up to its size.
+
+    A segment that does not fit is cut and bootstrapped with the value of its first
+    dropped transition; later segments are dropped. Returns the transitions written.
+    """
+    if buffer.n_envs != 1:
+        raise ValueError("write_segments needs a rollout buffer with n_envs == 1")
+    capacity = buffer.buffer_size
+    written = 0
+    for seg in segments:
+        if written >= capacity or not seg.steps:
+            continue
+        room = capacity - written
+        steps = seg.steps[:room]
+        boot = gamma * seg.steps[room].value if len(seg.steps) > room else 0.0
+        for k, t in enumerate(steps):
+            reward = t.reward + (boot if k == len(steps) - 1 else 0.0)
+            buffer.add(
+                t.obs[None],
+                np.array([[t.action]]),
+                np.array([reward], dtype=np.float32),
+                np.array([k == 0], dtype=np.float32),
+                th.tensor([t.value], dtype=th.float32),
+                th.tensor([t.log_prob], dtype=th.float32),
+            )
+        written += len(steps)
+    return written
+
+
+class SharedPolicyCollector:
+    """Runs the AVs of an :class:`EnvPool` with one shared policy and fills rollouts.
+
+    Episode ``k`` (counted over the pool, in start order) is reset with ``seed + k``.
+    """
+
+    def __init__(self, pool: EnvPool, seed: int, gamma: float, learn_from: LearnFrom = "executed") -> None:
+        if learn_from not in ("executed", "proposed"):
+            raise ValueError(f"learn_from must be 'executed' or 'proposed', got {learn_from!r}")
+        self.pool = pool
+        self.seed = seed
+        self.gamma = gamma
+        self.learn_from = learn_from
+        self.episodes_started = 0
+        self.finished: list[dict[str, float]] = []  # metrics of finished training episodes
+        self.agent_returns: list[tuple[float, int]] = []  # (return, length) of finished AVs
+        self._obs: dict[int, dict[str, np.ndarray]] = {}
+        self._ret: dict[tuple[int, str], list[float]] = {}
+
+    def invalidate(self) -> None:
+        """Forget the running episodes (after the pool was used for something else)."""
+        self._obs = {}
+        self._ret = {}
+
+    def _reset(self, workers: list[int]) -> None:
+        seeds = {}
+        for w in workers:
+            seeds[w] = self.seed + self.episodes_started
+            self.episodes_started += 1
+        for w, (obs, _) in self.pool.reset(seeds).items():
+            self._obs[w] = obs
+            for a in obs:
+                self._ret[(w, a)] = [0.0, 0]
+
+    def collect(self, model, buffer: RolloutBuffer, n: int, callback: BaseCallback) -> bool:
+        """Collect ``n`` real AV transitions into ``buffer``; False if a callback stopped it."""
+        policy = model.policy
+        if not self._obs:
+            self._reset(list(range(self.pool.size)))
+        done: list[Segment] = []
+        open_: dict[tuple[int, str], Segment] = {}
+        count = 0
+        keep_going = True
+        while count < n:
+            keys = [(w, a) for w in sorted(self._obs) for a in sorted(self._obs[w])]
+            obs = np.stack([self._obs[w][a] for w, a in keys])
+            with th.no_grad():
+                obs_t = obs_as_tensor(obs, policy.device)
+                actions, values, log_probs = policy(obs_t)
+            actions = actions.cpu().numpy().reshape(-1)
+            values = values.cpu().numpy().reshape(-1)
+            log_probs = log_probs.cpu().numpy().reshape(-1)
+            per_worker: dict[int, dict[str, int]] = {}
+            for (w, a), act in zip(keys, actions, strict=True):
+                per_worker.setdefault(w, {})[a] = int(act)
+            results = self.pool.step(per_worker)
+
+            stored = actions.copy()
+            if self.learn_from == "executed":
+                executed = np.array([results[w][4][a]["executed_action"] for w, a in keys])
+                changed = np.flatnonzero(executed != actions)
+                if changed.size:
+                    with th.no_grad():
+                        _, lp, _ = policy.evaluate_actions(obs_t[changed], th.as_tensor(executed[changed]))
+                    log_probs[changed] = lp.cpu().numpy().reshape(-1)
+                    stored = executed
+            # values of the final observations of truncated AVs (time limit)
+            trunc_keys = [(w, a) for w, a in keys if results[w][3][a]]
+            boot = {}
+            if trunc_keys:
+                final = np.stack([results[w][0][a] for w, a in trunc_keys])
+                with th.no_grad():
+                    v = policy.predict_values(obs_as_tensor(final, policy.device)).cpu().numpy().reshape(-1)
+                boot = dict(zip(trunc_keys, v, strict=True))
+
+            for i, key in enumerate(keys):
+                w, a = key
+                nobs, rew, term, trunc, infos = results[w]
+                seg = open_.setdefault(key, Segment())
+                r = float(rew[a])
+                seg.steps.append(Transition(obs[i], int(stored[i]), r, float(values[i]), float(log_probs[i])))
+                acc = self._ret[key]
+                acc[0] += r
+                acc[1] += 1
+                if term[a] or trunc[a]:
+                    if trunc[a] and not term[a]:
+                        seg.steps[-1].reward += self.gamma * float(boot[key])
+                    done.append(open_.pop(key))
+                    self.agent_returns.append((acc[0], acc[1]))
+                    del self._ret[key]
+            finished_workers = []
+            for w in per_worker:
+                nobs, rew, term, trunc, infos = results[w]
+                self._obs[w] = {a: nobs[a] for a in nobs if not (term[a] or trunc[a])}
+                if not self._obs[w]:
+                    self.finished.append(next(iter(infos.values()))["episode"])
+                    finished_workers.append(w)
+            if finished_workers:
+                self._reset(finished_workers)
+            count += len(keys)
+            model.num_timesteps += len(keys)
+            callback.update_locals(locals())
+            if not callback.on_step():
+                keep_going = False
+                break
+        # AVs still driving: cut their segments, bootstrapped from their current observation
+        if open_:
+            cut = list(open_)
+            cur = np.stack([self._obs[w][a] for w, a in cut])
+            with th.no_grad():
+                v = policy.predict_values(obs_as_tensor(cur, policy.device)).cpu().numpy().reshape(-1)
+            for key, val in zip(cut, v, strict=True):
+                seg = open_.pop(key)
+                seg.steps[-1].reward += self.gamma * float(val)
+                done.append(seg)
+        write_segments(buffer, done, self.gamma)
+        return keep_going

@@ -1,0 +1,299 @@
+"""Train the shared PPO policy of the AVs: config, checkpoints, resume, evaluation curves.
+
+An output directory holds::
+
+    config.json        the exact TrainConfig (and the scenario it resolved to)
+    model.zip          the final model (SB3 format)
+    checkpoints/       model_<timesteps>.zip + state_<timesteps>.json, every checkpoint_every updates
+    metrics.csv        one row per evaluation: timesteps, arrivals, collisions, missed, mean_speed, ...
+    train_episodes.csv one row per finished training episode
+    tb/                TensorBoard logs (SB3's rollout/ train/ time/ tags, ours under ttc_sumo/)
+
+"32 parallel environments" (Table 1) maps to AV transitions, not SUMO processes: one
+update uses ``n_steps * n_envs`` = 240 * 32 = 7680 real AV transitions, gathered from
+``n_workers`` SUMO processes (libsumo: one simulation per process) each running whole
+episodes with all of the scenario's AVs sharing the policy.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt
+from stable_baselines3.common.callbacks import BaseCallback
+
+from agents.ppo import SharedPPO, build_model
+from agents.rollout import SharedPolicyCollector
+from agents.workers import EnvPool
+from ttc_sumo.scenario import load_scenario
+
+log = logging.getLogger(__name__)
+EVAL_FIELDS = ("arrivals", "collisions", "missed", "timeouts", "mean_speed", "interventions", "steps")
+
+
+class TrainConfig(BaseModel):
+    """Everything that defines a training run (Table 1 defaults)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    scenario: str = "simple"
+    obs: Literal["kinematic", "ttc"] = "ttc"
+    scs: bool = True
+    ttc_threshold: float = Field(3.0, gt=0)
+    timesteps: PositiveInt = 300_000
+    seed: int = 0
+    n_steps: PositiveInt = 240
+    n_envs: PositiveInt = 32
+    batch_size: PositiveInt = 64
+    learning_rate: float = Field(5e-4, gt=0)
+    clip_range: float = Field(0.2, gt=0)
+    n_epochs: PositiveInt = 10
+    gamma: float = Field(0.99, gt=0, le=1)
+    gae_lambda: float = Field(0.95, gt=0, le=1)
+    ent_coef: float = Field(0.01, ge=0)
+    net_arch: list[PositiveInt] = [256, 256]
+    learn_from: Literal["executed", "proposed"] = "executed"
+    n_workers: int = Field(2, ge=0, description="SUMO worker processes; 0 = the env in this process")
+    eval_every: PositiveInt = Field(15_360, description="timesteps between evaluations")
+    eval_episodes: PositiveInt = 5
+    checkpoint_every: PositiveInt = Field(4, description="updates between checkpoints")
+
+    @property
+    def transitions_per_update(self) -> int:
+        return self.n_steps * self.n_envs
+
+    def env_kwargs(self) -> dict:
+        return {
+            "scenario": load_scenario(self.scenario),
+            "obs": self.obs,
+            "scs": self.scs,
+            "ttc_threshold": self.ttc_threshold,
+        }
+
+
+EVAL_SEED_OFFSET = 10_000_000  # evaluation episodes never share a seed with training ones
+
+
+def evaluate_pool(model: SharedPPO, pool: EnvPool, episodes: int, seed: int) -> list[dict[str, float]]:
+    """Greedy-policy episodes on the pool's workers, in parallel; episode k uses ``seed + k``."""
+    results: list[dict[str, float]] = []
+    next_k = 0
+    running: dict[int, dict[str, np.ndarray]] = {}
+
+    def start(workers: list[int]) -> None:
+        nonlocal next_k
+        seeds = {}
+        for w in workers:
+            if next_k < episodes:
+                seeds[w] = seed + next_k
+                next_k += 1
+        for w, (obs, _) in pool.reset(seeds).items():
+            running[w] = obs
+
+    start(list(range(pool.size)))
+    while running:
+        actions = {}
+        for w, obs in running.items():
+            agents = sorted(obs)
+            acts, _ = model.predict(np.stack([obs[a] for a in agents]), deterministic=True)
+            actions[w] = {a: int(x) for a, x in zip(agents, np.asarray(acts).reshape(-1), strict=True)}
+        ended = []
+        for w, (nobs, _, term, trunc, infos) in pool.step(actions).items():
+            running[w] = {a: nobs[a] for a in nobs if not (term[a] or trunc[a])}
+            if not running[w]:
+                results.append(next(iter(infos.values()))["episode"])
+                ended.append(w)
+        for w in ended:
+            del running[w]
+        start(ended)
+    return results
+
+
+class TrainingCallback(BaseCallback):
+    """Progress bar, evaluation curves, training-episode log and checkpoints."""
+
+    def __init__(self, cfg: TrainConfig, out: Path, pool: EnvPool, collector: SharedPolicyCollector) -> None:
+        super().__init__()
+        self.cfg, self.out, self.pool, self.collector = cfg, out, pool, collector
+        self.pbar = None
+        self._updates = 0
+        self._last_eval = None
+        self._episodes_logged = len(collector.finished)
+
+    def _on_training_start(self) -> None:
+        from tqdm.auto import tqdm
+
+        self.pbar = tqdm(total=self.cfg.timesteps, initial=self.num_timesteps, unit="step", dynamic_ncols=True)
+        self._last_eval = self.num_timesteps - (self.num_timesteps % self.cfg.eval_every)
+        if self.num_timesteps == 0:
+            self._evaluate()
+
+    def _on_step(self) -> bool:
+        if self.pbar is not None:
+            self.pbar.n = min(self.num_timesteps, self.cfg.timesteps)
+            self.pbar.refresh() if self.n_calls % 50 == 0 else None
+        return True
+
+    def _on_rollout_end(self) -> None:
+        self._updates += 1
+        self._log_training_episodes()
+        if self.num_timesteps - self._last_eval >= self.cfg.eval_every:
+            self._last_eval = self.num_timesteps
+            self._evaluate()
+        if self._updates % self.cfg.checkpoint_every == 0:
+            save_checkpoint(self.model, self.collector, self.out)
+
+    def _log_training_episodes(self) -> None:
+        new = self.collector.finished[self._episodes_logged :]
+        self._episodes_logged = len(self.collector.finished)
+        if not new:
+            return
+        path = self.out / "train_episodes.csv"
+        write_header = not path.exists()
+        with path.open("a", newline="") as f:
+            w = csv.writer(f)
+            if write_header:
+                w.writerow(["timesteps", *EVAL_FIELDS])
+            for m in new:
+                w.writerow([self.num_timesteps, *(m[k] for k in EVAL_FIELDS)])
+        for k in ("arrivals", "collisions", "mean_speed", "interventions"):
+            self.logger.record(f"ttc_sumo/train_{k}", float(np.mean([m[k] for m in new])))
+
+    def _evaluate(self) -> None:
+        t = time.perf_counter()
+        res = evaluate_pool(self.model, self.pool, self.cfg.eval_episodes, self.cfg.seed + EVAL_SEED_OFFSET)
+        self.collector.invalidate()  # the pool's running training episodes were replaced
+        mean = {k: float(np.mean([r[k] for r in res])) for k in EVAL_FIELDS}
+        std = {k: float(np.std([r[k] for r in res])) for k in EVAL_FIELDS}
+        for k in EVAL_FIELDS:
+            self.logger.record(f"ttc_sumo/eval_{k}", mean[k])
+        path = self.out / "metrics.csv"
+        write_header = not path.exists()
+        with path.open("a", newline="") as f:
+            w = csv.writer(f)
+            if write_header:
+                w.writerow(["timesteps", "episodes", *EVAL_FIELDS, *(f"{k}_std" for k in EVAL_FIELDS)])
+            w.writerow([self.num_timesteps, len(res), *(mean[k] for k in EVAL_FIELDS), *(std[k] for k in EVAL_FIELDS)])
+        log.info(
+            "eval @%d: arrivals %.2f collisions %.2f speed %.1f (%.1fs)",
+            self.num_timesteps,
+            mean["arrivals"],
+            mean["collisions"],
+            mean["mean_speed"],
+            time.perf_counter() - t,
+        )
+        if self.logger is not None:
+            self.logger.dump(self.num_timesteps)
+
+    def _on_training_end(self) -> None:
+        if self.pbar is not None:
+            self.pbar.n = self.num_timesteps
+            self.pbar.close()
+
+
+def save_checkpoint(model: SharedPPO, collector: SharedPolicyCollector, out: Path) -> Path:
+    ck = out / "checkpoints"
+    ck.mkdir(parents=True, exist_ok=True)
+    path = ck / f"model_{model.num_timesteps:09d}.zip"
+    model.save(str(path))
+    state = {"num_timesteps": model.num_timesteps, "episodes_started": collector.episodes_started}
+    (ck / f"state_{model.num_timesteps:09d}.json").write_text(json.dumps(state))
+    return path
+
+
+def _latest_checkpoint(out: Path) -> tuple[Path, dict] | None:
+    states = sorted((out / "checkpoints").glob("state_*.json"))
+    for st in reversed(states):
+        model = st.with_name(st.name.replace("state_", "model_").replace(".json", ".zip"))
+        if model.exists():
+            return model, json.loads(st.read_text())
+    return None
+
+
+def _truncate_csv(path: Path, max_timesteps: int) -> None:
+    """Drop rows logged after the checkpoint we resume from (they will be redone)."""
+    if not path.exists():
+        return
+    rows = list(csv.reader(path.open()))
+    kept = [rows[0]] + [r for r in rows[1:] if int(float(r[0])) <= max_timesteps]
+    with path.open("w", newline="") as f:
+        csv.writer(f).writerows(kept)
+
+
+def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
+    """Train (or resume) into ``out``; returns the final model path."""
+    th.set_num_threads(1)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_path = out / "config.json"
+    if resume:
+        if not cfg_path.exists():
+            raise FileNotFoundError(f"--resume: {out} has no config.json; start a new run instead")
+        saved = TrainConfig(**json.loads(cfg_path.read_text())["train"])
+        if saved.model_dump(exclude={"timesteps", "n_workers"}) != cfg.model_dump(exclude={"timesteps", "n_workers"}):
+            raise ValueError(f"--resume: the config differs from {cfg_path}; resume with the same options")
+    elif (out / "model.zip").exists() or _latest_checkpoint(out):
+        raise FileExistsError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    scenario = load_scenario(cfg.scenario)
+    cfg_path.write_text(
+        json.dumps({"train": cfg.model_dump(), "scenario": scenario.model_dump(mode="json")}, indent=2) + "\n"
+    )
+    pool = EnvPool(cfg.env_kwargs(), n_workers=cfg.n_workers)
+    try:
+        probe = _spaces(cfg)
+        model = build_model(
+            *probe,
+            transitions_per_update=cfg.transitions_per_update,
+            batch_size=cfg.batch_size,
+            learning_rate=cfg.learning_rate,
+            clip_range=cfg.clip_range,
+            n_epochs=cfg.n_epochs,
+            gamma=cfg.gamma,
+            gae_lambda=cfg.gae_lambda,
+            ent_coef=cfg.ent_coef,
+            net_arch=cfg.net_arch,
+            seed=cfg.seed,
+            tensorboard_log=str(out / "tb"),
+        )
+        collector = SharedPolicyCollector(pool, cfg.seed, cfg.gamma, cfg.learn_from)
+        reset_num_timesteps = True
+        latest = _latest_checkpoint(out) if resume else None
+        if latest is not None:
+            path, state = latest
+            log.info("resuming from %s (%d timesteps)", path, state["num_timesteps"])
+            model = SharedPPO.load(str(path), env=model.get_env(), device="cpu", tensorboard_log=str(out / "tb"))
+            model.num_timesteps = state["num_timesteps"]
+            collector.episodes_started = state["episodes_started"]
+            reset_num_timesteps = False
+            for name in ("metrics.csv", "train_episodes.csv"):
+                _truncate_csv(out / name, state["num_timesteps"])
+        model.collector = collector
+        callback = TrainingCallback(cfg, out, pool, collector)
+        if model.num_timesteps < cfg.timesteps:
+            model.learn(
+                # SB3 counts total_timesteps on top of the current count when not resetting
+                total_timesteps=cfg.timesteps - (0 if reset_num_timesteps else model.num_timesteps),
+                callback=callback,
+                reset_num_timesteps=reset_num_timesteps,
+                tb_log_name="ppo",
+            )
+        final = out / "model.zip"
+        model.save(str(final))
+        save_checkpoint(model, collector, out)
+        return final
+    finally:
+        pool.close()
+
+
+def _spaces(cfg: TrainConfig):
+    from ttc_sumo.actions import N_ACTIONS
+    from ttc_sumo.env import make_observation_space
+
+    return make_observation_space(cfg.obs), spaces.Discrete(N_ACTIONS)

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Reference policies with and without the safety check system, 50 episodes each.
+# Usage: bash results/scs/run.sh   (writes results/scs/*.json, then results/scs/table.md)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+for sc in simple hard; do
+  for pol in random idle; do
+    for scs in --no-scs --scs; do
+      ttc-sumo run --scenario "$sc" --policy "$pol" --episodes 50 --seed 1000 --obs ttc "$scs" \
+        --json "results/scs/${sc}_${pol}-${scs#--}.json" > /dev/null
+    done
+  done
+  ttc-sumo run --scenario "$sc" --policy sumo --episodes 50 --seed 1000 --json "results/scs/${sc}_sumo-no-scs.json" > /dev/null
+done
+python results/scs/table.py > results/scs/table.md

@@ -1,0 +1,21 @@
+"""Markdown table of results/scs/*.json (see run.sh)."""
+
+import json
+from pathlib import Path
+
+here = Path(__file__).parent
+print("| scenario | policy | SCS | arrivals | collisions | missed | timeouts | mean speed (m/s) | interventions |")
+print("|---|---|---|---|---|---|---|---|---|")
+for sc in ("simple", "hard"):
+    for pol in ("random", "idle", "sumo"):
+        for scs in ("no-scs", "scs"):
+            f = here / f"{sc}_{pol}-{scs}.json"
+            if not f.exists():
+                if pol == "sumo" and scs == "scs":
+                    print(f"| {sc} | {pol} | on | n/a (SUMO drives; no actions to check) | | | | | |")
+                continue
+            m = json.loads(f.read_text())["mean"]
+            print(
+                f"| {sc} | {pol} | {'on' if scs == 'scs' else 'off'} | {m['arrivals']:.2f} | {m['collisions']:.2f} "
+                f"| {m['missed']:.2f} | {m['timeouts']:.2f} | {m['mean_speed']:.1f} | {m['interventions']:.1f} |"
+            )

@@ -1,0 +1,212 @@
+"""Shared-policy PPO: only real AV transitions are trained on; train -> eval -> JSON; resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+
+from agents.rollout import Segment, SharedPolicyCollector, Transition, write_segments
+from agents.train import TrainConfig, train
+from agents.workers import EnvPool
+from tests.conftest import tiny_scenario_dict
+from ttc_sumo.cli import main
+
+OBS = spaces.Box(0.0, 1.0, (2,), dtype=np.float32)
+
+
+def _buffer(n: int, gamma: float = 0.5) -> RolloutBuffer:
+    return RolloutBuffer(n, OBS, spaces.Discrete(5), device="cpu", gamma=gamma, gae_lambda=1.0, n_envs=1)
+
+
+def _seg(rewards, values, start=0.0):
+    return Segment(
+        [
+            Transition(np.full(2, start + k, np.float32), 1, r, v, -1.0)
+            for k, (r, v) in enumerate(zip(rewards, values, strict=True))
+        ]
+    )
+
+
+def test_segments_fill_the_buffer_with_bootstrap_only_where_cut():
+    buf = _buffer(5, gamma=0.5)
+    terminal = _seg([1.0, 2.0], [0.0, 0.0])  # AV that left: no bootstrap
+    cut = _seg([1.0, 1.0, 1.0, 1.0], [0.0, 0.0, 0.0, 8.0])  # only 3 fit: bootstrap from the 4th value
+    dropped = _seg([5.0], [0.0])
+    assert write_segments(buf, [terminal, cut, dropped], gamma=0.5) == 5
+    assert buf.full
+    np.testing.assert_allclose(buf.rewards[:, 0], [1.0, 2.0, 1.0, 1.0, 1.0 + 0.5 * 8.0])
+    np.testing.assert_allclose(buf.episode_starts[:, 0], [1, 0, 1, 0, 0])
+    buf.compute_returns_and_advantage(last_values=th.zeros(1), dones=np.ones(1))
+    # returns with gamma 0.5, lambda 1: terminal segment 1 + 0.5*2 = 2, 2; cut segment 1+.5+.25*5 ...
+    np.testing.assert_allclose(buf.returns[:, 0], [2.0, 2.0, 1 + 0.5 * (1 + 0.5 * 5.0), 1 + 0.5 * 5.0, 5.0])
+
+
+def _tiny_path(write_scenario, **kw):
+    return str(write_scenario(tiny_scenario_dict(**kw)))
+
+
+class _Counter(BaseCallback):
+    def _on_step(self) -> bool:
+        return True
+
+
+@pytest.mark.sumo
+def test_collector_stores_only_real_transitions_of_avs_that_leave(write_scenario):
+    from agents.ppo import build_model
+    from ttc_sumo.env import make_observation_space
+
+    path = _tiny_path(write_scenario, autonomous={"main": 2, "ramp": 1}, time_limit=20.0)
+    pool = EnvPool({"scenario": path, "obs": "kinematic"}, n_workers=0)
+    try:
+        model = build_model(
+            make_observation_space("kinematic"),
+            spaces.Discrete(5),
+            transitions_per_update=400,
+            batch_size=50,
+            learning_rate=1e-3,
+            clip_range=0.2,
+            n_epochs=1,
+            gamma=0.99,
+            gae_lambda=0.95,
+            ent_coef=0.0,
+            net_arch=[16],
+            seed=0,
+            tensorboard_log=None,
+        )
+        collector = SharedPolicyCollector(pool, seed=5, gamma=0.99)
+        cb = _Counter()
+        cb.init_callback(model)
+        assert collector.collect(model, model.rollout_buffer, 400, cb)
+        buf = model.rollout_buffer
+        assert buf.full and buf.pos == 400
+        # a real kinematic observation always has its own row present; a made-up one would be zeros
+        assert np.all(buf.observations[:, 0, 0, 0] == 1.0)
+        # AVs left (arrived / crashed / missed) in the episodes that finished ...
+        assert collector.finished, "no episode finished in 400 transitions"
+        lengths = [n for _, n in collector.agent_returns]
+        assert len(lengths) >= 3 and len(set(lengths)) > 1  # ... at different times
+        # every segment starts fresh; no segment is longer than an episode
+        starts = np.flatnonzero(buf.episode_starts[:, 0])
+        assert starts[0] == 0
+        assert np.diff(np.append(starts, 400)).max() <= 20
+    finally:
+        pool.close()
+
+
+def _cfg(path, **kw):
+    base = dict(
+        scenario=path,
+        obs="ttc",
+        scs=True,
+        timesteps=512,
+        seed=1,
+        n_steps=16,
+        n_envs=8,
+        batch_size=64,
+        n_epochs=2,
+        net_arch=[32, 32],
+        n_workers=0,
+        eval_every=256,
+        eval_episodes=1,
+        checkpoint_every=1,
+    )
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_tiny_train_eval_json_round_trip(write_scenario, tmp_path):
+    path = _tiny_path(write_scenario)
+    out = tmp_path / "run"
+    model = train(_cfg(path), out)
+    assert model.exists()
+    rows = (out / "metrics.csv").read_text().strip().splitlines()
+    assert rows[0].startswith("timesteps,episodes,arrivals,collisions")
+    assert [int(r.split(",")[0]) for r in rows[1:]][0] == 0 and len(rows) >= 3
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["train"]["obs"] == "ttc" and cfg["scenario"]["name"] == "tiny"
+    assert list((out / "tb").rglob("events.out.tfevents*"))
+    js = tmp_path / "eval.json"
+    assert main(["eval", "--model", str(out), "--episodes", "2", "--json", str(js)]) == 0
+    data = json.loads(js.read_text())
+    assert data["obs"] == "ttc" and data["scs"] is True and len(data["episodes"]) == 2
+    assert data["policy"].startswith("ppo:")
+    # the same JSON shape as `ttc-sumo run`
+    assert main(["run", "--scenario", path, "--policy", f"ppo:{out}", "--episodes", "1"]) == 0
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_resume_after_an_interrupted_run_continues_the_count(write_scenario, tmp_path):
+    path = _tiny_path(write_scenario)
+    out = tmp_path / "run"
+    common = [
+        "--scenario",
+        path,
+        "--seed",
+        "2",
+        "--out",
+        str(out),
+        "--workers",
+        "0",
+        "--eval-every",
+        "100000",
+        "--eval-episodes",
+        "1",
+        "--n-steps",
+        "16",
+        "--n-envs",
+        "8",
+        "--checkpoint-every",
+        "1",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ttc_sumo.cli", "train", "--timesteps", "100000", *common],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.time() + 90
+        while time.time() < deadline and len(list((out / "checkpoints").glob("state_*.json"))) < 2:
+            time.sleep(0.2)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # interrupted: no clean shutdown
+        proc.wait()
+    states = sorted((out / "checkpoints").glob("state_*.json"))
+    assert len(states) >= 2, "the interrupted run wrote no checkpoint"
+    done_before = max(json.loads(p.read_text())["num_timesteps"] for p in states)
+    assert not (out / "model.zip").exists()
+
+    target = done_before + 256
+    assert main(["train", "--timesteps", str(target), "--resume", *common]) == 0
+    from stable_baselines3 import PPO
+
+    after = PPO.load(str(out / "model.zip")).num_timesteps
+    assert target <= after < target + 128 + 8  # continued from the checkpoint, not from 0
+    steps = [int(r.split(",")[0]) for r in (out / "train_episodes.csv").read_text().splitlines()[1:]]
+    assert steps == sorted(steps) and steps[-1] > done_before
+
+
+def test_resume_refuses_a_different_config(write_scenario, tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    cfg = _cfg("simple")
+    (out / "config.json").write_text(json.dumps({"train": cfg.model_dump()}))
+    with pytest.raises(ValueError, match="config differs"):
+        train(cfg.model_copy(update={"learning_rate": 1e-2}), out, resume=True)
+    with pytest.raises(FileExistsError, match="--resume"):
+        (out / "model.zip").write_text("x")
+        train(cfg, out)
