@@ -142,6 +142,32 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_experiment(args: argparse.Namespace) -> int:
+    from agents.experiment import LocalExecutor, run_ablation, run_thresholds
+
+    executor = LocalExecutor(args.parallel)
+    overrides = {"eval_every": args.eval_every, "eval_episodes": args.eval_episodes}
+    if args.which == "ablation":
+        out = run_ablation(
+            args.task, args.seeds, args.runs, args.results, executor, timesteps=args.timesteps, **overrides
+        )
+    else:
+        out = run_thresholds(
+            args.thresholds,
+            args.runs,
+            args.results,
+            executor,
+            task=args.task or "hard",
+            seeds=args.seeds,
+            timesteps=args.timesteps,
+            eval_episodes=args.eval_episodes_final,
+            **overrides,
+        )
+    for k, v in out.items():
+        print(f"{k}: {v}")
+    return 0
+
+
 def cmd_netgen(args: argparse.Namespace) -> int:
     from ttc_sumo.network import build_ramp_net
 
@@ -214,6 +240,20 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--checkpoint-every", type=int, default=4, help="updates between checkpoints")
     tr.set_defaults(func=cmd_train)
 
+    ex = sub.add_parser("experiment", help="the paper's experiments")
+    ex.add_argument("which", choices=("ablation", "thresholds"))
+    ex.add_argument("--task", default=None, help="simple | hard (ablation: required; thresholds: hard)")
+    ex.add_argument("--seeds", type=int, default=None, help="seeds per method/threshold (ablation 10, sweep 1)")
+    ex.add_argument("--thresholds", type=float, nargs="+", default=[1, 3, 5, 7, 9])
+    ex.add_argument("--timesteps", type=int, default=None, help="default: 3e5 simple, 5e5 hard")
+    ex.add_argument("--eval-every", type=int, default=15_360)
+    ex.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation point")
+    ex.add_argument("--eval-episodes-final", type=int, default=50, help="sweep: episodes per controller")
+    ex.add_argument("--parallel", type=int, default=2, help="training runs at once (one process each)")
+    ex.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (resumable)")
+    ex.add_argument("--results", type=Path, default=Path("results"), help="CSVs and plots")
+    ex.set_defaults(func=cmd_experiment)
+
     net = sub.add_parser("netgen", help="write a scenario's SUMO network")
     net.add_argument("--scenario", default="simple")
     net.add_argument("--out", required=True, type=Path)
@@ -229,6 +269,12 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "episodes", 1) < 1:
         print("ttc-sumo: error: --episodes must be >= 1", file=sys.stderr)
         return 2
+    if args.command == "experiment":
+        if args.which == "ablation" and args.task not in ("simple", "hard"):
+            print("ttc-sumo: error: experiment ablation needs --task simple|hard", file=sys.stderr)
+            return 2
+        if args.seeds is None:
+            args.seeds = 10 if args.which == "ablation" else 1
     try:
         return args.func(args)
     except (ScenarioError, SimulationError, NetworkError, ValueError, FileNotFoundError, FileExistsError) as exc:

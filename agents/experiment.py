@@ -1,0 +1,283 @@
+"""The paper's experiments: the ablation (Fig. 3/4) and the SCS threshold sweep (Fig. 6).
+
+Runs go through a small :class:`Executor` interface; :class:`LocalExecutor` (a process
+pool, one training run and one SUMO per process) is the default. A cluster backend on an
+existing engine (e.g. Ray: ``ray.remote(run_training).remote(spec)``) only has to
+implement ``map``. Every run lives in its own directory; a run with ``done.json`` is
+skipped and an interrupted one resumes from its last checkpoint, so an experiment can be
+stopped and started again at will.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import multiprocessing as mp
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from agents.train import EVAL_FIELDS, TrainConfig
+
+log = logging.getLogger(__name__)
+
+METHODS: dict[str, dict] = {
+    # the paper's three methods (section 4.1)
+    "kinematic": {"obs": "kinematic", "scs": False},
+    "ttc": {"obs": "ttc", "scs": False},
+    "ttc_scs": {"obs": "ttc", "scs": True},
+}
+METHOD_LABELS = {"kinematic": "PPO, kinematic", "ttc": "PPO, TTC", "ttc_scs": "PPO, TTC + SCS (proposed)"}
+TASK_TIMESTEPS = {"simple": 300_000, "hard": 500_000}
+PLOT_METRICS = {"arrivals": "arrivals", "collisions": "collisions", "mean_speed": "velocity (m/s)"}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run and where it lives."""
+
+    name: str
+    config: TrainConfig
+    out: Path
+    final_eval_episodes: int = 20
+
+
+class Executor(Protocol):
+    def map(self, fn: Callable[[RunSpec], dict], specs: Iterable[RunSpec]) -> list[dict]:
+        """Apply ``fn`` to every spec (in any order, in parallel); results in spec order."""
+
+
+class LocalExecutor:
+    """A pool of ``max_workers`` fresh processes (``spawn``: libsumo is per process)."""
+
+    def __init__(self, max_workers: int = 2) -> None:
+        self.max_workers = max_workers
+
+    def map(self, fn: Callable[[RunSpec], dict], specs: Iterable[RunSpec]) -> list[dict]:
+        specs = list(specs)
+        if self.max_workers <= 1:
+            return [fn(s) for s in specs]
+        with ProcessPoolExecutor(self.max_workers, mp_context=mp.get_context("spawn")) as pool:
+            return list(pool.map(fn, specs))
+
+
+def is_done(spec: RunSpec) -> bool:
+    return (spec.out / "done.json").exists()
+
+
+def run_training(spec: RunSpec) -> dict:
+    """Train ``spec`` (resuming if it was interrupted), evaluate the final model, mark it done."""
+    import torch
+
+    torch.set_num_threads(1)
+    logging.basicConfig(level=logging.INFO, format=f"%(levelname)s [{spec.name}] %(message)s")
+    if is_done(spec):
+        return json.loads((spec.out / "done.json").read_text())
+    from agents.train import train
+    from ttc_sumo.cli import evaluate_and_report
+
+    resume = (spec.out / "config.json").exists()
+    log.info("%s %s", "resuming" if resume else "starting", spec.name)
+    model = train(spec.config, spec.out, resume=resume)
+    cfg = spec.config
+    final = evaluate_and_report(
+        cfg.scenario,
+        f"ppo:{model}",
+        cfg.obs,
+        cfg.scs,
+        cfg.ttc_threshold,
+        spec.final_eval_episodes,
+        seed=cfg.seed + 20_000_000,
+        json_out=str(spec.out / "final_eval.json"),
+    )
+    result = {"name": spec.name, "final": final["mean"]}
+    (spec.out / "done.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def ablation_specs(task: str, seeds: int, root: Path, timesteps: int | None = None, **overrides) -> list[RunSpec]:
+    specs = []
+    for method, opts in METHODS.items():
+        for seed in range(seeds):
+            cfg = TrainConfig(
+                scenario=task,
+                timesteps=timesteps or TASK_TIMESTEPS.get(task, 300_000),
+                seed=seed,
+                n_workers=0,
+                **opts,
+                **overrides,
+            )
+            specs.append(RunSpec(f"{task}/{method}/seed_{seed}", cfg, root / task / method / f"seed_{seed}"))
+    return specs
+
+
+def threshold_specs(
+    thresholds: list[float],
+    root: Path,
+    task: str = "hard",
+    seeds: int = 1,
+    timesteps: int | None = None,
+    eval_episodes: int = 50,
+    **overrides,
+) -> list[RunSpec]:
+    specs = []
+    for t in thresholds:
+        for seed in range(seeds):
+            cfg = TrainConfig(
+                scenario=task,
+                timesteps=timesteps or TASK_TIMESTEPS.get(task, 500_000),
+                seed=seed,
+                obs="ttc",
+                scs=True,
+                ttc_threshold=t,
+                n_workers=0,
+                **overrides,
+            )
+            specs.append(
+                RunSpec(
+                    f"thresholds/{task}/t{t:g}/seed_{seed}",
+                    cfg,
+                    root / "thresholds" / task / f"t{t:g}" / f"seed_{seed}",
+                    eval_episodes,
+                )
+            )
+    return specs
+
+
+def tidy_curves(specs: list[RunSpec], group: Callable[[RunSpec], str]) -> list[dict]:
+    """One row per (run, evaluation): group, seed, timesteps and the evaluation means."""
+    rows = []
+    for s in specs:
+        path = s.out / "metrics.csv"
+        if not path.exists():
+            continue
+        with path.open() as f:
+            for r in csv.DictReader(f):
+                rows.append(
+                    {
+                        "group": group(s),
+                        "seed": s.config.seed,
+                        "timesteps": int(float(r["timesteps"])),
+                        **{k: float(r[k]) for k in EVAL_FIELDS},
+                    }
+                )
+    return rows
+
+
+def write_csv(rows: list[dict], path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        if rows:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    return path
+
+
+def plot_curves(rows: list[dict], out_dir: Path, prefix: str, labels: dict[str, str] | None = None) -> list[Path]:
+    """One figure per metric: mean ± std over seeds against timesteps, one line per group."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    groups = sorted({r["group"] for r in rows}, key=lambda g: list(METHODS).index(g) if g in METHODS else g)
+    for metric, ylabel in PLOT_METRICS.items():
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for g in groups:
+            steps = sorted({r["timesteps"] for r in rows if r["group"] == g})
+            vals = [[r[metric] for r in rows if r["group"] == g and r["timesteps"] == t] for t in steps]
+            mean = np.array([np.mean(v) for v in vals])
+            std = np.array([np.std(v) for v in vals])
+            n = max(len(v) for v in vals) if vals else 0
+            ax.plot(steps, mean, label=f"{(labels or METHOD_LABELS).get(g, g)} (n={n})")
+            ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+        ax.set_xlabel("timesteps")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{prefix}: {ylabel}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = out_dir / f"{prefix}_{metric}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def final_table(specs: list[RunSpec], group: Callable[[RunSpec], str]) -> list[dict]:
+    """Mean ± std over seeds of each run's final evaluation."""
+    by: dict[str, list[dict]] = {}
+    for s in specs:
+        done = s.out / "done.json"
+        if done.exists():
+            by.setdefault(group(s), []).append(json.loads(done.read_text())["final"])
+    rows = []
+    for g, finals in by.items():
+        row: dict = {"group": g, "seeds": len(finals)}
+        for k in ("arrivals", "collisions", "missed", "mean_speed", "interventions"):
+            vals = [f[k] for f in finals]
+            row[k] = float(np.mean(vals))
+            row[f"{k}_std"] = float(np.std(vals))
+        rows.append(row)
+    return rows
+
+
+def plot_thresholds(specs: list[RunSpec], path: Path) -> Path:
+    """Fig. 6: collisions per episode of each threshold's controller (box over episodes)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data: dict[float, list[float]] = {}
+    for s in specs:
+        fe = s.out / "final_eval.json"
+        if fe.exists():
+            eps = json.loads(fe.read_text())["episodes"]
+            data.setdefault(s.config.ttc_threshold, []).extend(e["collisions"] for e in eps)
+    ts = sorted(data)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    if ts:
+        ax.boxplot([data[t] for t in ts], positions=range(len(ts)), showmeans=True)
+        ax.set_xticks(range(len(ts)), [f"{t:g} s" for t in ts])
+    ax.set_xlabel("SCS time threshold")
+    ax.set_ylabel("collisions per episode")
+    ax.set_title("Collision evaluation with different thresholds")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run_ablation(task: str, seeds: int, root: Path, results: Path, executor: Executor, **kw) -> dict[str, Path]:
+    specs = ablation_specs(task, seeds, root, **kw)
+    todo = [s for s in specs if not is_done(s)]
+    log.info("ablation %s: %d runs, %d to do", task, len(specs), len(todo))
+    executor.map(run_training, todo)
+    group = lambda s: s.out.parent.name  # noqa: E731  (the method)
+    curves = write_csv(tidy_curves(specs, group), results / f"ablation_{task}.csv")
+    final = write_csv(final_table(specs, group), results / f"ablation_{task}_final.csv")
+    plots = plot_curves(tidy_curves(specs, group), results, f"ablation_{task}")
+    return {"curves": curves, "final": final, **{p.stem: p for p in plots}}
+
+
+def run_thresholds(thresholds: list[float], root: Path, results: Path, executor: Executor, **kw) -> dict[str, Path]:
+    specs = threshold_specs(thresholds, root, **kw)
+    todo = [s for s in specs if not is_done(s)]
+    log.info("thresholds: %d runs, %d to do", len(specs), len(todo))
+    executor.map(run_training, todo)
+    group = lambda s: f"t{s.config.ttc_threshold:g}"  # noqa: E731
+    final = write_csv(final_table(specs, group), results / "thresholds_final.csv")
+    curves = write_csv(tidy_curves(specs, group), results / "thresholds.csv")
+    fig = plot_thresholds(specs, results / "thresholds_collisions.png")
+    return {"final": final, "curves": curves, "figure": fig}

@@ -1,0 +1,86 @@
+"""Experiment runner: resumable (skips done runs), tidy CSV, plots from a small fake CSV."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from agents import experiment as ex
+from agents.train import EVAL_FIELDS
+
+
+def _fake_run(spec: ex.RunSpec, arrivals: float) -> None:
+    spec.out.mkdir(parents=True, exist_ok=True)
+    header = ["timesteps", "episodes", *EVAL_FIELDS]
+    rows = [header] + [
+        [t, 5, *(arrivals + t / 1e5 if k == "arrivals" else 1.0 for k in EVAL_FIELDS)] for t in (0, 15360, 30720)
+    ]
+    (spec.out / "metrics.csv").write_text("\n".join(",".join(map(str, r)) for r in rows) + "\n")
+    final = {k: arrivals for k in ("arrivals", "collisions", "missed", "mean_speed", "interventions")}
+    (spec.out / "done.json").write_text(json.dumps({"name": spec.name, "final": final}))
+
+
+class RecordingExecutor:
+    def __init__(self):
+        self.ran = []
+
+    def map(self, fn, specs):
+        specs = list(specs)
+        self.ran += [s.name for s in specs]
+        for s in specs:
+            _fake_run(s, 2.0)
+        return [{} for _ in specs]
+
+
+def test_ablation_skips_completed_runs_and_writes_csv_and_plots(tmp_path):
+    specs = ex.ablation_specs("simple", 2, tmp_path / "runs")
+    assert len(specs) == 6 and {s.config.obs for s in specs} == {"kinematic", "ttc"}
+    _fake_run(specs[0], 1.0)  # already complete
+    executor = RecordingExecutor()
+    out = ex.run_ablation("simple", 2, tmp_path / "runs", tmp_path / "results", executor)
+    assert specs[0].name not in executor.ran and len(executor.ran) == 5
+    lines = out["curves"].read_text().splitlines()
+    assert lines[0].startswith("group,seed,timesteps,arrivals") and len(lines) == 1 + 6 * 3
+    final = out["final"].read_text().splitlines()
+    assert len(final) == 1 + 3
+    for metric in ("arrivals", "collisions", "mean_speed"):
+        png = tmp_path / "results" / f"ablation_simple_{metric}.png"
+        assert png.exists() and png.stat().st_size > 5000
+    # a second call has nothing left to do
+    executor2 = RecordingExecutor()
+    ex.run_ablation("simple", 2, tmp_path / "runs", tmp_path / "results", executor2)
+    assert executor2.ran == []
+
+
+def test_threshold_specs_and_plot(tmp_path):
+    specs = ex.threshold_specs([1, 3], tmp_path)
+    assert [s.config.ttc_threshold for s in specs] == [1.0, 3.0] and all(s.config.scs for s in specs)
+    for s, c in zip(specs, ([0, 1, 2], [0, 0, 1]), strict=True):
+        s.out.mkdir(parents=True)
+        (s.out / "final_eval.json").write_text(json.dumps({"episodes": [{"collisions": x} for x in c]}))
+    png = ex.plot_thresholds(specs, tmp_path / "t.png")
+    assert png.stat().st_size > 5000
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_local_executor_runs_a_tiny_training_in_a_subprocess(tmp_path, write_scenario):
+    from tests.conftest import tiny_scenario_dict
+
+    path = str(write_scenario(tiny_scenario_dict()))
+    cfg = ex.TrainConfig(
+        scenario=path,
+        timesteps=256,
+        n_steps=16,
+        n_envs=8,
+        n_epochs=1,
+        net_arch=[16],
+        n_workers=0,
+        eval_every=128,
+        eval_episodes=1,
+    )
+    spec = ex.RunSpec("tiny", cfg, tmp_path / "tiny", final_eval_episodes=2)
+    [result] = ex.LocalExecutor(2).map(ex.run_training, [spec])
+    assert ex.is_done(spec) and set(result["final"]) >= {"arrivals", "collisions", "mean_speed"}
+    assert ex.run_training(spec) == result  # done: skipped
