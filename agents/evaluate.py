@@ -1,9 +1,10 @@
-"""Run a policy for some episodes and collect the episode metrics."""
+"""Run a policy for some episodes and collect the episode metrics (optionally traced)."""
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -13,6 +14,39 @@ from ttc_sumo.metrics import METRIC_FIELDS
 
 log = logging.getLogger(__name__)
 
+DecisionHook = Callable[[RampMergeEnv, dict, dict[str, int], dict, dict], None]
+"""Called after every decision with (env, vehicles before it, actions, rewards, infos)."""
+
+
+def run_episode(
+    env: RampMergeEnv,
+    policy: Policy,
+    seed: int,
+    trace: str | Path | None = None,
+    on_decision: DecisionHook | None = None,
+) -> dict[str, float]:
+    """One episode reset with ``seed``; returns its metrics. ``trace`` writes a recording."""
+    from ttc_sumo.trace import TraceWriter
+
+    obs, _ = env.reset(seed=seed)
+    policy.reset(seed)
+    writer = TraceWriter(trace, env, seed, policy.name) if trace is not None else None
+    infos: dict = {}
+    try:
+        while env.agents:
+            before = env.vehicle_states() if writer is not None or on_decision is not None else {}
+            actions = policy.act(obs)
+            obs, rewards, _, _, infos = env.step(actions)
+            if writer is not None:
+                writer.decision(env, before, actions, rewards, infos)
+            if on_decision is not None:
+                on_decision(env, before, actions, rewards, infos)
+        metrics = next(iter(infos.values()))["episode"]
+    finally:
+        if writer is not None:
+            writer.close(next(iter(infos.values())).get("episode") if infos else None)
+    return metrics
+
 
 def run_episodes(
     env: RampMergeEnv,
@@ -20,18 +54,16 @@ def run_episodes(
     episodes: int,
     seed: int,
     on_episode: Callable[[int, dict[str, float]], None] | None = None,
+    trace_dir: str | Path | None = None,
 ) -> list[dict[str, float]]:
-    """Episode ``k`` is reset with seed ``seed + k`` (so any one episode can be replayed)."""
+    """Episode ``k`` is reset with seed ``seed + k`` (so any one episode can be replayed);
+    with ``trace_dir`` its recording is ``trace_dir/episode_<k>.jsonl``."""
     if policy.av_driver != env.av_driver:
         raise ValueError(f"policy '{policy.name}' needs an env with av_driver='{policy.av_driver}'")
     results = []
     for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        policy.reset(seed + k)
-        infos: dict = {}
-        while env.agents:
-            obs, _, _, _, infos = env.step(policy.act(obs))
-        metrics = next(iter(infos.values()))["episode"]
+        trace = Path(trace_dir) / f"episode_{k}.jsonl" if trace_dir is not None else None
+        metrics = run_episode(env, policy, seed + k, trace=trace)
         results.append(metrics)
         if on_episode is not None:
             on_episode(k, metrics)

@@ -45,6 +45,8 @@ def evaluate_and_report(
     seed: int,
     gui: bool = False,
     json_out: str | None = None,
+    save_trace: str | None = None,
+    sumo_output: str | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes, print the table, optionally write the JSON; return it."""
     from agents.evaluate import mean_metrics, run_episodes
@@ -55,7 +57,15 @@ def evaluate_and_report(
     policy = make_policy(policy_spec)
     if scs and policy.av_driver == "sumo":
         raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
-    env = RampMergeEnv(scenario, obs=obs, av_driver=policy.av_driver, gui=gui, scs=scs, ttc_threshold=ttc_threshold)
+    env = RampMergeEnv(
+        scenario,
+        obs=obs,
+        av_driver=policy.av_driver,
+        gui=gui,
+        scs=scs,
+        ttc_threshold=ttc_threshold,
+        sumo_output=sumo_output,
+    )
     try:
         rows: list[tuple[str, dict[str, float]]] = []
 
@@ -63,7 +73,7 @@ def evaluate_and_report(
             rows.append((str(k), m))
             log.debug("episode %d: %s", k, m)
 
-        episodes_out = run_episodes(env, policy, episodes, seed, on_episode=show)
+        episodes_out = run_episodes(env, policy, episodes, seed, on_episode=show, trace_dir=save_trace)
     finally:
         env.close()
     mean = mean_metrics(episodes_out)
@@ -99,7 +109,17 @@ def _policy_obs(policy_spec: str) -> str | None:
 def cmd_run(args: argparse.Namespace) -> int:
     obs = args.obs or _policy_obs(args.policy) or "kinematic"
     evaluate_and_report(
-        args.scenario, args.policy, obs, args.scs, args.ttc_threshold, args.episodes, args.seed, args.gui, args.json
+        args.scenario,
+        args.policy,
+        obs,
+        args.scs,
+        args.ttc_threshold,
+        args.episodes,
+        args.seed,
+        args.gui,
+        args.json,
+        args.save_trace,
+        args.sumo_output,
     )
     return 0
 
@@ -113,7 +133,19 @@ def cmd_eval(args: argparse.Namespace) -> int:
     obs = args.obs or cfg.get("obs", "ttc")
     scs = cfg.get("scs", False) if args.scs is None else args.scs
     threshold = args.ttc_threshold if args.ttc_threshold is not None else cfg.get("ttc_threshold", 3.0)
-    evaluate_and_report(scenario, f"ppo:{model}", obs, scs, threshold, args.episodes, args.seed, args.gui, args.json)
+    evaluate_and_report(
+        scenario,
+        f"ppo:{model}",
+        obs,
+        scs,
+        threshold,
+        args.episodes,
+        args.seed,
+        args.gui,
+        args.json,
+        args.save_trace,
+        args.sumo_output,
+    )
     return 0
 
 
@@ -168,6 +200,59 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from agents.reference import make_policy
+    from agents.replay import TraceMismatch, replay_episode
+    from ttc_sumo.scenario import Scenario
+    from ttc_sumo.trace import TracePolicy, read_trace
+
+    if args.trace:
+        trace = read_trace(args.trace)
+        h = trace.header
+        policy = TracePolicy(trace)
+        scenario = Scenario.model_validate(h["scenario"])
+        opts = {"obs": h["env"]["obs"], "scs": h["env"]["scs"], "ttc_threshold": h["env"]["ttc_threshold"]}
+        seed, expected = h["seed"], trace
+    else:
+        policy = make_policy(args.policy)
+        scenario = load_scenario(args.scenario)
+        obs = args.obs or _policy_obs(args.policy) or "kinematic"
+        opts = {"obs": obs, "scs": args.scs, "ttc_threshold": args.ttc_threshold}
+        seed, expected = args.seed, None
+        if args.scs and policy.av_driver == "sumo":
+            raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
+    try:
+        res = replay_episode(
+            scenario,
+            policy,
+            seed,
+            gui=args.gui,
+            record=args.record,
+            save_trace=args.save_trace,
+            sumo_output=args.sumo_output,
+            expected=expected,
+            gui_delay=args.delay,
+            **opts,
+        )
+    except TraceMismatch as exc:
+        print(f"ttc-sumo: replay differs from {args.trace}: {exc}", file=sys.stderr)
+        return 1
+    print(_table([("replay", res.metrics)]))
+    if expected is not None:
+        print(f"reproduced all {res.decisions} recorded decisions of {args.trace} exactly")
+    if res.frames:
+        print(f"{len(res.frames)} frames in {args.record}" + (f", animation {res.gif}" if res.gif else ""))
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from ttc_sumo.report import build_report
+
+    for path in build_report(args.dirs, args.out):
+        print(path)
+    return 0
+
+
 def cmd_netgen(args: argparse.Namespace) -> int:
     from ttc_sumo.network import build_ramp_net
 
@@ -189,11 +274,17 @@ def _safety_args(p: argparse.ArgumentParser, default: bool | None = False) -> No
     )
 
 
+def _output_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs a display)")
+    p.add_argument("--save-trace", metavar="PATH", help="record every decision (see ttc_sumo.trace)")
+    p.add_argument("--sumo-output", metavar="DIR", help="SUMO tripinfo, fcd and ssm (TTC/DRAC/PET) output per episode")
+
+
 def _episodes_args(p: argparse.ArgumentParser, episodes: int) -> None:
     p.add_argument("--episodes", type=int, default=episodes)
     p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED+k")
-    p.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs a display)")
     p.add_argument("--json", metavar="OUT", help="also write the metrics as JSON")
+    _output_args(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -253,6 +344,23 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (resumable)")
     ex.add_argument("--results", type=Path, default=Path("results"), help="CSVs and plots")
     ex.set_defaults(func=cmd_experiment)
+
+    rp = sub.add_parser("replay", help="watch, record or re-run one episode")
+    rp.add_argument("--scenario", default="simple")
+    rp.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
+    rp.add_argument("--seed", type=int, default=0)
+    rp.add_argument("--obs", choices=("kinematic", "ttc"), default=None)
+    _safety_args(rp)
+    _output_args(rp)
+    rp.add_argument("--record", metavar="DIR", help="save a PNG per decision and replay.gif")
+    rp.add_argument("--trace", metavar="FILE", help="re-run a recorded episode and check it step by step")
+    rp.add_argument("--delay", type=float, default=100.0, help="sumo-gui delay per step, ms")
+    rp.set_defaults(func=cmd_replay)
+
+    rep = sub.add_parser("report", help="TTC/conflict plots from --sumo-output directories")
+    rep.add_argument("dirs", nargs="+", type=Path, help="one directory per policy (label = its name)")
+    rep.add_argument("--out", type=Path, required=True)
+    rep.set_defaults(func=cmd_report)
 
     net = sub.add_parser("netgen", help="write a scenario's SUMO network")
     net.add_argument("--scenario", default="simple")

@@ -70,6 +70,7 @@ log = logging.getLogger(__name__)
 ObsType = Literal["kinematic", "ttc"]
 BARRIER_TOLERANCE = 1.0  # m: an AV's front this close to the acceleration lane's end has hit it
 KINEMATIC_ROWS = 16
+GUI_ZOOM = 450.0  # sumo-gui zoom (%): ~240 m around the tracked AV in a 1280-px view
 
 
 def make_observation_space(obs: ObsType, ttc_horizon: float = 10.0, ttc_bin_width: float = 1.0) -> spaces.Box:
@@ -96,9 +97,13 @@ class RampMergeEnv(ParallelEnv):
         safety: your own :class:`~ttc_sumo.scs.SafetyLayer` instead (overrides ``scs``).
         ttc_horizon, ttc_bin_width: TTC look-ahead and bin width (s) of the TTC
             observation and the SCS.
+        sumo_output: a directory; episode k then writes SUMO's tripinfo, fcd and ssm
+            (TTC/DRAC/PET) outputs to ``sumo_output/episode_<k>/``.
+        render_size, render_span: ``rgb_array`` frame size (pixels) and the width (m) of
+            the view that follows the AVs.
     """
 
-    metadata = {"render_modes": ["human"], "name": "ttc_sumo_ramp_merge_v0", "is_parallelizable": True}
+    metadata = {"render_modes": ["human", "rgb_array"], "name": "ttc_sumo_ramp_merge_v0", "is_parallelizable": True}
 
     def __init__(
         self,
@@ -113,6 +118,9 @@ class RampMergeEnv(ParallelEnv):
         safety: SafetyLayer | None = None,
         ttc_horizon: float = 10.0,
         ttc_bin_width: float = 1.0,
+        sumo_output: str | Path | None = None,
+        render_size: tuple[int, int] = (800, 240),
+        render_span: float = 240.0,
     ) -> None:
         self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         if obs not in ("kinematic", "ttc"):
@@ -152,6 +160,13 @@ class RampMergeEnv(ParallelEnv):
         )
         self._rng: np.random.Generator | None = None
         self.metrics = EpisodeMetrics()
+        self.sumo_output = Path(sumo_output).resolve() if sumo_output is not None else None
+        self.episode_index = -1
+        self.render_size = render_size
+        self.render_span = render_span
+        self._renderer = None
+        self._replaced: set[str] = set()
+        self._tracked: str | None = None
         self._closed = False
 
     # -- construction helpers --------------------------------------------------------
@@ -204,7 +219,8 @@ class RampMergeEnv(ParallelEnv):
             self._rng = np.random.default_rng(seed)
         rng = self._rng
         sc = self.scenario
-        self.sim.start(seed=int(rng.integers(0, 2**31 - 1)))
+        self.episode_index += 1
+        self.sim.start(seed=int(rng.integers(0, 2**31 - 1)), extra_args=self._output_args())
         origins = {
             "main": (sc.autonomous.main, sc.environmental.main),
             "ramp": (sc.autonomous.ramp, sc.environmental.ramp),
@@ -252,6 +268,11 @@ class RampMergeEnv(ParallelEnv):
                 self.sim.set_speed(vid, float(self._target_speeds[self._target[vid]]))
         self._t0 = self.sim.time
         self.agents = list(self.possible_agents)
+        self._replaced = set()
+        self._tracked = None
+        if self.sim.gui:
+            self.sim.gui_zoom(GUI_ZOOM)
+            self._follow_in_gui()
         self.metrics = EpisodeMetrics()
         self._read_state()
         obs = self._observe(self.agents)
@@ -289,6 +310,9 @@ class RampMergeEnv(ParallelEnv):
         proposed = {a: self._validate_action(a, actions.get(a, int(Action.IDLE))) for a in self.agents}
         executed = dict(proposed)
         records = self._safety_check(proposed, executed) if self.safety is not None else {}
+        if self.sim.gui:
+            self._show_interventions(set(records))
+        self._replaced = set(records)
         lane_changed = dict.fromkeys(self.agents, False)
         if self.av_driver == "policy":
             for a in self.agents:
@@ -346,6 +370,8 @@ class RampMergeEnv(ParallelEnv):
                 self.metrics.timeouts += 1
         obs = self._observe(self.agents)
         self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
+        if self.sim.gui:
+            self._follow_in_gui()
         if not self.agents:
             final = self.metrics.as_dict()
             for a in infos:
@@ -454,8 +480,9 @@ class RampMergeEnv(ParallelEnv):
         self._s, self._road_lane = self.frame.locate(self._lanes, self._pos)
         self._planned_lane: dict[str, int] = {}
         self._snapshot: TrafficSnapshot | None = None
-        if self.obs_type == "kinematic":
-            self._xy, heading = self.sim.read_xy(ids)
+        if self.obs_type == "kinematic" or self.render_mode == "rgb_array":
+            self._xy, self._heading = self.sim.read_xy(ids)
+            heading = self._heading
             self._vel = self._speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
 
     def _where(self, vid: str) -> dict[str, Any]:
@@ -518,9 +545,69 @@ class RampMergeEnv(ParallelEnv):
 
     # -- misc ------------------------------------------------------------------------
 
-    def render(self) -> None:
-        """With ``render_mode="human"`` sumo-gui shows the simulation; nothing to do here."""
-        return None
+    def render(self) -> np.ndarray | None:
+        """``"rgb_array"``: a top-down frame ``(H, W, 3)`` uint8 of the last decision, the view
+        following the AVs (AVs green, environmental blue, obstacles red, an AV whose action
+        the SCS replaced orange). ``"human"``: sumo-gui shows it live; returns None."""
+        if self.render_mode != "rgb_array":
+            return None
+        from ttc_sumo import render as rd
+
+        if self._renderer is None:
+            self._renderer = rd.TopDownRenderer(self.sim.net, *self.render_size)
+        ids = self._ids
+        avs = [self._index[a] for a in self.agents if a in self._index] or list(range(len(ids)))
+        center = float(np.mean(self._xy[avs, 0])) if len(ids) else self.frame.end_s / 2
+        self._renderer.follow(center, self.render_span, (-40.0, 8.0))
+        colors = np.empty((len(ids), 3), dtype=np.uint8)
+        length = np.empty(len(ids))
+        for i, vid in enumerate(ids):
+            spec = self._spec.get(vid) or self._spec_default(vid)
+            length[i] = spec[0]
+            colors[i] = (
+                rd.SCS_ORANGE if vid in self._replaced else rd.AV_GREEN if spec[4] else
+                rd.OBSTACLE_RED if spec[5] else rd.ENV_BLUE
+            )
+        return self._renderer.render(self._xy, self._heading, length, 1.8, colors)
+
+    def _output_args(self) -> list[str]:
+        if self.sumo_output is None:
+            return []
+        d = self.sumo_output / f"episode_{self.episode_index}"
+        d.mkdir(parents=True, exist_ok=True)
+        return [
+            "--tripinfo-output", str(d / "tripinfo.xml"),
+            "--fcd-output", str(d / "fcd.xml"),
+            "--device.ssm.probability", "1",
+            "--device.ssm.measures", "TTC DRAC PET",
+            "--device.ssm.thresholds", "10 3 2",
+            "--device.ssm.range", "100",
+            "--device.ssm.file", str(d / "ssm.xml"),
+        ]
+
+    def _show_interventions(self, replaced: set[str]) -> None:
+        from ttc_sumo.render import AV_GREEN, SCS_ORANGE
+
+        for vid in replaced | self._replaced:
+            if vid in self.agents and vid in self._index:  # not crashed or gone since
+                rgb = SCS_ORANGE if vid in replaced else AV_GREEN
+                self.sim.set_color(vid, (*(int(c) for c in rgb), 255))
+
+    def _follow_in_gui(self) -> None:
+        if self._tracked not in self.agents and self.agents:
+            self._tracked = self.agents[0]
+            self.sim.gui_track(self._tracked)
+
+    def vehicle_states(self) -> dict[str, list]:
+        """The vehicles as read at the last decision: ids, SUMO lanes, lane positions,
+        speeds and road-frame positions (for traces)."""
+        return {
+            "ids": list(self._ids),
+            "lane": list(self._lanes),
+            "pos": [round(float(x), 6) for x in self._pos],
+            "speed": [round(float(x), 6) for x in self._speed],
+            "s": [round(float(x), 6) for x in self._s],
+        }
 
     def close(self) -> None:
         """Stop SUMO and delete temporary files. Idempotent."""

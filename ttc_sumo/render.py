@@ -174,6 +174,17 @@ class TopDownRenderer:
         self._static = self._draw_static()
         self._static_array = np.asarray(self._static)
 
+    def follow(self, center_x: float, span: float, y_range: tuple[float, float], snap: float = 40.0) -> None:
+        """Show ``span`` metres around ``center_x`` (snapped to ``snap`` m so that the road is
+        redrawn only when the camera moves on; drawn roads are cached per position)."""
+        cx = round(center_x / snap) * snap
+        key = (cx, span, y_range)
+        cache = self.__dict__.setdefault("_follow_cache", {})
+        if key not in cache:
+            self.set_view((cx - span / 2, y_range[0], cx + span / 2, y_range[1]))
+            cache[key] = (self.scale, self.view, self._static, self._static_array)
+        self.scale, self.view, self._static, self._static_array = cache[key]
+
     def world_to_pixel(self, xy: np.ndarray) -> np.ndarray:
         """Metres ``(..., 2)`` to pixel coordinates ``(..., 2)`` as (column, row), floats.
 

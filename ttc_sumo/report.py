@@ -200,7 +200,9 @@ def _ssm_files(run_dir: Path) -> list[Path]:
     main = run_dir / SSM_FILE
     if main.is_file():
         return [main]
-    found = sorted(run_dir.glob("ssm*.xml"))  # per-vehicle files when no global ssm file was set
+    # one run of several episodes (ttc-sumo --sumo-output DIR): DIR/episode_*/ssm.xml
+    found = sorted(run_dir.glob(f"episode_*/{SSM_FILE}"))
+    found = found or sorted(run_dir.glob("ssm*.xml"))  # per-vehicle files when no global ssm file was set
     if not found:
         raise FileNotFoundError(f"{run_dir}: no {SSM_FILE} (nor ssm*.xml)")
     return found
@@ -260,11 +262,11 @@ def build_report(
 
     data: dict[str, dict[str, Any]] = {}
     for label, run_dir in runs.items():
-        records = [r for f in _ssm_files(run_dir) for r in read_ssm(f)]
-        if dedupe:
-            records = unique_conflicts(records)
-        trip_path = run_dir / TRIPINFO_FILE if run_dir.is_dir() else run_dir.parent / TRIPINFO_FILE
-        trips = read_tripinfo(trip_path) if trip_path.is_file() else None
+        # per file: vehicle ids repeat across the episodes of one run
+        records = [r for f in _ssm_files(run_dir) for r in (unique_conflicts(read_ssm(f)) if dedupe else read_ssm(f))]
+        trip_paths = [f.parent / TRIPINFO_FILE for f in _ssm_files(run_dir)]
+        trip_paths = [p for p in dict.fromkeys(trip_paths) if p.is_file()]
+        trips = [t for p in trip_paths for t in read_tripinfo(p)] if trip_paths else None
         ttc = np.array([r["min_ttc"] for r in records], dtype=float)
         drac = np.array([r["max_drac"] for r in records], dtype=float)
         pet = np.array([r["pet"] for r in records], dtype=float)

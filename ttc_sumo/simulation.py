@@ -70,6 +70,7 @@ class SumoSimulation:
         self.step_length = float(step_length)
         self.gui = gui
         self.gui_delay = gui_delay
+        self.gui_window = (1280, 480)
         self.extra_args = list(extra_args)
         self._running = False
         self._checked = False
@@ -103,10 +104,12 @@ class SumoSimulation:
             args += ["--route-files", ",".join(str(p) for p in self.route_files)]
         if self.gui if gui is None else gui:
             args += ["--start", "true", "--quit-on-end", "true", "--delay", repr(self.gui_delay)]
+            args += ["--window-size", f"{self.gui_window[0]},{self.gui_window[1]}", "--window-pos", "0,0"]
         return args + self.extra_args
 
-    def start(self, seed: int) -> None:
-        """Start SUMO (or reload it, which is much cheaper) with ``seed``."""
+    def start(self, seed: int, extra_args: Sequence[str] = ()) -> None:
+        """Start SUMO (or reload it, which is much cheaper) with ``seed`` and, for this run
+        only, ``extra_args`` (e.g. per-episode output files)."""
         global _owner
         if _owner is not None and _owner is not self:
             raise SimulationError(
@@ -117,7 +120,7 @@ class SumoSimulation:
         for path in [self.net, *self.route_files]:
             if not path.exists():
                 raise SimulationError(f"SUMO input file not found: {path}")
-        args = self._args(seed)
+        args = self._args(seed) + list(extra_args)
         if not self._checked:
             self._preflight(self._args(seed, gui=False))
         try:
@@ -160,6 +163,11 @@ class SumoSimulation:
         global _owner
         if self._running:
             try:
+                if self.gui:
+                    # sumo-gui closes only once its simulation has ended: with a static
+                    # obstacle it never would, so empty the network first.
+                    for vid in libsumo.vehicle.getIDList():
+                        self.remove(vid)
                 libsumo.close()
             finally:
                 self._running = False

@@ -1,0 +1,105 @@
+"""Watch one episode: sumo-gui (or rgb_array frames), PNG/GIF recording, trace replay."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from agents.evaluate import run_episode
+from agents.reference import Policy
+from ttc_sumo.env import RampMergeEnv
+from ttc_sumo.scenario import Scenario
+from ttc_sumo.trace import Trace, compare_decision
+
+log = logging.getLogger(__name__)
+GUI_SHOT = (-1, -1)  # screenshot size: the view's own (see SumoSimulation.gui_window)
+
+
+class TraceMismatch(RuntimeError):
+    """A replayed episode differs from its recording."""
+
+
+@dataclass
+class ReplayResult:
+    metrics: dict[str, float]
+    decisions: int = 0
+    frames: list[Path] = field(default_factory=list)
+    gif: Path | None = None
+
+
+def replay_episode(
+    scenario: Scenario | str | Path,
+    policy: Policy,
+    seed: int,
+    *,
+    obs: str = "kinematic",
+    scs: bool = False,
+    ttc_threshold: float = 3.0,
+    gui: bool = False,
+    record: str | Path | None = None,
+    save_trace: str | Path | None = None,
+    sumo_output: str | Path | None = None,
+    expected: Trace | None = None,
+    gui_delay: float = 50.0,
+) -> ReplayResult:
+    """Run one episode; ``record`` saves a PNG per decision (sumo-gui screenshots with
+    ``gui``, rendered frames without) and ``replay.gif``; ``expected`` checks each decision
+    against a recorded trace and raises :class:`TraceMismatch` at the first difference."""
+    env = RampMergeEnv(
+        scenario,
+        obs=obs,
+        av_driver=policy.av_driver,
+        gui=gui,
+        scs=scs,
+        ttc_threshold=ttc_threshold,
+        render_mode=None if gui or record is None else "rgb_array",
+        sumo_output=sumo_output,
+    )
+    env.sim.gui_delay = gui_delay
+    out = Path(record) if record is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    result = ReplayResult(metrics={})
+
+    def on_decision(env: RampMergeEnv, before: dict, actions: dict, rewards: dict, infos: dict) -> None:
+        k = result.decisions
+        result.decisions += 1
+        if expected is not None:
+            if k >= len(expected.decisions):
+                raise TraceMismatch(f"the episode goes on past the recorded {len(expected.decisions)} decisions")
+            diff = compare_decision(expected.decisions[k], before, infos, rewards)
+            if diff is not None:
+                raise TraceMismatch(diff)
+        if out is not None:
+            path = out / f"frame_{k:04d}.png"
+            if gui:
+                env.sim.gui_screenshot(path, *GUI_SHOT)  # written after the next simulation step
+            else:
+                from PIL import Image
+
+                Image.fromarray(env.render()).save(path)
+            result.frames.append(path)
+
+    try:
+        result.metrics = run_episode(env, policy, seed, trace=save_trace, on_decision=on_decision)
+        if gui and out is not None and env.sim.running:
+            env.sim.step()  # flush the last screenshot
+    finally:
+        env.close()
+    if expected is not None and result.decisions != len(expected.decisions):
+        raise TraceMismatch(f"replay ended after {result.decisions} of {len(expected.decisions)} recorded decisions")
+    if out is not None:
+        result.gif = _gif([p for p in result.frames if p.exists()], out / "replay.gif")
+    return result
+
+
+def _gif(frames: list[Path], path: Path, ms_per_frame: int = 200) -> Path | None:
+    """An animated GIF of the frames (Pillow)."""
+    if not frames:
+        return None
+    from PIL import Image
+
+    images = [Image.open(p).convert("P", palette=Image.Palette.ADAPTIVE) for p in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=ms_per_frame, loop=0)
+    return path

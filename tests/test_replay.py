@@ -1,0 +1,153 @@
+"""What people see: rgb_array frames, sumo-gui screenshots (Xvfb), traces, the ssm report."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.reference import RandomPolicy
+from agents.replay import TraceMismatch, replay_episode
+from ttc_sumo.cli import main
+from ttc_sumo.render import AV_GREEN
+from ttc_sumo.trace import read_trace
+
+pytestmark = pytest.mark.sumo
+
+
+def test_rgb_array_frames_have_the_right_shape_and_move(make_env):
+    env = make_env("simple", render_mode="rgb_array", render_size=(640, 200))
+    env.reset(seed=4)
+    frames = []
+    for _ in range(4):
+        env.step({a: 1 for a in env.agents})
+        frames.append(env.render())
+    assert all(f.shape == (200, 640, 3) and f.dtype == np.uint8 for f in frames)
+    assert any(not np.array_equal(a, b) for a, b in zip(frames, frames[1:], strict=False))
+    green = np.all(frames[0] == np.array(AV_GREEN, dtype=np.uint8), axis=-1)
+    assert green.sum() > 20  # AVs are drawn
+
+
+def test_trace_round_trip_is_exact_and_a_changed_trace_is_caught(tmp_path):
+    trace_path = tmp_path / "ep.jsonl"
+    first = replay_episode("simple", RandomPolicy(), seed=12, obs="ttc", scs=True, save_trace=trace_path)
+    trace = read_trace(trace_path)
+    assert trace.header["seed"] == 12 and trace.header["env"]["scs"] is True
+    assert len(trace.decisions) == first.decisions and trace.episode == first.metrics
+    from ttc_sumo.scenario import Scenario
+    from ttc_sumo.trace import TracePolicy
+
+    again = replay_episode(
+        Scenario.model_validate(trace.header["scenario"]), TracePolicy(trace), 12, obs="ttc", scs=True, expected=trace
+    )
+    assert again.metrics == first.metrics and again.decisions == first.decisions
+    trace.decisions[3]["vehicles"]["speed"][0] += 0.5
+    with pytest.raises(TraceMismatch, match="decision 3: vehicle speed"):
+        replay_episode(
+            Scenario.model_validate(trace.header["scenario"]),
+            TracePolicy(trace),
+            12,
+            obs="ttc",
+            scs=True,
+            expected=trace,
+        )
+    # the CLI reports the exact reproduction
+    assert main(["replay", "--trace", str(trace_path)]) == 0
+
+
+def test_report_builds_from_real_ssm_output(tmp_path, capsys):
+    out = tmp_path / "sumo_out" / "random"
+    assert (
+        main(
+            [
+                "run",
+                "--scenario",
+                "simple",
+                "--policy",
+                "random",
+                "--episodes",
+                "2",
+                "--seed",
+                "5",
+                "--sumo-output",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    for k in (0, 1):
+        for name in ("ssm.xml", "tripinfo.xml", "fcd.xml"):
+            assert (out / f"episode_{k}" / name).stat().st_size > 0
+    from ttc_sumo.report import read_ssm
+
+    conflicts = [c for k in (0, 1) for c in read_ssm(out / f"episode_{k}" / "ssm.xml")]
+    assert conflicts and any(np.isfinite(c["min_ttc"]) for c in conflicts)
+    capsys.readouterr()
+    assert main(["report", str(out), "--out", str(tmp_path / "report")]) == 0
+    written = [Path(p) for p in capsys.readouterr().out.split()]
+    assert any(p.suffix == ".png" for p in written) and all(p.stat().st_size > 0 for p in written)
+
+
+def _xvfb():
+    binary = shutil.which("Xvfb")
+    if binary is None:
+        if os.environ.get("TTC_SUMO_REQUIRE_GUI"):
+            pytest.fail("Xvfb is required (TTC_SUMO_REQUIRE_GUI is set) but not installed")
+        pytest.skip("Xvfb not installed (apt-get install -y xvfb)")
+    return binary
+
+
+@pytest.mark.gui
+@pytest.mark.slow
+def test_gui_replay_writes_screenshots_showing_the_road(tmp_path):
+    xvfb = _xvfb()
+    display = f":{90 + os.getpid() % 9}"
+    server = subprocess.Popen(
+        [xvfb, display, "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        time.sleep(1.0)
+        rec = tmp_path / "rec"
+        cmd = [
+            sys.executable,
+            "-m",
+            "ttc_sumo.cli",
+            "replay",
+            "--scenario",
+            "simple",
+            "--policy",
+            "random",
+            "--scs",
+            "--seed",
+            "3",
+            "--gui",
+            "--delay",
+            "0",
+            "--record",
+            str(rec),
+        ]
+        proc = subprocess.run(cmd, env={**os.environ, "DISPLAY": display}, capture_output=True, text=True, timeout=240)
+        assert proc.returncode == 0, proc.stderr
+        frames = sorted(rec.glob("frame_*.png"))
+        assert len(frames) > 5 and (rec / "replay.gif").stat().st_size > 0
+        from PIL import Image
+
+        img = np.asarray(Image.open(frames[3]).convert("RGB"))
+        assert img.shape[0] >= 200 and img.shape[1] >= 1000  # the 1280x480 window minus its toolbars
+        dark = np.all(img < 40, axis=-1).mean()  # sumo-gui draws asphalt black on white
+        light = np.all(img > 215, axis=-1).mean()
+        assert dark > 0.05 and light > 0.3, (dark, light)
+        blue = (img[..., 2] > 150) & (img[..., 0] < 100)
+        green = (img[..., 1] > 150) & (img[..., 0] < 100) & (img[..., 2] < 100)
+        assert blue.sum() + green.sum() > 30  # vehicles in the paper's colours
+    finally:
+        server.terminate()
+        server.wait()
