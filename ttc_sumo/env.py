@@ -463,7 +463,13 @@ class RampMergeEnv(ParallelEnv):
                 outcome[vid] = "arrived"
                 self.sim.set_sumo_driven(vid)
             elif (
-                info.edge == "accel" and info.index == 0 and self._pos[present[vid]] >= info.length - BARRIER_TOLERANCE
+                # A policy AV cannot stop (its lowest target speed is > 0) and SUMO halts it
+                # at the lane end with an emergency stop: it hit the barrier. A SUMO-driven
+                # AV (safety on) brakes in time and waits there for a gap: no crash.
+                self.av_driver == "policy"
+                and info.edge == "accel"
+                and info.index == 0
+                and self._pos[present[vid]] >= info.length - BARRIER_TOLERANCE
             ):
                 outcome[vid] = "crashed"
                 self.metrics.barrier += 1
