@@ -15,9 +15,9 @@ from ttc_sumo.cli import main
 pytestmark = pytest.mark.sumo
 
 
-@pytest.mark.parametrize("obs", ["kinematic"])
-def test_parallel_api(make_env, obs):
-    env = make_env("simple", obs=obs)
+@pytest.mark.parametrize(("obs", "scs"), [("kinematic", False), ("ttc", True)])
+def test_parallel_api(make_env, obs, scs):
+    env = make_env("simple", obs=obs, scs=scs)
     parallel_api_test(env, num_cycles=200)
 
 

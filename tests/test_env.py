@@ -184,3 +184,28 @@ def test_reward_terms_add_up_and_lane_change_is_penalised(make_env):
         assert r == pytest.approx(sum(infos[a]["reward_terms"].values()))
     changed = [a for a in infos if infos[a]["reward_terms"]["lane_change"] < 0]
     assert changed, "some AV on a right lane must have changed left"
+
+
+def test_idm_background_traffic_is_selectable(make_env):
+    sc = tiny_scenario_dict(environmental={"main": 3, "ramp": 0, "model": "idm"})
+    env = make_env(sc)
+    routes = (env._tmp / "traffic.rou.xml").read_text()
+    assert 'carFollowModel="IDM"' in routes and 'laneChangeModel="LC2013"' in routes
+    _, metrics, _ = run(env, _exit_taker)
+    assert metrics["steps"] > 0
+
+
+def test_scs_records_replacements_in_infos_and_metrics(make_env):
+    env = make_env("hard", obs="ttc", scs=True)
+    rng = np.random.default_rng(0)
+    env.reset(seed=1)
+    seen = 0
+    while env.agents:
+        _, _, _, _, infos = env.step({a: int(rng.integers(5)) for a in env.agents})
+        for info in infos.values():
+            rec = info["scs"]
+            if rec is not None:
+                seen += 1
+                assert rec["chosen"] == info["executed_action"] != rec["proposed"] == info["proposed_action"]
+                assert rec["ttc_after"] >= rec["ttc_before"]
+    assert seen > 0 and next(iter(infos.values()))["episode"]["interventions"] == seen
