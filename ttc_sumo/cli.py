@@ -106,14 +106,13 @@ def _policy_obs(policy_spec: str) -> str | None:
     return None
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    obs = args.obs or _policy_obs(args.policy) or "kinematic"
+def _evaluate_args(args: argparse.Namespace, scenario: str, policy: str, obs: str, scs: bool, threshold: float) -> None:
     evaluate_and_report(
-        args.scenario,
-        args.policy,
+        scenario,
+        policy,
         obs,
-        args.scs,
-        args.ttc_threshold,
+        scs,
+        threshold,
         args.episodes,
         args.seed,
         args.gui,
@@ -121,6 +120,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         args.save_trace,
         args.sumo_output,
     )
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    obs = args.obs or _policy_obs(args.policy) or "kinematic"
+    _evaluate_args(args, args.scenario, args.policy, obs, args.scs, args.ttc_threshold)
     return 0
 
 
@@ -133,19 +137,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     obs = args.obs or cfg.get("obs", "ttc")
     scs = cfg.get("scs", False) if args.scs is None else args.scs
     threshold = args.ttc_threshold if args.ttc_threshold is not None else cfg.get("ttc_threshold", 3.0)
-    evaluate_and_report(
-        scenario,
-        f"ppo:{model}",
-        obs,
-        scs,
-        threshold,
-        args.episodes,
-        args.seed,
-        args.gui,
-        args.json,
-        args.save_trace,
-        args.sumo_output,
-    )
+    _evaluate_args(args, scenario, f"ppo:{model}", obs, scs, threshold)
     return 0
 
 
