@@ -41,7 +41,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ttc_sumo.snapshot import Road, TrafficSnapshot
-from ttc_sumo.ttc_observation import candidate_ttc
+from ttc_sumo.ttc import plans_ttc_kernel, safety_check_kernel
 
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = 0, 1, 2, 3, 4
 N_ACTIONS = 5
@@ -49,6 +49,8 @@ ACTION_NAMES = ("LANE_LEFT", "IDLE", "LANE_RIGHT", "FASTER", "SLOWER")
 #: Speed change (m/s) of the accelerating / decelerating circumstances of non-planned vehicles.
 CIRCUMSTANCE_DV = 5.0
 _TIE_RTOL = 1e-9
+#: Road-frame lane offsets of LANE_LEFT / LANE_RIGHT.
+_SIDE_OFFSETS = np.array([[1, -1]])
 
 
 @dataclass(frozen=True)
@@ -140,9 +142,23 @@ def _plans_ttc(snap, road, egos: list[int], cands: list[list[Plan]], world, hori
     vt_c = np.array([[p.target_speed for p in row] for row in cands], dtype=float)
     ok = np.array([[p.lane_ok for p in row] for row in cands], dtype=bool)
     lane, pv, pa, pvt = world
-    egos_a = np.asarray(egos, dtype=np.int64)
-    ttc = candidate_ttc(snap, road, egos_a, lane_c, v_c, a_c, vt_c, lane, pv, pa, pvt, horizon)
-    return np.where(ok, ttc, 0.0)
+    # Compiled equivalent of ttc_observation.candidate_ttc followed by np.where(ok, ttc, 0).
+    return plans_ttc_kernel(
+        np.ascontiguousarray(snap.s, dtype=float),
+        np.ascontiguousarray(snap.length, dtype=float),
+        np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
+        np.ascontiguousarray(egos, dtype=np.int64),
+        lane_c,
+        v_c,
+        a_c,
+        vt_c,
+        ok,
+        np.ascontiguousarray(lane, dtype=np.int64),
+        np.ascontiguousarray(pv, dtype=float),
+        np.ascontiguousarray(pa, dtype=float),
+        np.ascontiguousarray(pvt, dtype=float),
+        float(horizon),
+    )
 
 
 def action_ttc(
@@ -260,40 +276,64 @@ class SafetyCheck:
         return int(np.flatnonzero(tie)[0])
 
     def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SCSResult:
-        """Run Algorithms 1-2 on ``proposed`` (AV snapshot index -> action)."""
+        """Run Algorithms 1-2 on ``proposed`` (AV snapshot index -> action).
+
+        The whole algorithm runs in one compiled call (:func:`ttc_sumo.ttc.safety_check_kernel`):
+        the five plans of every AV are built once, lane existence is looked up once for all
+        AVs, and only the pairs that matter are evaluated (vehicles in the plan's lane; one
+        evaluation instead of three for vehicles whose circumstances coincide, e.g. planned
+        AVs; the proposed action's TTC is reused while nothing has been re-broadcast). The
+        result is the one of the step-by-step description in the module docstring.
+        """
         prop = {int(i): int(a) for i, a in proposed.items()}
         if not prop:
             return SCSResult(executed={})
+        for a in prop.values():
+            if not 0 <= a < N_ACTIONS:
+                raise ValueError(f"unknown action {a}")
         avs = sorted(prop)
-        plans = {i: plan_for_action(snap, road, i, prop[i]) for i in avs}
-        world = _world(snap, plans)
-        ttc0 = _plans_ttc(snap, road, avs, [[plans[i]] for i in avs], world, self.horizon)[:, 0]
-        initial = {i: float(t) for i, t in zip(avs, ttc0, strict=True)}
-        order = tuple(sorted(avs, key=lambda i: (initial[i], i)))
-
+        n = len(snap)
+        if avs[0] < -n or avs[-1] >= n:
+            raise IndexError(f"AV index out of range for a snapshot of {n} vehicles")
+        pos = np.array([i + n if i < 0 else i for i in avs] if avs[0] < 0 else avs, dtype=np.int64)
+        lane = np.ascontiguousarray(snap.lane, dtype=np.int64)
+        s = np.ascontiguousarray(snap.s, dtype=float)
+        # Whether lane + 1 / lane - 1 exists at each AV's s: one lookup for all AVs.
+        exists = road.lane_exists(lane[pos][:, None] + _SIDE_OFFSETS, s[pos][:, None])
+        initial_a, order_a, executed_a, n_rec, rec_k, rec_chosen, rec_before, rec_after, final_a = safety_check_kernel(
+            s,
+            np.ascontiguousarray(snap.length, dtype=float),
+            lane,
+            np.ascontiguousarray(snap.speed, dtype=float),
+            np.ascontiguousarray(snap.accel, dtype=float),
+            np.ascontiguousarray(snap.decel, dtype=float),
+            np.ascontiguousarray(snap.max_speed, dtype=float),
+            np.ascontiguousarray(snap.is_static, dtype=bool),
+            np.ascontiguousarray(snap.target_index, dtype=np.int64),
+            np.ascontiguousarray(road.target_speeds, dtype=float),
+            np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
+            pos,
+            np.array([prop[i] for i in avs], dtype=np.int64),
+            np.ascontiguousarray(exists[:, 0], dtype=bool),
+            np.ascontiguousarray(exists[:, 1], dtype=bool),
+            self.threshold,
+            self.horizon,
+            CIRCUMSTANCE_DV,
+            _TIE_RTOL,
+        )
+        initial = dict(zip(avs, initial_a.tolist(), strict=True))
+        order = tuple(avs[k] for k in order_a.tolist())
         executed = dict(prop)
         records: list[Replacement] = []
-        for i in order:
-            if not records and initial[i] >= self.threshold:
-                # Nothing was re-broadcast yet, so the TTC is still the initial one; the
-                # order is ascending, hence no later AV is below the threshold either.
-                break
-            cands = [plan_for_action(snap, road, i, a) for a in range(N_ACTIONS)]
-            # One vectorised call gives the current TTC (proposed action) and all others.
-            ttcs = _plans_ttc(snap, road, [i], [cands], world, self.horizon)[0]
-            before = float(ttcs[prop[i]])
-            if before >= self.threshold:
-                continue
-            chosen = self._choose(ttcs, prop[i])
-            if chosen != prop[i]:
-                executed[i] = chosen
-                plans[i] = cands[chosen]
-                _set_plan(*world, i, cands[chosen])
-                records.append(Replacement(i, prop[i], chosen, before, float(ttcs[chosen])))
-
-        if records:
-            final = _plans_ttc(snap, road, avs, [[plans[i]] for i in avs], world, self.horizon)[:, 0]
-            ttc = {i: float(t) for i, t in zip(avs, final, strict=True)}
-        else:
-            ttc = dict(initial)
+        for k, chosen, before, after in zip(
+            rec_k[:n_rec].tolist(),
+            rec_chosen[:n_rec].tolist(),
+            rec_before[:n_rec].tolist(),
+            rec_after[:n_rec].tolist(),
+            strict=True,
+        ):
+            i = avs[k]
+            executed[i] = chosen
+            records.append(Replacement(i, prop[i], chosen, before, after))
+        ttc = dict(zip(avs, final_a.tolist(), strict=True)) if records else dict(initial)
         return SCSResult(executed=executed, replacements=records, ttc=ttc, initial_ttc=initial, order=order)

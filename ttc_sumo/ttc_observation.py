@@ -41,7 +41,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ttc_sumo.snapshot import Road, TrafficSnapshot
-from ttc_sumo.ttc import pair_ttc
+from ttc_sumo.ttc import observation_kernel, observation_ttc_kernel, pair_ttc
 
 DEFAULT_HORIZON = 10.0
 DEFAULT_BIN_WIDTH = 1.0
@@ -184,25 +184,45 @@ def _observation_profiles(snap: TrafficSnapshot, road: Road, idx: np.ndarray):
     return circ_v, circ_a, circ_vt
 
 
+def _kernel_args(snap: TrafficSnapshot, road: Road, idx: np.ndarray) -> tuple:
+    """Arguments of the observation kernels: snapshot columns, road, egos, lane existence.
+
+    Lane existence of the three relative lanes is looked up in one :meth:`Road.lane_exists`
+    call for all egos (the kernel ignores the current-lane column: it always exists).
+    """
+    lane = np.ascontiguousarray(snap.lane, dtype=np.int64)
+    s = np.ascontiguousarray(snap.s, dtype=float)
+    exists = road.lane_exists(lane[idx][:, None] + LANE_OFFSETS[None, :], s[idx][:, None])
+    return (
+        s,
+        np.ascontiguousarray(snap.length, dtype=float),
+        lane,
+        np.ascontiguousarray(snap.speed, dtype=float),
+        np.ascontiguousarray(snap.accel, dtype=float),
+        np.ascontiguousarray(snap.decel, dtype=float),
+        np.ascontiguousarray(snap.max_speed, dtype=float),
+        np.ascontiguousarray(snap.is_static, dtype=bool),
+        np.ascontiguousarray(snap.target_index, dtype=np.int64),
+        np.ascontiguousarray(road.target_speeds, dtype=float),
+        np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
+        idx,
+        np.ascontiguousarray(exists, dtype=bool),
+    )
+
+
 def ttc_values_many(
     snap: TrafficSnapshot, road: Road, av_indices: Sequence[int] | np.ndarray, horizon: float = 10.0
 ) -> np.ndarray:
-    """Raw TTCs ``(k, 3, 3)`` in seconds (``inf`` = none within horizon) for many AVs."""
-    idx = np.asarray(av_indices, dtype=np.int64).reshape(-1)
+    """Raw TTCs ``(k, 3, 3)`` in seconds (``inf`` = none within horizon) for many AVs.
+
+    Runs on a compiled kernel (:func:`ttc_sumo.ttc.observation_ttc_kernel`) that gives
+    bit-for-bit the result of the vectorised numpy formulation (:func:`pairwise_ttc` of
+    the AVs' circumstance profiles against every vehicle, masked by lane).
+    """
+    idx = np.ascontiguousarray(av_indices, dtype=np.int64).reshape(-1)
     if idx.size == 0:
         return np.zeros((0, 3, 3))
-    circ_v, circ_a, circ_vt = _observation_profiles(snap, road, idx)
-    v_oth = np.where(snap.is_static, 0.0, snap.speed).astype(float)[None, :]
-    ttc, relevant = pairwise_ttc(
-        snap, road, idx, circ_v, circ_a, circ_vt, v_oth, np.zeros_like(v_oth), v_oth, horizon
-    )  # (K, 3 circumstances, N)
-    lanes = snap.lane[idx][:, None] + LANE_OFFSETS[None, :]  # (K, 3 relative lanes)
-    lane_all = with_barrier_lanes(road, snap.lane)
-    valid = relevant[:, None, :] & (lane_all[None, None, :] == lanes[:, :, None])  # (K, 3, N)
-    ttc = np.where(valid[:, None], ttc[:, :, None], np.inf).min(axis=-1, initial=np.inf)
-    exists = road.lane_exists(lanes, snap.s[idx][:, None])
-    exists[:, CURRENT] = True
-    return np.where(exists[:, None, :], ttc, 0.0)
+    return observation_ttc_kernel(*_kernel_args(snap, road, idx), float(horizon))
 
 
 def ttc_values(
@@ -224,7 +244,12 @@ def ttc_observations(
     bin_width: float = 1.0,
 ) -> np.ndarray:
     """One-hot TTC observations ``(k, 3, 3, n_bins)`` float32 for many AVs at once."""
-    return encode_ttc(ttc_values_many(snap, road, av_indices, horizon), horizon, bin_width)
+    nb = n_bins(horizon, bin_width)
+    idx = np.ascontiguousarray(av_indices, dtype=np.int64).reshape(-1)
+    if idx.size == 0 or not (bin_width > 0 and horizon / bin_width < 1e15):
+        return encode_ttc(ttc_values_many(snap, road, idx, horizon), horizon, bin_width)
+    # Values and one-hot encoding (as encode_ttc) in one compiled call.
+    return observation_kernel(*_kernel_args(snap, road, idx), float(horizon), float(bin_width), nb)
 
 
 def ttc_grid(
