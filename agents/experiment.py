@@ -122,7 +122,7 @@ def threshold_specs(
     task: str = "hard",
     seeds: int = 1,
     timesteps: int | None = None,
-    eval_episodes: int = 50,
+    final_eval_episodes: int = 50,
     **overrides,
 ) -> list[RunSpec]:
     specs = []
@@ -143,7 +143,7 @@ def threshold_specs(
                     f"thresholds/{task}/t{t:g}/seed_{seed}",
                     cfg,
                     root / "thresholds" / task / f"t{t:g}" / f"seed_{seed}",
-                    eval_episodes,
+                    final_eval_episodes,
                 )
             )
     return specs

@@ -184,7 +184,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             task=args.task or "hard",
             seeds=args.seeds,
             timesteps=args.timesteps,
-            eval_episodes=args.eval_episodes_final,
+            final_eval_episodes=args.eval_episodes_final,
             **overrides,
         )
     for k, v in out.items():

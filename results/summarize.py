@@ -1,0 +1,66 @@
+"""Markdown tables of the committed experiment results beside the paper's numbers.
+
+    python results/summarize.py > results/summary.md
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+here = Path(__file__).parent
+PAPER = {  # Fig. 3/4 converged values: (arrivals, collisions, velocity)
+    "simple": {"kinematic": (2.31, 1.22, 23.9), "ttc": (2.33, 1.41, 28.1), "ttc_scs": (3.1, 0.47, 27.8)},
+    "hard": {"kinematic": (2.5, 3.0, 23.7), "ttc": (4.8, 3.0, 23.0), "ttc_scs": (6.3, 1.4, 27.1)},
+}
+LABEL = {"kinematic": "PPO, kinematic", "ttc": "PPO, TTC", "ttc_scs": "PPO, TTC + SCS"}
+AVS = {"simple": 4, "hard": 8}
+
+
+def _rows(path: Path) -> list[dict]:
+    return list(csv.DictReader(path.open())) if path.exists() else []
+
+
+def ablation(task: str) -> None:
+    rows = {r["group"]: r for r in _rows(here / f"ablation_{task}_final.csv")}
+    if not rows:
+        print(f"_{task}: no results yet_\n")
+        return
+    print(f"**{task}** ({AVS[task]} AVs; ours: final greedy evaluation, 20 episodes per seed, mean ± std over seeds)\n")
+    print("| method | seeds | arrivals (paper) | collisions (paper) | missed | velocity m/s (paper) | interventions |")
+    print("|---|---|---|---|---|---|---|")
+    for m in ("kinematic", "ttc", "ttc_scs"):
+        if m not in rows:
+            continue
+        r = rows[m]
+        pa, pc, pv = PAPER[task][m]
+        f = lambda k: f"{float(r[k]):.2f} ± {float(r[k + '_std']):.2f}"  # noqa: E731
+        print(f"| {LABEL[m]} | {r['seeds']} | {f('arrivals')} ({pa}) | {f('collisions')} ({pc}) | {f('missed')} "
+              f"| {float(r['mean_speed']):.1f} ± {float(r['mean_speed_std']):.1f} ({pv}) | {f('interventions')} |")
+    sumo = here / "scs" / f"{task}_sumo-no-scs.json"
+    if sumo.exists():
+        m = json.loads(sumo.read_text())["mean"]
+        print(f"| `sumo` rule-based (reference, 50 episodes) | – | {m['arrivals']:.2f} | {m['collisions']:.2f} "
+              f"| {m['missed']:.2f} | {m['mean_speed']:.1f} | – |")
+    print()
+
+
+def thresholds() -> None:
+    rows = _rows(here / "thresholds_final.csv")
+    if not rows:
+        print("_thresholds: no results yet_\n")
+        return
+    print("**SCS threshold sweep** (hard, TTC + SCS trained with each threshold; 50 evaluation episodes each)\n")
+    print("| threshold | runs | arrivals | collisions | missed | velocity m/s | interventions |")
+    print("|---|---|---|---|---|---|---|")
+    for r in sorted(rows, key=lambda r: float(r["group"][1:])):
+        print(f"| {r['group'][1:]} s | {r['seeds']} | {float(r['arrivals']):.2f} | {float(r['collisions']):.2f} "
+              f"| {float(r['missed']):.2f} | {float(r['mean_speed']):.1f} | {float(r['interventions']):.1f} |")
+    print()
+
+
+if __name__ == "__main__":
+    ablation("simple")
+    ablation("hard")
+    thresholds()
