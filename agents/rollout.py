@@ -56,26 +56,35 @@ def write_segments(buffer: RolloutBuffer, segments: list[Segment], gamma: float)
     """
     if buffer.n_envs != 1:
         raise ValueError("write_segments needs a rollout buffer with n_envs == 1")
-    capacity = buffer.buffer_size
-    written = 0
+    capacity = buffer.buffer_size - buffer.pos
+    steps: list[Transition] = []
+    rewards: list[float] = []
+    starts: list[float] = []
     for seg in segments:
-        if written >= capacity or not seg.steps:
+        room = capacity - len(steps)
+        if room <= 0:
+            break
+        if not seg.steps:
             continue
-        room = capacity - written
-        steps = seg.steps[:room]
+        part = seg.steps[:room]
         boot = gamma * seg.steps[room].value if len(seg.steps) > room else 0.0
-        for k, t in enumerate(steps):
-            reward = t.reward + (boot if k == len(steps) - 1 else 0.0)
-            buffer.add(
-                t.obs[None],
-                np.array([[t.action]]),
-                np.array([reward], dtype=np.float32),
-                np.array([k == 0], dtype=np.float32),
-                th.tensor([t.value], dtype=th.float32),
-                th.tensor([t.log_prob], dtype=th.float32),
-            )
-        written += len(steps)
-    return written
+        steps += part
+        rewards += [t.reward for t in part]
+        rewards[-1] += boot
+        starts += [1.0] + [0.0] * (len(part) - 1)
+    n = len(steps)
+    if n:
+        # one vectorised write instead of n RolloutBuffer.add calls
+        lo, hi = buffer.pos, buffer.pos + n
+        buffer.observations[lo:hi, 0] = np.stack([t.obs for t in steps]).reshape((n, *buffer.obs_shape))
+        buffer.actions[lo:hi, 0] = np.array([t.action for t in steps]).reshape(n, -1)
+        buffer.rewards[lo:hi, 0] = rewards
+        buffer.episode_starts[lo:hi, 0] = starts
+        buffer.values[lo:hi, 0] = [t.value for t in steps]
+        buffer.log_probs[lo:hi, 0] = [t.log_prob for t in steps]
+        buffer.pos = hi
+        buffer.full = hi == buffer.buffer_size
+    return n
 
 
 class SharedPolicyCollector:

@@ -3,12 +3,13 @@
     python benchmarks/bench_ppo.py --scenario simple --updates 3
 
 In one process, with Table 1's hyper-parameters (7680 transitions per update, batch 64,
-10 epochs, [256, 256] actor and critic):
+10 epochs, [256, 256] actor and critic), after one warm-up update each (process start,
+imports, numba compilation and worker spawning are not timed):
 
 (a) bound: SB3's PPO on a synthetic env with the same spaces and trivial dynamics
     (32 copies in a DummyVecEnv), i.e. the learner's own cost;
 (b) ours: SharedPPO collecting real AV transitions from the SUMO env, in-process
-    (``--workers 0``) and from worker processes (``--workers 2``).
+    (``workers=0``) and from two worker processes (``workers=2``).
 Prints timesteps/s and the ratio b/a (target >= 0.6).
 """
 
@@ -18,15 +19,28 @@ import argparse
 import time
 
 import torch as th
+from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from agents.ppo import SpacesOnlyEnv
-from agents.train import TrainConfig, train
+from agents.ppo import SpacesOnlyEnv, build_model
+from agents.rollout import SharedPolicyCollector
+from agents.train import TrainConfig
+from agents.workers import EnvPool
+from ttc_sumo.env import make_observation_space
 
 
-def bound(cfg: TrainConfig, obs_space, act_space, updates: int) -> float:
-    env = DummyVecEnv([lambda: SpacesOnlyEnv(obs_space, act_space)] * cfg.n_envs)
+def _timed_learn(model, cfg: TrainConfig, updates: int) -> float:
+    n = cfg.transitions_per_update
+    model.learn(n)  # warm-up update
+    t = time.perf_counter()
+    model.learn(updates * n, reset_num_timesteps=False)
+    return updates * n / (time.perf_counter() - t)
+
+
+def bound(cfg: TrainConfig, updates: int) -> float:
+    obs, act = make_observation_space(cfg.obs), spaces.Discrete(5)
+    env = DummyVecEnv([lambda: SpacesOnlyEnv(obs, act)] * cfg.n_envs)
     model = PPO(
         "MlpPolicy",
         env,
@@ -40,21 +54,31 @@ def bound(cfg: TrainConfig, obs_space, act_space, updates: int) -> float:
         device="cpu",
         seed=0,
     )
-    n = updates * cfg.transitions_per_update
-    t = time.perf_counter()
-    model.learn(n)
-    return n / (time.perf_counter() - t)
+    return _timed_learn(model, cfg, updates)
 
 
-def ours(cfg: TrainConfig, updates: int, out: str) -> float:
-    import shutil
-
-    shutil.rmtree(out, ignore_errors=True)
-    n = updates * cfg.transitions_per_update
-    big = cfg.model_copy(update={"timesteps": n, "eval_every": 10**9, "checkpoint_every": 10**6})
-    t = time.perf_counter()
-    train(big, __import__("pathlib").Path(out))
-    return n / (time.perf_counter() - t)
+def ours(cfg: TrainConfig, updates: int, workers: int) -> float:
+    pool = EnvPool(cfg.env_kwargs(), n_workers=workers)
+    try:
+        model = build_model(
+            make_observation_space(cfg.obs),
+            spaces.Discrete(5),
+            transitions_per_update=cfg.transitions_per_update,
+            batch_size=cfg.batch_size,
+            learning_rate=cfg.learning_rate,
+            clip_range=cfg.clip_range,
+            n_epochs=cfg.n_epochs,
+            gamma=cfg.gamma,
+            gae_lambda=cfg.gae_lambda,
+            ent_coef=cfg.ent_coef,
+            net_arch=cfg.net_arch,
+            seed=0,
+            tensorboard_log=None,
+        )
+        model.collector = SharedPolicyCollector(pool, 0, cfg.gamma, cfg.learn_from)
+        return _timed_learn(model, cfg, updates)
+    finally:
+        pool.close()
 
 
 def main() -> None:
@@ -65,19 +89,14 @@ def main() -> None:
     p.add_argument("--updates", type=int, default=3)
     args = p.parse_args()
     th.set_num_threads(1)
-    from gymnasium import spaces
-
-    from ttc_sumo.env import make_observation_space
-
     cfg = TrainConfig(scenario=args.scenario, obs=args.obs, scs=args.scs)
-    rate_bound = bound(cfg, make_observation_space(args.obs), spaces.Discrete(5), args.updates)
+    rate_bound = bound(cfg, args.updates)
     rows = [("bound: synthetic env", rate_bound)]
     for workers in (0, 2):
-        c = cfg.model_copy(update={"n_workers": workers})
-        rows.append((f"ours, workers={workers}", ours(c, args.updates, f"/tmp/ttc_sumo_bench_ppo_{workers}")))
+        rows.append((f"ours, workers={workers}", ours(cfg, args.updates, workers)))
     print(
         f"scenario={args.scenario} obs={args.obs} scs={args.scs} updates={args.updates} "
-        f"({cfg.transitions_per_update} transitions each)"
+        f"({cfg.transitions_per_update} transitions each, after one warm-up update)"
     )
     print(f"{'variant':<24} {'timesteps/s':>12} {'x bound':>8}")
     for name, rate in rows:
