@@ -150,7 +150,12 @@ def threshold_specs(
 
 
 def tidy_curves(specs: list[RunSpec], group: Callable[[RunSpec], str]) -> list[dict]:
-    """One row per (run, evaluation): group, seed, timesteps and the evaluation means."""
+    """One row per (run, evaluation): group, seed, timesteps and the evaluation means.
+
+    Evaluations happen at the first update boundary past each ``eval_every`` mark, a few
+    transitions later in some runs than in others; ``timesteps`` is that mark (so seeds
+    line up for mean ± std) and ``timesteps_exact`` the true count.
+    """
     rows = []
     for s in specs:
         path = s.out / "metrics.csv"
@@ -162,7 +167,8 @@ def tidy_curves(specs: list[RunSpec], group: Callable[[RunSpec], str]) -> list[d
                     {
                         "group": group(s),
                         "seed": s.config.seed,
-                        "timesteps": int(float(r["timesteps"])),
+                        "timesteps": int(round(float(r["timesteps"]) / s.config.eval_every)) * s.config.eval_every,
+                        "timesteps_exact": int(float(r["timesteps"])),
                         **{k: float(r[k]) for k in EVAL_FIELDS},
                     }
                 )

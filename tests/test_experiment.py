@@ -13,8 +13,10 @@ from agents.train import EVAL_FIELDS
 def _fake_run(spec: ex.RunSpec, arrivals: float) -> None:
     spec.out.mkdir(parents=True, exist_ok=True)
     header = ["timesteps", "episodes", *EVAL_FIELDS]
+    jitter = spec.config.seed * 3  # evaluations land a few transitions past the mark
     rows = [header] + [
-        [t, 5, *(arrivals + t / 1e5 if k == "arrivals" else 1.0 for k in EVAL_FIELDS)] for t in (0, 15360, 30720)
+        [t + jitter, 5, *(arrivals + t / 1e5 if k == "arrivals" else 1.0 for k in EVAL_FIELDS)]
+        for t in (0, 15360, 30720)
     ]
     (spec.out / "metrics.csv").write_text("\n".join(",".join(map(str, r)) for r in rows) + "\n")
     final = {k: arrivals for k in ("arrivals", "collisions", "missed", "mean_speed", "interventions")}
@@ -41,7 +43,9 @@ def test_ablation_skips_completed_runs_and_writes_csv_and_plots(tmp_path):
     out = ex.run_ablation("simple", 2, tmp_path / "runs", tmp_path / "results", executor)
     assert specs[0].name not in executor.ran and len(executor.ran) == 5
     lines = out["curves"].read_text().splitlines()
-    assert lines[0].startswith("group,seed,timesteps,arrivals") and len(lines) == 1 + 6 * 3
+    assert lines[0].startswith("group,seed,timesteps,timesteps_exact,arrivals") and len(lines) == 1 + 6 * 3
+    assert {int(line.split(",")[2]) for line in lines[1:]} == {0, 15360, 30720}  # seeds line up
+    assert {int(line.split(",")[2]) for line in lines[1:]} == {0, 15360, 30720}  # seeds line up
     final = out["final"].read_text().splitlines()
     assert len(final) == 1 + 3
     for metric in ("arrivals", "collisions", "mean_speed"):
