@@ -70,6 +70,27 @@ class TrainConfig(BaseModel):
     def transitions_per_update(self) -> int:
         return self.n_steps * self.n_envs
 
+    def build_model(self, tensorboard_log: str | None = None) -> SharedPPO:
+        """A fresh :class:`SharedPPO` with this config's spaces and hyper-parameters."""
+        from ttc_sumo.actions import N_ACTIONS
+        from ttc_sumo.env import make_observation_space
+
+        return build_model(
+            make_observation_space(self.obs),
+            spaces.Discrete(N_ACTIONS),
+            transitions_per_update=self.transitions_per_update,
+            batch_size=self.batch_size,
+            learning_rate=self.learning_rate,
+            clip_range=self.clip_range,
+            n_epochs=self.n_epochs,
+            gamma=self.gamma,
+            gae_lambda=self.gae_lambda,
+            ent_coef=self.ent_coef,
+            net_arch=self.net_arch,
+            seed=self.seed,
+            tensorboard_log=tensorboard_log,
+        )
+
     def env_kwargs(self) -> dict:
         return {
             "scenario": load_scenario(self.scenario),
@@ -247,21 +268,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
     )
     pool = EnvPool(cfg.env_kwargs(), n_workers=cfg.n_workers)
     try:
-        probe = _spaces(cfg)
-        model = build_model(
-            *probe,
-            transitions_per_update=cfg.transitions_per_update,
-            batch_size=cfg.batch_size,
-            learning_rate=cfg.learning_rate,
-            clip_range=cfg.clip_range,
-            n_epochs=cfg.n_epochs,
-            gamma=cfg.gamma,
-            gae_lambda=cfg.gae_lambda,
-            ent_coef=cfg.ent_coef,
-            net_arch=cfg.net_arch,
-            seed=cfg.seed,
-            tensorboard_log=str(out / "tb"),
-        )
+        model = cfg.build_model(tensorboard_log=str(out / "tb"))
         collector = SharedPolicyCollector(pool, cfg.seed, cfg.gamma, cfg.learn_from)
         reset_num_timesteps = True
         latest = _latest_checkpoint(out) if resume else None
@@ -290,10 +297,3 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
         return final
     finally:
         pool.close()
-
-
-def _spaces(cfg: TrainConfig):
-    from ttc_sumo.actions import N_ACTIONS
-    from ttc_sumo.env import make_observation_space
-
-    return make_observation_space(cfg.obs), spaces.Discrete(N_ACTIONS)

@@ -23,7 +23,7 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from agents.ppo import SpacesOnlyEnv, build_model
+from agents.ppo import SpacesOnlyEnv
 from agents.rollout import SharedPolicyCollector
 from agents.train import TrainConfig
 from agents.workers import EnvPool
@@ -60,21 +60,7 @@ def bound(cfg: TrainConfig, updates: int) -> float:
 def ours(cfg: TrainConfig, updates: int, workers: int) -> float:
     pool = EnvPool(cfg.env_kwargs(), n_workers=workers)
     try:
-        model = build_model(
-            make_observation_space(cfg.obs),
-            spaces.Discrete(5),
-            transitions_per_update=cfg.transitions_per_update,
-            batch_size=cfg.batch_size,
-            learning_rate=cfg.learning_rate,
-            clip_range=cfg.clip_range,
-            n_epochs=cfg.n_epochs,
-            gamma=cfg.gamma,
-            gae_lambda=cfg.gae_lambda,
-            ent_coef=cfg.ent_coef,
-            net_arch=cfg.net_arch,
-            seed=0,
-            tensorboard_log=None,
-        )
+        model = cfg.build_model()
         model.collector = SharedPolicyCollector(pool, 0, cfg.gamma, cfg.learn_from)
         return _timed_learn(model, cfg, updates)
     finally:
