@@ -87,6 +87,19 @@ def write_segments(buffer: RolloutBuffer, segments: list[Segment], gamma: float)
     return n
 
 
+def _act(policy, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sampled actions, values and the log-probabilities of *every* action, in one forward
+    pass of an SB3 ``ActorCriticPolicy`` with a categorical action head (the executed action's
+    log-probability then needs no second pass)."""
+    with th.no_grad():
+        obs_t = obs_as_tensor(obs, policy.device)
+        latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(obs_t))
+        log_p = th.log_softmax(policy.action_net(latent_pi), dim=-1)
+        actions = th.multinomial(log_p.exp(), 1).reshape(-1)
+        values = policy.value_net(latent_vf).reshape(-1)
+    return actions.numpy(), values.numpy(), log_p.numpy()
+
+
 class SharedPolicyCollector:
     """Runs the AVs of an :class:`EnvPool` with one shared policy and fills rollouts.
 
@@ -133,12 +146,8 @@ class SharedPolicyCollector:
         while count < n:
             keys = [(w, a) for w in sorted(self._obs) for a in sorted(self._obs[w])]
             obs = np.stack([self._obs[w][a] for w, a in keys])
-            with th.no_grad():
-                obs_t = obs_as_tensor(obs, policy.device)
-                actions, values, log_probs = policy(obs_t)
-            actions = actions.cpu().numpy().reshape(-1)
-            values = values.cpu().numpy().reshape(-1)
-            log_probs = log_probs.cpu().numpy().reshape(-1)
+            actions, values, log_probs_all = _act(policy, obs)
+            log_probs = log_probs_all[np.arange(len(actions)), actions]
             per_worker: dict[int, dict[str, int]] = {}
             for (w, a), act in zip(keys, actions, strict=True):
                 per_worker.setdefault(w, {})[a] = int(act)
@@ -147,11 +156,8 @@ class SharedPolicyCollector:
             stored = actions.copy()
             if self.learn_from == "executed":
                 executed = np.array([results[w][4][a]["executed_action"] for w, a in keys])
-                changed = np.flatnonzero(executed != actions)
-                if changed.size:
-                    with th.no_grad():
-                        _, lp, _ = policy.evaluate_actions(obs_t[changed], th.as_tensor(executed[changed]))
-                    log_probs[changed] = lp.cpu().numpy().reshape(-1)
+                if np.any(executed != actions):
+                    log_probs = log_probs_all[np.arange(len(executed)), executed]
                     stored = executed
             # values of the final observations of truncated AVs (time limit)
             trunc_keys = [(w, a) for w, a in keys if results[w][3][a]]

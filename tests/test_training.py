@@ -210,3 +210,19 @@ def test_resume_refuses_a_different_config(write_scenario, tmp_path):
     with pytest.raises(FileExistsError, match="--resume"):
         (out / "model.zip").write_text("x")
         train(cfg, out)
+
+
+def test_one_pass_log_probs_match_sb3_evaluate_actions():
+    from agents.rollout import _act
+    from ttc_sumo.env import make_observation_space
+
+    cfg = TrainConfig(scenario="simple", obs="ttc", net_arch=[32, 32])
+    model = cfg.build_model()
+    obs = np.stack([make_observation_space("ttc").sample() for _ in range(6)])
+    actions, values, log_p = _act(model.policy, obs)
+    with th.no_grad():
+        v, lp, _ = model.policy.evaluate_actions(th.as_tensor(obs), th.as_tensor(actions))
+        _, lp_other, _ = model.policy.evaluate_actions(th.as_tensor(obs), th.as_tensor((actions + 1) % 5))
+    np.testing.assert_allclose(values, v.numpy().reshape(-1), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(log_p[np.arange(6), actions], lp.numpy(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(log_p[np.arange(6), (actions + 1) % 5], lp_other.numpy(), rtol=1e-5, atol=1e-6)
