@@ -1,6 +1,6 @@
 """Markdown tables of the committed experiment results beside the paper's numbers.
 
-    python results/summarize.py > results/summary.md
+python results/summarize.py > results/summary.md
 """
 
 from __future__ import annotations
@@ -35,14 +35,21 @@ def ablation(task: str) -> None:
             continue
         r = rows[m]
         pa, pc, pv = PAPER[task][m]
-        f = lambda k: f"{float(r[k]):.2f} ± {float(r[k + '_std']):.2f}"  # noqa: E731
-        print(f"| {LABEL[m]} | {r['seeds']} | {f('arrivals')} ({pa}) | {f('collisions')} ({pc}) | {f('missed')} "
-              f"| {float(r['mean_speed']):.1f} ± {float(r['mean_speed_std']):.1f} ({pv}) | {f('interventions')} |")
+
+        def f(k: str, r: dict = r) -> str:
+            return f"{float(r[k]):.2f} ± {float(r[k + '_std']):.2f}"
+
+        print(
+            f"| {LABEL[m]} | {r['seeds']} | {f('arrivals')} ({pa}) | {f('collisions')} ({pc}) | {f('missed')} "
+            f"| {float(r['mean_speed']):.1f} ± {float(r['mean_speed_std']):.1f} ({pv}) | {f('interventions')} |"
+        )
     sumo = here / "scs" / f"{task}_sumo-no-scs.json"
     if sumo.exists():
         m = json.loads(sumo.read_text())["mean"]
-        print(f"| `sumo` rule-based (reference, 50 episodes) | – | {m['arrivals']:.2f} | {m['collisions']:.2f} "
-              f"| {m['missed']:.2f} | {m['mean_speed']:.1f} | – |")
+        print(
+            f"| `sumo` rule-based (reference, 50 episodes) | – | {m['arrivals']:.2f} | {m['collisions']:.2f} "
+            f"| {m['missed']:.2f} | {m['mean_speed']:.1f} | – |"
+        )
     print()
 
 
@@ -55,8 +62,10 @@ def thresholds() -> None:
     print("| threshold | runs | arrivals | collisions | missed | velocity m/s | interventions |")
     print("|---|---|---|---|---|---|---|")
     for r in sorted(rows, key=lambda r: float(r["group"][1:])):
-        print(f"| {r['group'][1:]} s | {r['seeds']} | {float(r['arrivals']):.2f} | {float(r['collisions']):.2f} "
-              f"| {float(r['missed']):.2f} | {float(r['mean_speed']):.1f} | {float(r['interventions']):.1f} |")
+        print(
+            f"| {r['group'][1:]} s | {r['seeds']} | {float(r['arrivals']):.2f} | {float(r['collisions']):.2f} "
+            f"| {float(r['missed']):.2f} | {float(r['mean_speed']):.1f} | {float(r['interventions']):.1f} |"
+        )
     print()
 
 
