@@ -66,6 +66,13 @@ class LocalExecutor:
             return list(pool.map(fn, specs))
 
 
+class ReportOnly:
+    """Runs nothing: rebuilds the CSVs and plots from the runs that exist."""
+
+    def map(self, fn: Callable[[RunSpec], dict], specs: Iterable[RunSpec]) -> list[dict]:
+        return []
+
+
 def is_done(spec: RunSpec) -> bool:
     return (spec.out / "done.json").exists()
 

@@ -119,3 +119,10 @@ def test_cli_threshold_sweep_end_to_end_with_a_fake_trainer(tmp_path, monkeypatc
     assert len((tmp_path / "res" / "thresholds_final.csv").read_text().splitlines()) == 3
     specs = ex.threshold_specs([1.0], tmp_path, final_eval_episodes=7)
     assert specs[0].final_eval_episodes == 7 and specs[0].config.eval_episodes == 5
+
+
+def test_report_only_trains_nothing(tmp_path):
+    specs = ex.ablation_specs("hard", 1, tmp_path / "runs")
+    _fake_run(specs[0], 2.0)
+    out = ex.run_ablation("hard", 1, tmp_path / "runs", tmp_path / "res", ex.ReportOnly())
+    assert not ex.is_done(specs[1]) and len(out["final"].read_text().splitlines()) == 2

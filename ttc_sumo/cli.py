@@ -167,9 +167,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
-    from agents.experiment import LocalExecutor, run_ablation, run_thresholds
+    from agents.experiment import LocalExecutor, ReportOnly, run_ablation, run_thresholds
 
-    executor = LocalExecutor(args.parallel)
+    executor = ReportOnly() if args.report_only else LocalExecutor(args.parallel)
     overrides = {"eval_every": args.eval_every, "eval_episodes": args.eval_episodes}
     if args.which == "ablation":
         out = run_ablation(
@@ -335,6 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--parallel", type=int, default=2, help="training runs at once (one process each)")
     ex.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (resumable)")
     ex.add_argument("--results", type=Path, default=Path("results"), help="CSVs and plots")
+    ex.add_argument("--report-only", action="store_true", help="train nothing; rebuild CSVs/plots from the runs")
     ex.set_defaults(func=cmd_experiment)
 
     rp = sub.add_parser("replay", help="watch, record or re-run one episode")
