@@ -61,7 +61,7 @@ class TrainConfig(BaseModel):
     ent_coef: float = Field(0.01, ge=0)
     net_arch: list[PositiveInt] = [256, 256]
     learn_from: Literal["executed", "proposed"] = "executed"
-    n_workers: int = Field(2, ge=0, description="SUMO worker processes; 0 = the env in this process")
+    n_workers: int = Field(0, ge=0, description="SUMO worker processes; 0 = in this process (fastest on 2 cores)")
     eval_every: PositiveInt = Field(15_360, description="timesteps between evaluations")
     eval_episodes: PositiveInt = 5
     checkpoint_every: PositiveInt = Field(4, description="updates between checkpoints")

@@ -308,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", type=Path, required=True)
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    tr.add_argument("--workers", type=int, default=2, help="SUMO worker processes (0: in this process)")
+    tr.add_argument("--workers", type=int, default=0, help="SUMO worker processes (default 0: in this process)")
     tr.add_argument("--eval-every", type=int, default=15_360, help="timesteps between evaluations")
     tr.add_argument("--eval-episodes", type=int, default=5)
     tr.add_argument("--n-steps", type=int, default=240, help="Table 1 buffer size (per 'environment')")
