@@ -42,6 +42,7 @@ import numpy as np
 
 from ttc_sumo.snapshot import Road, TrafficSnapshot
 from ttc_sumo.ttc import plans_ttc_kernel, safety_check_kernel
+from ttc_sumo.ttc_observation import snapshot_columns
 
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = 0, 1, 2, 3, 4
 N_ACTIONS = 5
@@ -296,22 +297,12 @@ class SafetyCheck:
         if avs[0] < -n or avs[-1] >= n:
             raise IndexError(f"AV index out of range for a snapshot of {n} vehicles")
         pos = np.array([i + n if i < 0 else i for i in avs] if avs[0] < 0 else avs, dtype=np.int64)
-        lane = np.ascontiguousarray(snap.lane, dtype=np.int64)
-        s = np.ascontiguousarray(snap.s, dtype=float)
+        cols = snapshot_columns(snap, road)
+        s, lane = cols[0], cols[2]
         # Whether lane + 1 / lane - 1 exists at each AV's s: one lookup for all AVs.
         exists = road.lane_exists(lane[pos][:, None] + _SIDE_OFFSETS, s[pos][:, None])
         initial_a, order_a, executed_a, n_rec, rec_k, rec_chosen, rec_before, rec_after, final_a = safety_check_kernel(
-            s,
-            np.ascontiguousarray(snap.length, dtype=float),
-            lane,
-            np.ascontiguousarray(snap.speed, dtype=float),
-            np.ascontiguousarray(snap.accel, dtype=float),
-            np.ascontiguousarray(snap.decel, dtype=float),
-            np.ascontiguousarray(snap.max_speed, dtype=float),
-            np.ascontiguousarray(snap.is_static, dtype=bool),
-            np.ascontiguousarray(snap.target_index, dtype=np.int64),
-            np.ascontiguousarray(road.target_speeds, dtype=float),
-            np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
+            *cols,
             pos,
             np.array([prop[i] for i in avs], dtype=np.int64),
             np.ascontiguousarray(exists[:, 0], dtype=bool),

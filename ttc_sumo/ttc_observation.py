@@ -190,13 +190,20 @@ def _kernel_args(snap: TrafficSnapshot, road: Road, idx: np.ndarray) -> tuple:
     Lane existence of the three relative lanes is looked up in one :meth:`Road.lane_exists`
     call for all egos (the kernel ignores the current-lane column: it always exists).
     """
-    lane = np.ascontiguousarray(snap.lane, dtype=np.int64)
-    s = np.ascontiguousarray(snap.s, dtype=float)
+    cols = snapshot_columns(snap, road)
+    s, lane = cols[0], cols[2]
     exists = road.lane_exists(lane[idx][:, None] + LANE_OFFSETS[None, :], s[idx][:, None])
+    return (*cols, idx, np.ascontiguousarray(exists, dtype=bool))
+
+
+def snapshot_columns(snap: TrafficSnapshot, road: Road) -> tuple[np.ndarray, ...]:
+    """The snapshot and road columns every compiled kernel takes, contiguous and typed:
+    s, length, lane, speed, accel, decel, max_speed, is_static, target_index,
+    target_speeds, barriers."""
     return (
-        s,
+        np.ascontiguousarray(snap.s, dtype=float),
         np.ascontiguousarray(snap.length, dtype=float),
-        lane,
+        np.ascontiguousarray(snap.lane, dtype=np.int64),
         np.ascontiguousarray(snap.speed, dtype=float),
         np.ascontiguousarray(snap.accel, dtype=float),
         np.ascontiguousarray(snap.decel, dtype=float),
@@ -205,8 +212,6 @@ def _kernel_args(snap: TrafficSnapshot, road: Road, idx: np.ndarray) -> tuple:
         np.ascontiguousarray(snap.target_index, dtype=np.int64),
         np.ascontiguousarray(road.target_speeds, dtype=float),
         np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
-        idx,
-        np.ascontiguousarray(exists, dtype=bool),
     )
 
 
