@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -77,14 +78,24 @@ def test_report_builds_from_real_ssm_output(tmp_path, capsys):
                 "5",
                 "--sumo-output",
                 str(out),
+                "--json",
+                str(tmp_path / "run.json"),
             ]
         )
         == 0
     )
     for k in (0, 1):
-        for name in ("ssm.xml", "tripinfo.xml", "fcd.xml"):
+        for name in ("ssm.xml", "tripinfo.xml", "fcd.xml", "collisions.xml"):
             assert (out / f"episode_{k}" / name).stat().st_size > 0
-    from ttc_sumo.report import read_ssm
+    from ttc_sumo.report import read_collisions, read_ssm
+
+    # every AV crash but a barrier hit is a SUMO collision the AV took part in
+    episodes = json.loads((tmp_path / "run.json").read_text())["episodes"]
+    assert sum(e["collisions"] for e in episodes) > 0
+    for k, e in enumerate(episodes):
+        crashes = read_collisions(out / f"episode_{k}" / "collisions.xml")
+        avs = {v for c in crashes for v in (c["collider"], c["victim"]) if v.startswith("av_")}
+        assert len(avs) == e["collisions"] - e["barrier"]
 
     conflicts = [c for k in (0, 1) for c in read_ssm(out / f"episode_{k}" / "ssm.xml")]
     assert conflicts and any(np.isfinite(c["min_ttc"]) for c in conflicts)

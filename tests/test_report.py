@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from ttc_sumo.network import NetworkError, sumo_binary
-from ttc_sumo.report import build_report, read_ssm, read_tripinfo, unique_conflicts
+from ttc_sumo.report import build_report, read_collisions, read_ssm, read_tripinfo, unique_conflicts
 
 NET_DIR = Path(__file__).resolve().parents[1] / "sumo_nets" / "ramp_merge"
 
@@ -61,6 +61,16 @@ TRIPINFO_XML = """<?xml version="1.0" encoding="UTF-8"?>
 
 EMPTY_SSM = '<?xml version="1.0" encoding="UTF-8"?>\n<SSMLog>\n</SSMLog>\n'
 
+COLLISIONS_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<collisions>
+    <collision time="12.30" type="collision" lane="main_1_0" pos="84.20" collider="env_3" victim="av_1"
+        colliderType="env" victimType="av" colliderSpeed="27.10" victimSpeed="20.00"
+        colliderFront="1,2" colliderBack="3,4" victimFront="5,6" victimBack="7,8"/>
+    <collision time="20.00" type="collision" lane="main_1_0" pos="150.00" collider="av_2" victim="obstacle_0"
+        colliderType="av" victimType="obstacle_0" colliderSpeed="25.00" victimSpeed="0.00"/>
+</collisions>
+"""
+
 # Fast followers close behind slow leaders on the main road: SSM conflicts every run.
 CONFLICT_ROUTES = """<routes>
     <vType id="ssm_slow" maxSpeed="6" color="200,0,0"/>
@@ -74,11 +84,13 @@ CONFLICT_ROUTES = """<routes>
 """
 
 
-def _write_run(d: Path, ssm: str, tripinfo: str | None = None) -> Path:
+def _write_run(d: Path, ssm: str, tripinfo: str | None = None, collisions: str | None = None) -> Path:
     d.mkdir(parents=True)
     (d / "ssm.xml").write_text(ssm)
     if tripinfo is not None:
         (d / "tripinfo.xml").write_text(tripinfo)
+    if collisions is not None:
+        (d / "collisions.xml").write_text(collisions)
     return d
 
 
@@ -159,9 +171,32 @@ def test_read_tripinfo(tmp_path):
     }
 
 
+def test_read_collisions(tmp_path):
+    path = tmp_path / "collisions.xml"
+    path.write_text(COLLISIONS_XML)
+    first, second = read_collisions(path)
+    assert first == {
+        "time": 12.3,
+        "type": "collision",
+        "lane": "main_1_0",
+        "pos": 84.2,
+        "collider": "env_3",
+        "victim": "av_1",
+        "collider_type": "env",
+        "victim_type": "av",
+        "collider_speed": 27.1,
+        "victim_speed": 20.0,
+    }
+    assert (second["collider"], second["victim"]) == ("av_2", "obstacle_0")
+    other = tmp_path / "ssm.xml"
+    other.write_text(EMPTY_SSM)
+    with pytest.raises(ValueError, match=r"ssm.xml: not a SUMO collision output file"):
+        read_collisions(other)
+
+
 def test_build_report_hand_written(tmp_path):
     runs = {
-        "ppo": _write_run(tmp_path / "runs" / "ppo", SSM_XML, TRIPINFO_XML),
+        "ppo": _write_run(tmp_path / "runs" / "ppo", SSM_XML, TRIPINFO_XML, COLLISIONS_XML),
         "idm": _write_run(tmp_path / "runs" / "idm", EMPTY_SSM),
     }
     paths = build_report(runs, tmp_path / "report")
@@ -174,6 +209,7 @@ def test_build_report_hand_written(tmp_path):
     assert ppo["drac_gt_3.4"] == "1" and float(ppo["pet_min"]) == 1.25
     assert ppo["trips"] == "2" and float(ppo["mean_time_loss"]) == 3.0
     assert idm["conflicts"] == "0" and idm["ttc_min"] == "" and idm["trips"] == ""
+    assert ppo["collisions"] == "2" and idm["collisions"] == ""  # no collision file: unknown, not 0
     # records, not encounters
     rows = _read_csv(build_report(runs, tmp_path / "raw", dedupe=False)[-1])
     assert rows["ppo"]["conflicts"] == "4"

@@ -269,7 +269,9 @@ def _safety_args(p: argparse.ArgumentParser, default: bool | None = False) -> No
 def _output_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs a display)")
     p.add_argument("--save-trace", metavar="PATH", help="record every decision (see ttc_sumo.trace)")
-    p.add_argument("--sumo-output", metavar="DIR", help="SUMO tripinfo, fcd and ssm (TTC/DRAC/PET) output per episode")
+    p.add_argument(
+        "--sumo-output", metavar="DIR", help="SUMO tripinfo, fcd, collision and ssm (TTC/DRAC/PET) output per episode"
+    )
 
 
 def _episodes_args(p: argparse.ArgumentParser, episodes: int) -> None:

@@ -97,7 +97,7 @@ class RampMergeEnv(ParallelEnv):
         safety: your own :class:`~ttc_sumo.scs.SafetyLayer` instead (overrides ``scs``).
         ttc_horizon, ttc_bin_width: TTC look-ahead and bin width (s) of the TTC
             observation and the SCS.
-        sumo_output: a directory; episode k then writes SUMO's tripinfo, fcd and ssm
+        sumo_output: a directory; episode k then writes SUMO's tripinfo, fcd, collision and ssm
             (TTC/DRAC/PET) outputs to ``sumo_output/episode_<k>/``.
         render_size, render_span: ``rgb_array`` frame size (pixels) and the width (m) of
             the view that follows the AVs.
@@ -583,6 +583,7 @@ class RampMergeEnv(ParallelEnv):
         d.mkdir(parents=True, exist_ok=True)
         return [
             "--tripinfo-output", str(d / "tripinfo.xml"),
+            "--collision-output", str(d / "collisions.xml"),
             "--fcd-output", str(d / "fcd.xml"),
             "--device.ssm.probability", "1",
             "--device.ssm.measures", "TTC DRAC PET",

@@ -35,6 +35,7 @@ DRAC_THRESHOLD = 3.4
 
 SSM_FILE = "ssm.xml"
 TRIPINFO_FILE = "tripinfo.xml"
+COLLISION_FILE = "collisions.xml"
 
 _NAN = float("nan")
 
@@ -177,6 +178,34 @@ def read_tripinfo(path: str | Path) -> list[dict[str, Any]]:
     return out
 
 
+def read_collisions(path: str | Path) -> list[dict[str, Any]]:
+    """Parse a ``--collision-output`` file: one dict per ``<collision>``.
+
+    Keys: ``time``, ``pos``, ``collider_speed``, ``victim_speed`` (float), ``type``, ``lane``,
+    ``collider``, ``victim``, ``collider_type``, ``victim_type`` (str). SUMO writes one
+    record per contact, the collider being the vehicle it holds (more) responsible, e.g.
+    the follower of a rear-end collision. Raises ValueError naming the file when it is not
+    collision output.
+    """
+    out = []
+    for elem in _iter_root_children(Path(path), "collisions", ("collision",), "collision output"):
+        out.append(
+            {
+                "time": _num(elem.get("time")),
+                "type": elem.get("type"),
+                "lane": elem.get("lane"),
+                "pos": _num(elem.get("pos")),
+                "collider": elem.get("collider"),
+                "victim": elem.get("victim"),
+                "collider_type": elem.get("colliderType"),
+                "victim_type": elem.get("victimType"),
+                "collider_speed": _num(elem.get("colliderSpeed")),
+                "victim_speed": _num(elem.get("victimSpeed")),
+            }
+        )
+    return out
+
+
 # -- report -------------------------------------------------------------------------------
 
 
@@ -239,7 +268,8 @@ def build_report(
     Args:
         run_dirs: ``{label: directory}``, a list of directories (label = directory name,
             or its last two parts when names repeat), or one directory. Each directory holds
-            ``ssm.xml`` (else every ``ssm*.xml``) and optionally ``tripinfo.xml``; a label
+            ``ssm.xml`` (else every ``ssm*.xml``) and optionally ``tripinfo.xml`` and
+            ``collisions.xml`` (SUMO's ``--collision-output``, counted in the CSV); a label
             may also map straight to an ssm file.
         out_dir: created if missing.
         ttc_max: upper end (s) of the TTC axes; larger min-TTC values are left out of the
@@ -267,6 +297,8 @@ def build_report(
         trip_paths = [f.parent / TRIPINFO_FILE for f in _ssm_files(run_dir)]
         trip_paths = [p for p in dict.fromkeys(trip_paths) if p.is_file()]
         trips = [t for p in trip_paths for t in read_tripinfo(p)] if trip_paths else None
+        crash_paths = [p for p in dict.fromkeys(f.parent / COLLISION_FILE for f in _ssm_files(run_dir)) if p.is_file()]
+        crashes = [c for p in crash_paths for c in read_collisions(p)] if crash_paths else None
         ttc = np.array([r["min_ttc"] for r in records], dtype=float)
         drac = np.array([r["max_drac"] for r in records], dtype=float)
         pet = np.array([r["pet"] for r in records], dtype=float)
@@ -276,6 +308,7 @@ def build_report(
             "drac": drac[np.isfinite(drac)],
             "pet": pet[np.isfinite(pet)],
             "trips": trips,
+            "crashes": crashes,
         }
     labels = list(data)
     any_conflict = any(d["records"] for d in data.values())
@@ -352,6 +385,7 @@ def build_report(
     fields += [f"ttc_{k}" for k in ("min", "p05", "p25", "median")]
     fields += [f"ttc_lt_{t:g}" for t in ttc_thresholds]
     fields += ["drac_max", f"drac_gt_{drac_threshold:g}", "pet_min", "trips", "mean_duration", "mean_time_loss"]
+    fields += ["collisions"]
     path = out_dir / "summary.csv"
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=fields)
@@ -371,6 +405,7 @@ def build_report(
                 row["trips"] = len(trips)
                 row["mean_duration"] = float(np.nanmean([t["duration"] for t in trips])) if trips else _NAN
                 row["mean_time_loss"] = float(np.nanmean([t["timeLoss"] for t in trips])) if trips else _NAN
+            row["collisions"] = "" if d["crashes"] is None else len(d["crashes"])
             writer.writerow({k: _fmt(v) for k, v in row.items()})
     written.append(path)
     return written
