@@ -101,6 +101,7 @@ def run_training(spec: RunSpec) -> dict:
         spec.final_eval_episodes,
         seed=cfg.seed + 20_000_000,
         json_out=str(spec.out / "final_eval.json"),
+        scs_brake=cfg.scs_brake,
     )
     result = {"name": spec.name, "final": final["mean"]}
     (spec.out / "done.json").write_text(json.dumps(result, indent=2) + "\n")

@@ -36,6 +36,7 @@ def replay_episode(
     obs: str = "kinematic",
     scs: bool = False,
     ttc_threshold: float = 3.0,
+    scs_brake: bool = False,
     gui: bool = False,
     record: str | Path | None = None,
     save_trace: str | Path | None = None,
@@ -53,6 +54,7 @@ def replay_episode(
         gui=gui,
         scs=scs,
         ttc_threshold=ttc_threshold,
+        scs_brake=scs_brake,
         render_mode=None if gui or record is None else "rgb_array",
         sumo_output=sumo_output,
     )

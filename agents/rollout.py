@@ -13,7 +13,9 @@ trajectory piece is a *segment* and the rollout buffer is one long sequence
 So every stored transition is one an AV really made, and advantages are exactly those of
 per-AV GAE. Which action is stored with SCS on is ``learn_from`` (see README): the
 ``executed`` one (default: the reward and the next state are its consequences; its
-log-probability under the behaviour policy is recomputed) or the ``proposed`` one.
+log-probability under the behaviour policy is recomputed) or the ``proposed`` one. The
+safety-only BRAKE (``scs_brake``), outside the policy's action space, is stored as SLOWER,
+the policy action closest to it.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import obs_as_tensor
 
 from agents.workers import EnvPool
+from ttc_sumo.actions import BRAKE, Action
 
 LearnFrom = Literal["executed", "proposed"]
 
@@ -156,6 +159,7 @@ class SharedPolicyCollector:
             stored = actions.copy()
             if self.learn_from == "executed":
                 executed = np.array([results[w][4][a]["executed_action"] for w, a in keys])
+                executed[executed == BRAKE] = Action.SLOWER
                 if np.any(executed != actions):
                     log_probs = log_probs_all[np.arange(len(executed)), executed]
                     stored = executed

@@ -48,6 +48,7 @@ class TrainConfig(BaseModel):
     obs: Literal["kinematic", "ttc"] = "ttc"
     scs: bool = True
     ttc_threshold: float = Field(3.0, gt=0)
+    scs_brake: bool = Field(False, description="the SCS may also BRAKE to a standstill (not in the paper)")
     timesteps: PositiveInt = 300_000
     seed: int = 0
     n_steps: PositiveInt = 240
@@ -97,6 +98,7 @@ class TrainConfig(BaseModel):
             "obs": self.obs,
             "scs": self.scs,
             "ttc_threshold": self.ttc_threshold,
+            "scs_brake": self.scs_brake,
         }
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import tiny_scenario_dict
-from ttc_sumo.actions import Action
+from ttc_sumo.actions import BRAKE, Action
 from ttc_sumo.simulation import SimulationError
 
 pytestmark = pytest.mark.sumo
@@ -209,3 +209,30 @@ def test_scs_records_replacements_in_infos_and_metrics(make_env):
                 assert rec["chosen"] == info["executed_action"] != rec["proposed"] == info["proposed_action"]
                 assert rec["ttc_after"] >= rec["ttc_before"]
     assert seen > 0 and next(iter(infos.values()))["episode"]["interventions"] == seen
+
+
+def test_scs_brake_stops_an_av_that_the_paper_scs_cannot_save(make_env):
+    # av_0 at 20 m/s (the lowest target speed) in the right main lane toward a stopped car at
+    # main + 80 m; av_1 alongside in the left lane blocks the only way around. The paper's
+    # SCS has nothing slower than 20 m/s: av_0 crashes. With scs_brake it stops short.
+    sc = tiny_scenario_dict(
+        autonomous={"main": 2, "ramp": 0},
+        environmental={"main": 0, "ramp": 0},
+        obstacles=[{"lane": 0, "position": 80.0}],
+    )
+    placements = [
+        {"kind": "av", "origin": "main", "lane": 0, "pos": 100.0, "speed": 20.0},
+        {"kind": "av", "origin": "main", "lane": 1, "pos": 100.0, "speed": 20.0},
+    ]
+    outcomes = {}
+    for brake in (False, True):
+        env = make_env(sc, obs="ttc", scs=True, ttc_threshold=5.0, scs_brake=brake)
+        history, metrics, last = run(env, lambda a, i: Action.IDLE, options={"placements": placements})
+        executed = [info["executed_action"] for _, _, infos in history for a, info in infos.items() if a == "av_0"]
+        outcomes[brake] = (last["av_0"]["outcome"], executed, metrics)
+        env.close()
+    outcome, executed, _ = outcomes[False]
+    assert outcome == "crashed" and BRAKE not in executed
+    outcome, executed, metrics = outcomes[True]
+    assert outcome != "crashed" and metrics["collisions"] == 0
+    assert BRAKE in executed and metrics["interventions"] >= executed.count(BRAKE)

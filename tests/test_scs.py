@@ -9,6 +9,7 @@ import pytest
 
 from tests.snapshots import make_snapshot
 from ttc_sumo.scs import (
+    BRAKE,
     FASTER,
     IDLE,
     LANE_LEFT,
@@ -40,8 +41,35 @@ def test_plan_for_action():
     right = plan_for_action(snap, ROAD, 0, LANE_RIGHT)
     assert (right.lane, right.lane_ok) == (0, False)  # lane 0 does not exist here
     assert right.occupied_lane == 1  # the simulator ignores it: broadcast as staying put
+    brake = plan_for_action(snap, ROAD, 0, BRAKE)  # safety-only: same lane, decelerate to a stop
+    assert (brake.lane, brake.accel, brake.target_speed, brake.target_index) == (1, -5.0, 0.0, 1)
     with pytest.raises(ValueError):
-        plan_for_action(snap, ROAD, 0, 5)
+        plan_for_action(snap, ROAD, 0, 6)
+
+
+def test_brake_is_chosen_only_when_enabled_and_strictly_safer():
+    # AV at the lowest target speed (20 m/s) 30 m behind a stopped car (front 135, rear 130),
+    # a car alongside in the left lane (overlap: TTC 0), no right lane. IDLE and SLOWER
+    # (already at 20) hit after 30 / 20 = 1.5 s, FASTER (+3 toward 25) sooner; braking at
+    # 5 m/s^2 still hits, later: 30 = 20 t - 2.5 t^2 -> t = 2 s.
+    snap = make_snapshot(
+        dict(s=100, lane=1, speed=20, av=True, ti=0),
+        dict(s=135, lane=1, speed=0, static=True),
+        dict(s=102, lane=2, speed=20),
+    )
+    paper = SafetyCheck(threshold=3.0).check(snap, ROAD, {0: IDLE})
+    assert paper.executed == {0: IDLE} and not paper.replacements  # IDLE ties SLOWER: kept
+    assert paper.ttc[0] == pytest.approx(1.5)
+    braking = SafetyCheck(threshold=3.0, brake=True).check(snap, ROAD, {0: IDLE})
+    assert braking.executed == {0: BRAKE}
+    (rec,) = braking.replacements
+    assert (rec.proposed, rec.chosen) == (IDLE, BRAKE)
+    assert rec.ttc_before == pytest.approx(1.5) and rec.ttc_after == pytest.approx(2.0)
+    # 50 m ahead the brake stops in time (40 m): TTC inf; nothing to replace when safe already
+    far = make_snapshot(dict(s=100, lane=1, speed=20, av=True, ti=0), dict(s=155, lane=1, speed=0, static=True))
+    assert SafetyCheck(threshold=3.0, brake=True).check(far, ROAD, {0: IDLE}).executed == {0: LANE_LEFT}
+    free = make_snapshot(dict(s=100, lane=1, speed=20, av=True, ti=0))
+    assert SafetyCheck(threshold=3.0, brake=True).check(free, ROAD, {0: IDLE}).executed == {0: IDLE}
 
 
 def test_action_ttc_nonexistent_lane_and_circumstances():

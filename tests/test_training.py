@@ -104,6 +104,56 @@ def test_collector_stores_only_real_transitions_of_avs_that_leave(write_scenario
         pool.close()
 
 
+@pytest.mark.sumo
+def test_collector_stores_a_safety_brake_as_slower(write_scenario):
+    from agents.ppo import build_model
+    from ttc_sumo.actions import BRAKE
+    from ttc_sumo.env import make_observation_space
+
+    path = _tiny_path(
+        write_scenario,
+        autonomous={"main": 3, "ramp": 0},
+        environmental={"main": 2, "ramp": 0},
+        obstacles=[{"lane": 0, "position": 60.0}],
+        time_limit=20.0,
+    )
+    pool = EnvPool({"scenario": path, "obs": "ttc", "scs": True, "ttc_threshold": 5.0, "scs_brake": True}, n_workers=0)
+    executed: list[int] = []
+    step = pool.step
+
+    def recording_step(actions):
+        results = step(actions)
+        executed.extend(info["executed_action"] for r in results.values() for info in r[4].values())
+        return results
+
+    pool.step = recording_step
+    try:
+        model = build_model(
+            make_observation_space("ttc"),
+            spaces.Discrete(5),
+            transitions_per_update=300,
+            batch_size=50,
+            learning_rate=1e-3,
+            clip_range=0.2,
+            n_epochs=1,
+            gamma=0.99,
+            gae_lambda=0.95,
+            ent_coef=0.0,
+            net_arch=[16],
+            seed=0,
+            tensorboard_log=None,
+        )
+        collector = SharedPolicyCollector(pool, seed=3, gamma=0.99)
+        cb = _Counter()
+        cb.init_callback(model)
+        assert collector.collect(model, model.rollout_buffer, 300, cb)
+        assert BRAKE in executed  # the situation does call for the brake ...
+        stored = model.rollout_buffer.actions[:, 0].astype(int)
+        assert stored.max() < 5 and stored.min() >= 0  # ... but only policy actions are trained on
+    finally:
+        pool.close()
+
+
 def _cfg(path, **kw):
     base = dict(
         scenario=path,

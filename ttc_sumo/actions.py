@@ -25,6 +25,10 @@ class Action(IntEnum):
 
 
 N_ACTIONS = len(Action)
+BRAKE = 5
+"""Safety-only action: keep the lane and decelerate at ``decel`` to a standstill (held
+until another action is executed). Never proposed by a policy (the action space is
+``Discrete(N_ACTIONS)``); the safety check chooses it when built with ``brake=True``."""
 LANE_DELTA = np.array([1, 0, -1, 0, 0])
 """Lane-index change of each action (SUMO lane 0 is the rightmost)."""
 SPEED_DELTA = np.array([0, 0, 0, 1, -1])

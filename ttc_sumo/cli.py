@@ -47,6 +47,7 @@ def evaluate_and_report(
     json_out: str | None = None,
     save_trace: str | None = None,
     sumo_output: str | None = None,
+    scs_brake: bool = False,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes, print the table, optionally write the JSON; return it."""
     from agents.evaluate import mean_metrics, run_episodes
@@ -64,6 +65,7 @@ def evaluate_and_report(
         gui=gui,
         scs=scs,
         ttc_threshold=ttc_threshold,
+        scs_brake=scs_brake,
         sumo_output=sumo_output,
     )
     try:
@@ -77,7 +79,7 @@ def evaluate_and_report(
     finally:
         env.close()
     mean = mean_metrics(episodes_out)
-    scs_txt = f"scs(threshold={ttc_threshold})" if scs else "no-scs"
+    scs_txt = f"scs(threshold={ttc_threshold}{', brake' if scs_brake else ''})" if scs else "no-scs"
     print(f"scenario={scenario.name} policy={policy.name} obs={obs} {scs_txt} seed={seed}")
     print(_table([*rows, ("mean", mean)]))
     out = {
@@ -86,6 +88,7 @@ def evaluate_and_report(
         "obs": obs,
         "scs": scs,
         "ttc_threshold": ttc_threshold,
+        "scs_brake": scs_brake,
         "seed": seed,
         "episodes": episodes_out,
         "mean": mean,
@@ -106,7 +109,9 @@ def _policy_obs(policy_spec: str) -> str | None:
     return None
 
 
-def _evaluate_args(args: argparse.Namespace, scenario: str, policy: str, obs: str, scs: bool, threshold: float) -> None:
+def _evaluate_args(
+    args: argparse.Namespace, scenario: str, policy: str, obs: str, scs: bool, threshold: float, brake: bool
+) -> None:
     evaluate_and_report(
         scenario,
         policy,
@@ -119,12 +124,13 @@ def _evaluate_args(args: argparse.Namespace, scenario: str, policy: str, obs: st
         args.json,
         args.save_trace,
         args.sumo_output,
+        brake,
     )
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     obs = args.obs or _policy_obs(args.policy) or "kinematic"
-    _evaluate_args(args, args.scenario, args.policy, obs, args.scs, args.ttc_threshold)
+    _evaluate_args(args, args.scenario, args.policy, obs, args.scs, args.ttc_threshold, args.scs_brake)
     return 0
 
 
@@ -137,7 +143,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     obs = args.obs or cfg.get("obs", "ttc")
     scs = cfg.get("scs", False) if args.scs is None else args.scs
     threshold = args.ttc_threshold if args.ttc_threshold is not None else cfg.get("ttc_threshold", 3.0)
-    _evaluate_args(args, scenario, f"ppo:{model}", obs, scs, threshold)
+    brake = cfg.get("scs_brake", False) if args.scs_brake is None else args.scs_brake
+    _evaluate_args(args, scenario, f"ppo:{model}", obs, scs, threshold, brake)
     return 0
 
 
@@ -149,6 +156,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         obs=args.obs,
         scs=args.scs,
         ttc_threshold=args.ttc_threshold,
+        scs_brake=args.scs_brake,
         timesteps=args.timesteps,
         seed=args.seed,
         n_workers=args.workers,
@@ -203,13 +211,18 @@ def cmd_replay(args: argparse.Namespace) -> int:
         h = trace.header
         policy = TracePolicy(trace)
         scenario = Scenario.model_validate(h["scenario"])
-        opts = {"obs": h["env"]["obs"], "scs": h["env"]["scs"], "ttc_threshold": h["env"]["ttc_threshold"]}
+        opts = {
+            "obs": h["env"]["obs"],
+            "scs": h["env"]["scs"],
+            "ttc_threshold": h["env"]["ttc_threshold"],
+            "scs_brake": h["env"].get("scs_brake", False),
+        }
         seed, expected = h["seed"], trace
     else:
         policy = make_policy(args.policy)
         scenario = load_scenario(args.scenario)
         obs = args.obs or _policy_obs(args.policy) or "kinematic"
-        opts = {"obs": obs, "scs": args.scs, "ttc_threshold": args.ttc_threshold}
+        opts = {"obs": obs, "scs": args.scs, "ttc_threshold": args.ttc_threshold, "scs_brake": args.scs_brake}
         seed, expected = args.seed, None
         if args.scs and policy.av_driver == "sumo":
             raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
@@ -263,6 +276,13 @@ def _safety_args(p: argparse.ArgumentParser, default: bool | None = False) -> No
     )
     p.add_argument(
         "--ttc-threshold", type=float, default=3.0 if default is not None else None, help="SCS TTC threshold, s"
+    )
+    p.add_argument(
+        "--scs-brake",
+        action=argparse.BooleanOptionalAction,
+        default=False if default is not None else None,
+        help="the SCS may also BRAKE to a standstill (not in the paper; default: off"
+        + (", eval: the model's)" if default is None else ")"),
     )
 
 

@@ -18,7 +18,8 @@ Safety:
     With ``scs=True`` the proposed actions pass through the safety check system before
     SUMO executes them; ``info[agent]["scs"]`` is ``None`` or the record of the
     replacement (proposed, chosen, ttc_before, ttc_after), ``info[agent]["executed_action"]``
-    what was executed, and the episode metrics count ``interventions``.
+    what was executed, and the episode metrics count ``interventions``. With
+    ``scs_brake=True`` the executed action may also be the safety-only ``BRAKE`` (5).
 
 Reward:
     Per AV and decision, the sum of the named terms of :class:`~ttc_sumo.scenario.RewardWeights`
@@ -52,7 +53,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ttc_sumo.actions import LANE_DELTA, N_ACTIONS, Action, closest_target_index, next_target_index
+from ttc_sumo.actions import BRAKE, LANE_DELTA, N_ACTIONS, Action, closest_target_index, next_target_index
 from ttc_sumo.kinematic import kinematic_observations
 from ttc_sumo.metrics import EpisodeMetrics
 from ttc_sumo.network import NetworkFiles, ensure_ramp_net
@@ -94,6 +95,8 @@ class RampMergeEnv(ParallelEnv):
         scs: wrap the AVs' actions in the paper's safety check system
             (:class:`~ttc_sumo.scs.SafetyCheck` with ``ttc_threshold``).
         ttc_threshold: SCS threshold (s); an AV whose TTC is below it is re-examined.
+        scs_brake: let the SCS also choose the safety-only BRAKE (decelerate to a
+            standstill; see :class:`~ttc_sumo.scs.SafetyCheck`); not in the paper.
         safety: your own :class:`~ttc_sumo.scs.SafetyLayer` instead (overrides ``scs``).
         ttc_horizon, ttc_bin_width: TTC look-ahead and bin width (s) of the TTC
             observation and the SCS.
@@ -115,6 +118,7 @@ class RampMergeEnv(ParallelEnv):
         sumo_args: tuple[str, ...] | list[str] = (),
         scs: bool = False,
         ttc_threshold: float = 3.0,
+        scs_brake: bool = False,
         safety: SafetyLayer | None = None,
         ttc_horizon: float = 10.0,
         ttc_bin_width: float = 1.0,
@@ -135,7 +139,8 @@ class RampMergeEnv(ParallelEnv):
             raise ValueError(f"ttc_horizon {ttc_horizon} must be at least one ttc_bin_width {ttc_bin_width}")
         if (scs or safety is not None) and av_driver == "sumo":
             raise ValueError("the safety check acts on the policy's actions; it cannot wrap av_driver='sumo'")
-        self.safety: SafetyLayer | None = safety or (SafetyCheck(ttc_threshold, ttc_horizon) if scs else None)
+        default_safety = SafetyCheck(ttc_threshold, ttc_horizon, brake=scs_brake) if scs else None
+        self.safety: SafetyLayer | None = safety or default_safety
         self.ttc_horizon = ttc_horizon
         self.ttc_bin_width = ttc_bin_width
         self.obs_type: ObsType = obs
@@ -166,6 +171,7 @@ class RampMergeEnv(ParallelEnv):
         self.render_span = render_span
         self._renderer = None
         self._replaced: set[str] = set()
+        self._braking: set[str] = set()  # AVs executing BRAKE (speed 0 commanded)
         self._tracked: str | None = None
         self._closed = False
 
@@ -269,6 +275,7 @@ class RampMergeEnv(ParallelEnv):
         self._t0 = self.sim.time
         self.agents = list(self.possible_agents)
         self._replaced = set()
+        self._braking = set()
         self._tracked = None
         if self.sim.gui:
             self.sim.gui_zoom(GUI_ZOOM)
@@ -411,6 +418,10 @@ class RampMergeEnv(ParallelEnv):
 
     def _apply(self, vid: str, action: int) -> bool:
         """Send ``action`` to SUMO; True if it changed lanes."""
+        if action == BRAKE:
+            self.sim.set_speed(vid, 0.0)  # at most decel (speed mode 6), held until released
+            self._braking.add(vid)
+            return False
         changed = False
         delta = int(LANE_DELTA[action])
         lane_id = self._lane_of(vid)
@@ -422,7 +433,8 @@ class RampMergeEnv(ParallelEnv):
                 self._planned_lane[vid] = target
                 changed = True
         new = next_target_index(self._target[vid], action, len(self._target_speeds))
-        if new != self._target[vid]:
+        if new != self._target[vid] or vid in self._braking:
+            self._braking.discard(vid)
             self._target[vid] = new
             self.sim.set_speed(vid, float(self._target_speeds[new]))
         return changed

@@ -44,9 +44,9 @@ from ttc_sumo.snapshot import Road, TrafficSnapshot
 from ttc_sumo.ttc import plans_ttc_kernel, safety_check_kernel
 from ttc_sumo.ttc_observation import snapshot_columns
 
-LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = 0, 1, 2, 3, 4
+LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER, BRAKE = 0, 1, 2, 3, 4, 5
 N_ACTIONS = 5
-ACTION_NAMES = ("LANE_LEFT", "IDLE", "LANE_RIGHT", "FASTER", "SLOWER")
+ACTION_NAMES = ("LANE_LEFT", "IDLE", "LANE_RIGHT", "FASTER", "SLOWER", "BRAKE")
 #: Speed change (m/s) of the accelerating / decelerating circumstances of non-planned vehicles.
 CIRCUMSTANCE_DV = 5.0
 _TIE_RTOL = 1e-9
@@ -87,12 +87,13 @@ def plan_for_action(snap: TrafficSnapshot, road: Road, av_index: int, action: in
     """The plan of AV ``av_index`` executing ``action`` (DiscreteMetaAction indices).
 
     LANE_LEFT / LANE_RIGHT go to ``lane + 1`` / ``lane - 1`` keeping the target speed;
-    FASTER / SLOWER move the target index by one (clamped); IDLE keeps both. The speed
-    moves toward the target speed (capped at ``max_speed``) at ``+accel`` or ``-decel``.
+    FASTER / SLOWER move the target index by one (clamped); IDLE keeps both; the
+    safety-only BRAKE (5) keeps both but aims at speed 0. The speed moves toward the target
+    speed (capped at ``max_speed``) at ``+accel`` or ``-decel``.
     """
     i = int(av_index)
     action = int(action)
-    if not 0 <= action < N_ACTIONS:
+    if not 0 <= action <= BRAKE:
         raise ValueError(f"unknown action {action}")
     ts = np.asarray(road.target_speeds, dtype=float)
     lane = int(snap.lane[i])
@@ -106,7 +107,7 @@ def plan_for_action(snap: TrafficSnapshot, road: Road, av_index: int, action: in
     elif action == SLOWER:
         ti = max(ti - 1, 0)
     v = float(snap.speed[i])
-    vt = min(float(ts[ti]), float(snap.max_speed[i]))
+    vt = 0.0 if action == BRAKE else min(float(ts[ti]), float(snap.max_speed[i]))
     accel = float(snap.accel[i]) if vt > v else (-float(snap.decel[i]) if vt < v else 0.0)
     lane_ok = lane == int(snap.lane[i]) or bool(road.lane_exists(lane, snap.s[i]))
     return Plan(lane, v, accel, vt, ti, lane_ok, int(snap.lane[i]))
@@ -259,11 +260,17 @@ class SafetyCheck:
     Args:
         threshold: TTC (s) below which an AV's proposed action is re-examined.
         horizon: TTC look-ahead (s); collisions later than this count as ``inf``.
+        brake: also consider the safety-only BRAKE (5): keep the lane and decelerate to a
+            standstill. The paper's SCS (``False``) can only pick among the policy's five
+            actions, whose lowest target speed (20 m/s by default) cannot avoid a stopped
+            or slow vehicle ahead when the side lanes are unsafe. BRAKE wins only when its
+            TTC is strictly the highest (ties keep the proposed action, then IDLE, ...).
     """
 
-    def __init__(self, threshold: float = 3.0, horizon: float = 10.0) -> None:
+    def __init__(self, threshold: float = 3.0, horizon: float = 10.0, brake: bool = False) -> None:
         self.threshold = float(threshold)
         self.horizon = float(horizon)
+        self.brake = bool(brake)
 
     @staticmethod
     def _choose(ttcs: np.ndarray, proposed: int) -> int:
@@ -311,6 +318,7 @@ class SafetyCheck:
             self.horizon,
             CIRCUMSTANCE_DV,
             _TIE_RTOL,
+            self.brake,
         )
         initial = dict(zip(avs, initial_a.tolist(), strict=True))
         order = tuple(avs[k] for k in order_a.tolist())

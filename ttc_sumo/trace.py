@@ -3,7 +3,7 @@
 Format ``ttc-sumo-trace/1``: JSON Lines, one object per line.
 
 * line 1, the header: ``{"format", "scenario": <full scenario>, "env": {obs, av_driver,
-  scs, ttc_threshold, ttc_horizon, ttc_bin_width}, "seed", "policy", "versions"}``;
+  scs, ttc_threshold, scs_brake, ttc_horizon, ttc_bin_width}, "seed", "policy", "versions"}``;
 * ``{"decision": k, "time": s, "vehicles": {...}, "proposed": {...}, "executed": {...},
   "scs": {agent: record}, "rewards": {...}, "outcomes": {...}}`` per decision (an
   infinite TTC in an SCS record is ``null``), where
@@ -38,6 +38,7 @@ def env_header(env) -> dict[str, Any]:
         "av_driver": env.av_driver,
         "scs": safety is not None,
         "ttc_threshold": safety.threshold if isinstance(safety, SafetyCheck) else 3.0,
+        "scs_brake": safety.brake if isinstance(safety, SafetyCheck) else False,
         "ttc_horizon": env.ttc_horizon,
         "ttc_bin_width": env.ttc_bin_width,
     }

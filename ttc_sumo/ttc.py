@@ -485,32 +485,35 @@ def safety_check_kernel(
     horizon,
     circumstance_dv,
     tie_rtol,
+    brake=False,
 ):
     """``SafetyCheck.check`` (Algorithms 1-2) on arrays, for AVs ``avs`` (sorted snapshot
     indices, already wrapped into ``0..n-1``) proposing ``prop``; ``exist_left`` /
     ``exist_right`` ``(K,)``: whether lane ``+1`` / ``-1`` exists at each AV's ``s``.
 
     Actions are DiscreteMetaAction indices 0..4 (LANE_LEFT, IDLE, LANE_RIGHT, FASTER,
-    SLOWER). Returns ``(initial, order, executed, n_rec, rec_k, rec_chosen, rec_before,
-    rec_after, final)``: positions ``k`` index ``avs``; the first ``n_rec`` entries of
-    ``rec_*`` are the replacements in priority order.
+    SLOWER); with ``brake`` the safety check may also choose 5 (BRAKE: keep the lane and
+    decelerate at ``decel`` to a standstill). Returns ``(initial, order, executed, n_rec,
+    rec_k, rec_chosen, rec_before, rec_after, final)``: positions ``k`` index ``avs``; the
+    first ``n_rec`` entries of ``rec_*`` are the replacements in priority order.
     """
     n = s.size
     k_n = avs.size
     last = target_speeds.size - 1
     if last < 0:
         raise IndexError("Road.target_speeds is empty")
+    n_act = 6 if brake else 5
     # Plans of every AV for every action (scs.plan_for_action), with normalised profiles.
-    p_lane = np.empty((k_n, 5), dtype=np.int64)
-    p_occ = np.empty((k_n, 5), dtype=np.int64)
-    p_ok = np.empty((k_n, 5), dtype=np.bool_)
-    pe = np.empty((k_n, 5, 4))
+    p_lane = np.empty((k_n, n_act), dtype=np.int64)
+    p_occ = np.empty((k_n, n_act), dtype=np.int64)
+    p_ok = np.empty((k_n, n_act), dtype=np.bool_)
+    pe = np.empty((k_n, n_act, 4))
     for k in range(k_n):
         i = avs[k]
         ln0 = lane[i]
         ti0 = min(max(target_index[i], 0), last)
         v = speed[i]
-        for a in range(5):
+        for a in range(n_act):
             ln, ti, ok = ln0, ti0, True
             if a == 0:
                 ln, ok = ln0 + 1, exist_left[k]
@@ -520,7 +523,7 @@ def safety_check_kernel(
                 ti = min(ti0 + 1, last)
             elif a == 4:
                 ti = max(ti0 - 1, 0)
-            vt = min(target_speeds[ti], max_speed[i])
+            vt = 0.0 if a == 5 else min(target_speeds[ti], max_speed[i])
             acc = accel[i] if vt > v else (-decel[i] if vt < v else 0.0)
             p_lane[k, a] = ln
             p_ok[k, a] = ok
@@ -588,7 +591,7 @@ def safety_check_kernel(
     rec_chosen = np.empty(k_n, dtype=np.int64)
     rec_before = np.empty(k_n)
     rec_after = np.empty(k_n)
-    ttcs = np.empty(5)
+    ttcs = np.empty(n_act)
     for q in range(k_n):
         k = order[q]
         a0 = prop[k]
@@ -598,7 +601,7 @@ def safety_check_kernel(
         before = initial[k] if n_rec == 0 else plan_ttc(k, a0)
         if before >= threshold:
             continue
-        for a in range(5):
+        for a in range(n_act):
             ttcs[a] = before if a == a0 else plan_ttc(k, a)
         chosen = _choose1(ttcs, a0, 1, tie_rtol)
         if chosen != a0:
