@@ -25,9 +25,9 @@ A lane change into a lane that does not exist at the AV's ``s`` is certain colli
 2. AVs sorted by that TTC ascending (ties by snapshot index);
 3. in that order: recompute the AV's TTC given the plans currently broadcast (final plans
    of higher-priority AVs, proposed plans of lower-priority ones); if below the
-   threshold, the TTC of all five actions is evaluated and the highest wins (ties: keep
-   the proposed action, then IDLE, then the lowest action index); the AV broadcasts the
-   new plan;
+   threshold, the TTC of all five actions (six with ``brake``: BRAKE) is evaluated and the
+   highest wins (ties: keep the proposed action, then IDLE, then the lowest action index);
+   the AV broadcasts the new plan;
 4. the final TTC of every AV is evaluated against everyone's final plans.
 """
 
