@@ -61,33 +61,39 @@ class _Counter(BaseCallback):
         return True
 
 
-@pytest.mark.sumo
-def test_collector_stores_only_real_transitions_of_avs_that_leave(write_scenario):
+def _collect(pool: EnvPool, obs: str, n: int, seed: int):
+    """A tiny shared-policy PPO and one collection of ``n`` transitions from ``pool``."""
     from agents.ppo import build_model
     from ttc_sumo.env import make_observation_space
 
+    model = build_model(
+        make_observation_space(obs),
+        spaces.Discrete(5),
+        transitions_per_update=n,
+        batch_size=50,
+        learning_rate=1e-3,
+        clip_range=0.2,
+        n_epochs=1,
+        gamma=0.99,
+        gae_lambda=0.95,
+        ent_coef=0.0,
+        net_arch=[16],
+        seed=0,
+        tensorboard_log=None,
+    )
+    collector = SharedPolicyCollector(pool, seed=seed, gamma=0.99)
+    cb = _Counter()
+    cb.init_callback(model)
+    assert collector.collect(model, model.rollout_buffer, n, cb)
+    return model, collector
+
+
+@pytest.mark.sumo
+def test_collector_stores_only_real_transitions_of_avs_that_leave(write_scenario):
     path = _tiny_path(write_scenario, autonomous={"main": 2, "ramp": 1}, time_limit=20.0)
     pool = EnvPool({"scenario": path, "obs": "kinematic"}, n_workers=0)
     try:
-        model = build_model(
-            make_observation_space("kinematic"),
-            spaces.Discrete(5),
-            transitions_per_update=400,
-            batch_size=50,
-            learning_rate=1e-3,
-            clip_range=0.2,
-            n_epochs=1,
-            gamma=0.99,
-            gae_lambda=0.95,
-            ent_coef=0.0,
-            net_arch=[16],
-            seed=0,
-            tensorboard_log=None,
-        )
-        collector = SharedPolicyCollector(pool, seed=5, gamma=0.99)
-        cb = _Counter()
-        cb.init_callback(model)
-        assert collector.collect(model, model.rollout_buffer, 400, cb)
+        model, collector = _collect(pool, "kinematic", 400, seed=5)
         buf = model.rollout_buffer
         assert buf.full and buf.pos == 400
         # a real kinematic observation always has its own row present; a made-up one would be zeros
@@ -106,9 +112,7 @@ def test_collector_stores_only_real_transitions_of_avs_that_leave(write_scenario
 
 @pytest.mark.sumo
 def test_collector_stores_a_safety_brake_as_slower(write_scenario):
-    from agents.ppo import build_model
     from ttc_sumo.actions import BRAKE
-    from ttc_sumo.env import make_observation_space
 
     path = _tiny_path(
         write_scenario,
@@ -128,25 +132,7 @@ def test_collector_stores_a_safety_brake_as_slower(write_scenario):
 
     pool.step = recording_step
     try:
-        model = build_model(
-            make_observation_space("ttc"),
-            spaces.Discrete(5),
-            transitions_per_update=300,
-            batch_size=50,
-            learning_rate=1e-3,
-            clip_range=0.2,
-            n_epochs=1,
-            gamma=0.99,
-            gae_lambda=0.95,
-            ent_coef=0.0,
-            net_arch=[16],
-            seed=0,
-            tensorboard_log=None,
-        )
-        collector = SharedPolicyCollector(pool, seed=3, gamma=0.99)
-        cb = _Counter()
-        cb.init_callback(model)
-        assert collector.collect(model, model.rollout_buffer, 300, cb)
+        model, _ = _collect(pool, "ttc", 300, seed=3)
         assert BRAKE in executed  # the situation does call for the brake ...
         stored = model.rollout_buffer.actions[:, 0].astype(int)
         assert stored.max() < 5 and stored.min() >= 0  # ... but only policy actions are trained on
