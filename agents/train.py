@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from pydantic import BaseModel, ConfigDict, Field, PositiveInt
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.ppo import SharedPPO, build_model
@@ -66,6 +66,12 @@ class TrainConfig(BaseModel):
     eval_every: PositiveInt = Field(15_360, description="timesteps between evaluations")
     eval_episodes: PositiveInt = 5
     checkpoint_every: PositiveInt = Field(4, description="updates between checkpoints")
+
+    @model_validator(mode="after")
+    def _brake_needs_scs(self) -> TrainConfig:
+        if self.scs_brake and not self.scs:
+            raise ValueError("scs_brake extends the safety check: set scs=True (--scs) or drop scs_brake")
+        return self
 
     @property
     def transitions_per_update(self) -> int:

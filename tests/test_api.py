@@ -69,6 +69,18 @@ def test_cli_errors_are_one_line(tmp_path, capsys, write_scenario):
     assert "cannot read net file" in capsys.readouterr().err
 
 
+def test_scs_brake_without_the_scs_is_refused(capsys):
+    from agents.train import TrainConfig
+    from ttc_sumo.env import RampMergeEnv
+
+    with pytest.raises(ValueError, match="scs_brake extends the built-in safety check"):
+        RampMergeEnv("simple", obs="ttc", scs=False, scs_brake=True)
+    with pytest.raises(ValueError, match="set scs=True"):
+        TrainConfig(scs=False, scs_brake=True)
+    assert main(["run", "--scenario", "simple", "--no-scs", "--scs-brake", "--episodes", "1"]) == 2
+    assert "scs_brake extends" in capsys.readouterr().err
+
+
 def test_cli_netgen(tmp_path):
     assert main(["netgen", "--scenario", "hard", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "ramp_merge.net.xml").exists() and (tmp_path / "ramp_merge.sumocfg").exists()

@@ -143,7 +143,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     obs = args.obs or cfg.get("obs", "ttc")
     scs = cfg.get("scs", False) if args.scs is None else args.scs
     threshold = args.ttc_threshold if args.ttc_threshold is not None else cfg.get("ttc_threshold", 3.0)
-    brake = cfg.get("scs_brake", False) if args.scs_brake is None else args.scs_brake
+    brake = (scs and cfg.get("scs_brake", False)) if args.scs_brake is None else args.scs_brake
     _evaluate_args(args, scenario, f"ppo:{model}", obs, scs, threshold, brake)
     return 0
 

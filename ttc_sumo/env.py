@@ -139,6 +139,11 @@ class RampMergeEnv(ParallelEnv):
             raise ValueError(f"ttc_horizon {ttc_horizon} must be at least one ttc_bin_width {ttc_bin_width}")
         if (scs or safety is not None) and av_driver == "sumo":
             raise ValueError("the safety check acts on the policy's actions; it cannot wrap av_driver='sumo'")
+        if scs_brake and (not scs or safety is not None):
+            raise ValueError(
+                "scs_brake extends the built-in safety check: use it with scs=True "
+                "(a custom safety layer: pass SafetyCheck(brake=True) as safety instead)"
+            )
         default_safety = SafetyCheck(ttc_threshold, ttc_horizon, brake=scs_brake) if scs else None
         self.safety: SafetyLayer | None = safety or default_safety
         self.ttc_horizon = ttc_horizon
