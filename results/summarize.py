@@ -58,13 +58,20 @@ def thresholds() -> None:
     if not rows:
         print("_thresholds: no results yet_\n")
         return
-    print("**SCS threshold sweep** (hard, TTC + SCS trained with each threshold; 50 evaluation episodes each)\n")
+    print(
+        "**SCS threshold sweep** (hard, TTC + SCS trained with each threshold; 50 evaluation episodes "
+        "per run; mean ± std over the runs' seeds)\n"
+    )
     print("| threshold | runs | arrivals | collisions | missed | velocity m/s | interventions |")
     print("|---|---|---|---|---|---|---|")
     for r in sorted(rows, key=lambda r: float(r["group"][1:])):
+
+        def f(k: str, digits: int = 2, r: dict = r) -> str:
+            return f"{float(r[k]):.{digits}f} ± {float(r[k + '_std']):.{digits}f}"
+
         print(
-            f"| {r['group'][1:]} s | {r['seeds']} | {float(r['arrivals']):.2f} | {float(r['collisions']):.2f} "
-            f"| {float(r['missed']):.2f} | {float(r['mean_speed']):.1f} | {float(r['interventions']):.1f} |"
+            f"| {r['group'][1:]} s | {r['seeds']} | {f('arrivals')} | {f('collisions')} "
+            f"| {f('missed')} | {f('mean_speed', 1)} | {f('interventions', 1)} |"
         )
     print()
 
