@@ -237,6 +237,12 @@ def _ssm_files(run_dir: Path) -> list[Path]:
     return found
 
 
+def _read_beside_ssm(run_dir: Path, name: str, read) -> list[dict[str, Any]] | None:
+    """Records of every ``name`` file next to the run's ssm files; None if there is none."""
+    paths = [p for p in dict.fromkeys(f.parent / name for f in _ssm_files(run_dir)) if p.is_file()]
+    return [r for p in paths for r in read(p)] if paths else None
+
+
 def _quantiles(values: np.ndarray) -> dict[str, float]:
     if values.size == 0:
         return {"min": _NAN, "p05": _NAN, "p25": _NAN, "median": _NAN}
@@ -294,11 +300,8 @@ def build_report(
     for label, run_dir in runs.items():
         # per file: vehicle ids repeat across the episodes of one run
         records = [r for f in _ssm_files(run_dir) for r in (unique_conflicts(read_ssm(f)) if dedupe else read_ssm(f))]
-        trip_paths = [f.parent / TRIPINFO_FILE for f in _ssm_files(run_dir)]
-        trip_paths = [p for p in dict.fromkeys(trip_paths) if p.is_file()]
-        trips = [t for p in trip_paths for t in read_tripinfo(p)] if trip_paths else None
-        crash_paths = [p for p in dict.fromkeys(f.parent / COLLISION_FILE for f in _ssm_files(run_dir)) if p.is_file()]
-        crashes = [c for p in crash_paths for c in read_collisions(p)] if crash_paths else None
+        trips = _read_beside_ssm(run_dir, TRIPINFO_FILE, read_tripinfo)
+        crashes = _read_beside_ssm(run_dir, COLLISION_FILE, read_collisions)
         ttc = np.array([r["min_ttc"] for r in records], dtype=float)
         drac = np.array([r["max_drac"] for r in records], dtype=float)
         pet = np.array([r["pet"] for r in records], dtype=float)

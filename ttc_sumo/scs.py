@@ -33,20 +33,19 @@ A lane change into a lane that does not exist at the AV's ``s`` is certain colli
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ttc_sumo.actions import BRAKE, N_ACTIONS, Action
 from ttc_sumo.snapshot import Road, TrafficSnapshot
-from ttc_sumo.ttc import plans_ttc_kernel, safety_check_kernel
+from ttc_sumo.ttc import _choose1, plans_ttc_kernel, safety_check_kernel
 from ttc_sumo.ttc_observation import snapshot_columns
 
-LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER, BRAKE = 0, 1, 2, 3, 4, 5
-N_ACTIONS = 5
-ACTION_NAMES = ("LANE_LEFT", "IDLE", "LANE_RIGHT", "FASTER", "SLOWER", "BRAKE")
+LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = (int(a) for a in Action)
+ACTION_NAMES = (*(a.name for a in Action), "BRAKE")
 #: Speed change (m/s) of the accelerating / decelerating circumstances of non-planned vehicles.
 CIRCUMSTANCE_DV = 5.0
 _TIE_RTOL = 1e-9
@@ -274,14 +273,9 @@ class SafetyCheck:
 
     @staticmethod
     def _choose(ttcs: np.ndarray, proposed: int) -> int:
-        """Highest TTC; ties keep ``proposed``, then IDLE, then the lowest index."""
-        best = float(ttcs.max())
-        tie = ttcs == best if math.isinf(best) else ttcs >= best - _TIE_RTOL * max(1.0, abs(best))
-        if tie[proposed]:
-            return proposed
-        if tie[IDLE]:
-            return IDLE
-        return int(np.flatnonzero(tie)[0])
+        """Highest TTC; ties keep ``proposed``, then IDLE, then the lowest index (the
+        kernel's own rule, :func:`ttc_sumo.ttc._choose1`)."""
+        return int(_choose1(np.asarray(ttcs, dtype=float), int(proposed), IDLE, _TIE_RTOL))
 
     def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SCSResult:
         """Run Algorithms 1-2 on ``proposed`` (AV snapshot index -> action).
