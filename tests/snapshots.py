@@ -10,6 +10,7 @@ from ttc_sumo.snapshot import TrafficSnapshot
 def make_snapshot(*vehicles: dict) -> TrafficSnapshot:
     """Vehicles as dicts (s, lane, speed, optional av/static/ti/length); defaults:
     length 5, accel 3, decel 5, max_speed 35, target index 1 for AVs."""
+
     def col(key, default, dtype=float):
         return np.array([v.get(key, default) for v in vehicles], dtype=dtype)
 

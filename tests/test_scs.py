@@ -207,9 +207,9 @@ def _dense_snapshot(seed: int) -> TrafficSnapshot:
     rng = np.random.default_rng(seed)
     lanes = rng.integers(1, 3, 16)
     s, v, ti = np.sort(rng.uniform(0, 300, 16)), rng.uniform(15, 30, 16), rng.integers(0, 3, 16)
-    return make_snapshot(*[
-        dict(s=float(s[i]), lane=int(lanes[i]), speed=float(v[i]), av=i % 2 == 0, ti=int(ti[i])) for i in range(16)
-    ])
+    return make_snapshot(
+        *[dict(s=float(s[i]), lane=int(lanes[i]), speed=float(v[i]), av=i % 2 == 0, ti=int(ti[i])) for i in range(16)]
+    )
 
 
 def test_deterministic_and_order_independent():

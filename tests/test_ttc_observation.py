@@ -152,9 +152,7 @@ def test_minimum_over_vehicles_in_cell():
 def test_batch_matches_single_and_bin_width():
     rng = np.random.default_rng(3)
     lanes, speeds = rng.integers(0, 3, 16), rng.uniform(15, 30, 16)
-    vehicles = [
-        dict(s=37.0 * i + 10, lane=int(lanes[i]), speed=float(speeds[i]), av=i % 2 == 0) for i in range(16)
-    ]
+    vehicles = [dict(s=37.0 * i + 10, lane=int(lanes[i]), speed=float(speeds[i]), av=i % 2 == 0) for i in range(16)]
     snap = make_snapshot(*vehicles)
     avs = np.flatnonzero(snap.is_av)
     batch = ttc_observations(snap, ROAD, avs)

@@ -60,22 +60,61 @@ def sumo_outputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
         pytest.skip("SUMO binaries 'sumo'/'netgenerate' not found on PATH")
     d = tmp_path_factory.mktemp("ssm")
     net = d / "line.net.xml"
-    _run([
-        NETGENERATE, "--grid", "--grid.x-number", "2", "--grid.y-number", "1",
-        "--grid.length", "2000", "--default.lanenumber", "1", "--default.speed", "40",
-        "--no-turnarounds", "-o", str(net),
-    ])
+    _run(
+        [
+            NETGENERATE,
+            "--grid",
+            "--grid.x-number",
+            "2",
+            "--grid.y-number",
+            "1",
+            "--grid.length",
+            "2000",
+            "--default.lanenumber",
+            "1",
+            "--default.speed",
+            "40",
+            "--no-turnarounds",
+            "-o",
+            str(net),
+        ]
+    )
     routes = d / "pairs.rou.xml"
     routes.write_text(ROUTES)
     ssm, fcd = d / "ssm.xml", d / "fcd.xml"
-    _run([
-        SUMO, "-n", str(net), "-r", str(routes), "--step-length", "0.1", "--end", "30",
-        "--precision", "6", "--no-step-log", "--no-warnings",
-        "--device.ssm.probability", "1", "--device.ssm.measures", "TTC",
-        "--device.ssm.thresholds", "10", "--device.ssm.range", "100",
-        "--device.ssm.trajectories", "true", "--device.ssm.file", str(ssm),
-        "--fcd-output", str(fcd), "--fcd-output.attributes", "lane,pos,speed",
-    ])
+    _run(
+        [
+            SUMO,
+            "-n",
+            str(net),
+            "-r",
+            str(routes),
+            "--step-length",
+            "0.1",
+            "--end",
+            "30",
+            "--precision",
+            "6",
+            "--no-step-log",
+            "--no-warnings",
+            "--device.ssm.probability",
+            "1",
+            "--device.ssm.measures",
+            "TTC",
+            "--device.ssm.thresholds",
+            "10",
+            "--device.ssm.range",
+            "100",
+            "--device.ssm.trajectories",
+            "true",
+            "--device.ssm.file",
+            str(ssm),
+            "--fcd-output",
+            str(fcd),
+            "--fcd-output.attributes",
+            "lane,pos,speed",
+        ]
+    )
     return ssm, fcd
 
 

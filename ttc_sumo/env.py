@@ -588,8 +588,13 @@ class RampMergeEnv(ParallelEnv):
             spec = self._spec.get(vid) or self._spec_default(vid)
             length[i] = spec[0]
             colors[i] = (
-                rd.SCS_ORANGE if vid in self._replaced else rd.AV_GREEN if spec[4] else
-                rd.OBSTACLE_RED if spec[5] else rd.ENV_BLUE
+                rd.SCS_ORANGE
+                if vid in self._replaced
+                else rd.AV_GREEN
+                if spec[4]
+                else rd.OBSTACLE_RED
+                if spec[5]
+                else rd.ENV_BLUE
             )
         return self._renderer.render(self._xy, self._heading, length, 1.8, colors)
 
@@ -599,14 +604,22 @@ class RampMergeEnv(ParallelEnv):
         d = self.sumo_output / f"episode_{self.episode_index}"
         d.mkdir(parents=True, exist_ok=True)
         return [
-            "--tripinfo-output", str(d / "tripinfo.xml"),
-            "--collision-output", str(d / "collisions.xml"),
-            "--fcd-output", str(d / "fcd.xml"),
-            "--device.ssm.probability", "1",
-            "--device.ssm.measures", "TTC DRAC PET",
-            "--device.ssm.thresholds", "10 3 2",
-            "--device.ssm.range", "100",
-            "--device.ssm.file", str(d / "ssm.xml"),
+            "--tripinfo-output",
+            str(d / "tripinfo.xml"),
+            "--collision-output",
+            str(d / "collisions.xml"),
+            "--fcd-output",
+            str(d / "fcd.xml"),
+            "--device.ssm.probability",
+            "1",
+            "--device.ssm.measures",
+            "TTC DRAC PET",
+            "--device.ssm.thresholds",
+            "10 3 2",
+            "--device.ssm.range",
+            "100",
+            "--device.ssm.file",
+            str(d / "ssm.xml"),
         ]
 
     def _show_interventions(self, replaced: set[str]) -> None:
