@@ -1,21 +1,34 @@
-"""Run a policy for some episodes and collect the episode metrics (optionally traced)."""
+"""Run a policy for some episodes and collect the episode metrics (optionally traced).
+
+:func:`evaluate` is what ``ttc-sumo run`` / ``eval`` and the experiments' final evaluations
+call: it builds the env, runs the episodes and returns an :class:`Evaluation` (no printing);
+the caller prints or writes it.
+"""
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from agents.reference import Policy
-from ttc_sumo.env import RampMergeEnv
+from agents.reference import Policy, make_policy
+from ttc_sumo.env_config import EnvConfig
 from ttc_sumo.metrics import METRIC_FIELDS
+from ttc_sumo.scenario import Scenario, load_scenario
+
+if TYPE_CHECKING:
+    from ttc_sumo.env import RampMergeEnv
 
 log = logging.getLogger(__name__)
 
-DecisionHook = Callable[[RampMergeEnv, dict, dict[str, int], dict, dict], None]
+DecisionHook = Callable[["RampMergeEnv", dict, dict[str, int], dict, dict], None]
 """Called after every decision with (env, vehicles before it, actions, rewards, infos)."""
+EpisodeHook = Callable[[int, dict[str, float]], None]
+"""Called after every episode with (episode index k, its metrics)."""
 
 
 def run_episode(
@@ -53,7 +66,7 @@ def run_episodes(
     policy: Policy,
     episodes: int,
     seed: int,
-    on_episode: Callable[[int, dict[str, float]], None] | None = None,
+    on_episode: EpisodeHook | None = None,
     trace_dir: str | Path | None = None,
 ) -> list[dict[str, float]]:
     """Episode ``k`` is reset with seed ``seed + k`` (so any one episode can be replayed);
@@ -74,3 +87,59 @@ def mean_metrics(episodes: list[dict[str, float]]) -> dict[str, float]:
     """Mean of every metric over the episodes."""
     keys = [k for k in METRIC_FIELDS if episodes and k in episodes[0]]
     return {k: round(float(np.mean([e[k] for e in episodes])), 4) for k in keys}
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Episodes of one policy under one env config, and their mean."""
+
+    scenario: str
+    policy: str
+    config: EnvConfig
+    seed: int
+    episodes: list[dict[str, float]]
+    mean: dict[str, float]
+
+    def as_json(self) -> dict[str, Any]:
+        """The ``--json`` document of ``ttc-sumo run`` / ``eval``."""
+        c = self.config
+        return {
+            "scenario": self.scenario,
+            "policy": self.policy,
+            "obs": c.obs,
+            "scs": c.scs,
+            "ttc_threshold": c.ttc_threshold,
+            "scs_brake": c.scs_brake,
+            "seed": self.seed,
+            "episodes": self.episodes,
+            "mean": self.mean,
+        }
+
+
+def evaluate(
+    scenario: Scenario | str | Path,
+    policy: Policy | str,
+    config: EnvConfig,
+    episodes: int,
+    seed: int,
+    *,
+    gui: bool = False,
+    save_trace: str | Path | None = None,
+    sumo_output: str | Path | None = None,
+    on_episode: EpisodeHook | None = None,
+) -> Evaluation:
+    """Run ``policy`` (a :class:`Policy` or a CLI name such as ``random`` or ``ppo:PATH``) for
+    ``episodes`` episodes seeded ``seed + k``. The env's ``av_driver`` is the policy's."""
+    from ttc_sumo.env import RampMergeEnv
+
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    pol = make_policy(policy) if isinstance(policy, str) else policy
+    if config.safety != "none" and pol.av_driver == "sumo":
+        raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
+    config = config.model_copy(update={"av_driver": pol.av_driver})
+    env = RampMergeEnv(sc, config, gui=gui, sumo_output=sumo_output)
+    try:
+        results = run_episodes(env, pol, episodes, seed, on_episode=on_episode, trace_dir=save_trace)
+    finally:
+        env.close()
+    return Evaluation(sc.name, pol.name, config, seed, results, mean_metrics(results))

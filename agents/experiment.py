@@ -22,19 +22,24 @@ from typing import Protocol
 
 import numpy as np
 
-from agents.train import EVAL_FIELDS, TrainConfig
+from agents.train import TrainConfig
+from ttc_sumo.env_config import EnvConfig
+from ttc_sumo.metrics import EVAL_FIELDS, FINAL_FIELDS
 
 log = logging.getLogger(__name__)
 
-METHODS: dict[str, dict] = {
+METHODS: dict[str, EnvConfig] = {
     # the paper's three methods (section 4.1)
-    "kinematic": {"obs": "kinematic", "scs": False},
-    "ttc": {"obs": "ttc", "scs": False},
-    "ttc_scs": {"obs": "ttc", "scs": True},
+    "kinematic": EnvConfig(obs="kinematic"),
+    "ttc": EnvConfig(obs="ttc"),
+    "ttc_scs": EnvConfig(obs="ttc", safety="scs"),
 }
 METHOD_LABELS = {"kinematic": "PPO, kinematic", "ttc": "PPO, TTC", "ttc_scs": "PPO, TTC + SCS (proposed)"}
 TASK_TIMESTEPS = {"simple": 300_000, "hard": 500_000}
 PLOT_METRICS = {"arrivals": "arrivals", "collisions": "collisions", "mean_speed": "velocity (m/s)"}
+#: Final evaluations are seeded apart from training (``seed + k``) and from the periodic
+#: evaluations (:data:`agents.train.EVAL_SEED_OFFSET`).
+FINAL_EVAL_SEED_OFFSET = 20_000_000
 
 
 @dataclass(frozen=True)
@@ -85,39 +90,33 @@ def run_training(spec: RunSpec) -> dict:
     logging.basicConfig(level=logging.INFO, format=f"%(levelname)s [{spec.name}] %(message)s")
     if is_done(spec):
         return json.loads((spec.out / "done.json").read_text())
+    from agents.evaluate import evaluate
     from agents.train import train
-    from ttc_sumo.cli import evaluate_and_report
 
     resume = (spec.out / "config.json").exists()
     log.info("%s %s", "resuming" if resume else "starting", spec.name)
     model = train(spec.config, spec.out, resume=resume)
     cfg = spec.config
-    final = evaluate_and_report(
-        cfg.scenario,
-        f"ppo:{model}",
-        cfg.obs,
-        cfg.scs,
-        cfg.ttc_threshold,
-        spec.final_eval_episodes,
-        seed=cfg.seed + 20_000_000,
-        json_out=str(spec.out / "final_eval.json"),
-        scs_brake=cfg.scs_brake,
+    final = evaluate(
+        cfg.scenario, f"ppo:{model}", cfg.env, spec.final_eval_episodes, seed=cfg.seed + FINAL_EVAL_SEED_OFFSET
     )
-    result = {"name": spec.name, "final": final["mean"]}
+    (spec.out / "final_eval.json").write_text(json.dumps(final.as_json(), indent=2) + "\n")
+    log.info("final evaluation of %s: %s", spec.name, final.mean)
+    result = {"name": spec.name, "final": final.mean}
     (spec.out / "done.json").write_text(json.dumps(result, indent=2) + "\n")
     return result
 
 
 def ablation_specs(task: str, seeds: int, root: Path, timesteps: int | None = None, **overrides) -> list[RunSpec]:
     specs = []
-    for method, opts in METHODS.items():
+    for method, env in METHODS.items():
         for seed in range(seeds):
             cfg = TrainConfig(
                 scenario=task,
+                env=env,
                 timesteps=timesteps or TASK_TIMESTEPS.get(task, 300_000),
                 seed=seed,
                 n_workers=0,
-                **opts,
                 **overrides,
             )
             specs.append(RunSpec(f"{task}/{method}/seed_{seed}", cfg, root / task / method / f"seed_{seed}"))
@@ -138,11 +137,9 @@ def threshold_specs(
         for seed in range(seeds):
             cfg = TrainConfig(
                 scenario=task,
+                env=EnvConfig(obs="ttc", safety="scs", ttc_threshold=t),
                 timesteps=timesteps or TASK_TIMESTEPS.get(task, 500_000),
                 seed=seed,
-                obs="ttc",
-                scs=True,
-                ttc_threshold=t,
                 n_workers=0,
                 **overrides,
             )
@@ -236,7 +233,7 @@ def final_table(specs: list[RunSpec], group: Callable[[RunSpec], str]) -> list[d
     rows = []
     for g, finals in by.items():
         row: dict = {"group": g, "seeds": len(finals)}
-        for k in ("arrivals", "collisions", "missed", "mean_speed", "interventions"):
+        for k in FINAL_FIELDS:
             vals = [f[k] for f in finals]
             row[k] = float(np.mean(vals))
             row[f"{k}_std"] = float(np.std(vals))

@@ -1,8 +1,10 @@
-"""Reference policies: ``idle``, ``random`` and ``sumo`` (SUMO's own driver models).
+"""Policies: the :class:`Policy` protocol, the reference policies ``idle``, ``random`` and
+``sumo`` (SUMO's own driver models), trace playback, and :func:`make_policy` (CLI names).
 
 A policy maps the observations of the AVs still driving to their actions. Policies
 that let SUMO drive the AVs say so with ``av_driver = "sumo"``; the environment must
-then be built with the same ``av_driver``.
+then be built with the same ``av_driver``. The trained PPO policy is
+:class:`agents.ppo.PPOPolicy` (``ppo:PATH``).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 from ttc_sumo.actions import N_ACTIONS, Action
+from ttc_sumo.trace import Trace
 
 
 class Policy(Protocol):
@@ -70,6 +73,27 @@ class SumoPolicy:
 
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, int]:
         return {}
+
+
+class TracePolicy:
+    """Plays back the proposed actions of a recorded trace (:mod:`ttc_sumo.trace`)."""
+
+    name = "trace"
+
+    def __init__(self, trace: Trace) -> None:
+        self.trace = trace
+        self.av_driver: Literal["policy", "sumo"] = trace.config.av_driver
+        self._k = 0
+
+    def reset(self, seed: int | None) -> None:
+        self._k = 0
+
+    def act(self, observations: dict[str, np.ndarray]) -> dict[str, int]:
+        if self._k >= len(self.trace.decisions):
+            raise ValueError(f"the trace has only {len(self.trace.decisions)} decisions but the episode goes on")
+        actions = self.trace.decisions[self._k]["proposed"]
+        self._k += 1
+        return dict(actions)
 
 
 REFERENCE_POLICIES = {"idle": IdlePolicy, "random": RandomPolicy, "sumo": SumoPolicy}

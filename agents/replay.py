@@ -5,15 +5,16 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from agents.evaluate import run_episode
 from agents.reference import Policy
 from ttc_sumo.env import RampMergeEnv
+from ttc_sumo.env_config import EnvConfig
 from ttc_sumo.scenario import Scenario
 from ttc_sumo.trace import Trace, compare_decision
 
 log = logging.getLogger(__name__)
-GUI_SHOT = (-1, -1)  # screenshot size: the view's own (see SumoSimulation.gui_window)
 
 
 class TraceMismatch(RuntimeError):
@@ -32,33 +33,30 @@ def replay_episode(
     scenario: Scenario | str | Path,
     policy: Policy,
     seed: int,
+    config: EnvConfig | None = None,
     *,
-    obs: str = "kinematic",
-    scs: bool = False,
-    ttc_threshold: float = 3.0,
-    scs_brake: bool = False,
     gui: bool = False,
     record: str | Path | None = None,
     save_trace: str | Path | None = None,
     sumo_output: str | Path | None = None,
     expected: Trace | None = None,
     gui_delay: float = 50.0,
+    **options: Any,
 ) -> ReplayResult:
-    """Run one episode; ``record`` saves a PNG per decision (sumo-gui screenshots with
-    ``gui``, rendered frames without) and ``replay.gif``; ``expected`` checks each decision
-    against a recorded trace and raises :class:`TraceMismatch` at the first difference."""
+    """Run one episode under ``config`` (plus :class:`EnvConfig` keyword ``options``; the
+    env's ``av_driver`` is the policy's); ``record`` saves a PNG per decision (sumo-gui
+    screenshots with ``gui``, rendered frames without) and ``replay.gif``; ``expected``
+    checks each decision against a recorded trace and raises :class:`TraceMismatch` at
+    the first difference."""
     env = RampMergeEnv(
         scenario,
-        obs=obs,
-        av_driver=policy.av_driver,
+        config,
         gui=gui,
-        scs=scs,
-        ttc_threshold=ttc_threshold,
-        scs_brake=scs_brake,
+        gui_delay=gui_delay,
         render_mode=None if gui or record is None else "rgb_array",
         sumo_output=sumo_output,
+        **{**options, "av_driver": policy.av_driver},
     )
-    env.sim.gui_delay = gui_delay
     out = Path(record) if record is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -76,7 +74,7 @@ def replay_episode(
         if out is not None:
             path = out / f"frame_{k:04d}.png"
             if gui:
-                env.sim.gui_screenshot(path, *GUI_SHOT)  # written after the next simulation step
+                env.gui_screenshot(path)  # written after the next simulation step
             else:
                 from PIL import Image
 
@@ -85,8 +83,8 @@ def replay_episode(
 
     try:
         result.metrics = run_episode(env, policy, seed, trace=save_trace, on_decision=on_decision)
-        if gui and out is not None and env.sim.running:
-            env.sim.step()  # flush the last screenshot
+        if out is not None:
+            env.flush_gui()  # write the last screenshot
     finally:
         env.close()
     if expected is not None and result.decisions != len(expected.decisions):

@@ -22,7 +22,7 @@ import json
 import logging
 import time
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch as th
@@ -33,22 +33,29 @@ from stable_baselines3.common.callbacks import BaseCallback
 from agents.ppo import SharedPPO, build_model
 from agents.rollout import SharedPolicyCollector
 from agents.workers import EnvPool
+from ttc_sumo.env_config import EnvConfig
+from ttc_sumo.metrics import EVAL_FIELDS
 from ttc_sumo.scenario import load_scenario
 
 log = logging.getLogger(__name__)
-EVAL_FIELDS = ("arrivals", "collisions", "missed", "timeouts", "mean_speed", "interventions", "steps")
+#: The env options of a training run unless given: the paper's proposed method.
+DEFAULT_TRAIN_ENV = EnvConfig(obs="ttc", safety="scs")
+#: Env options that training configs written before :class:`EnvConfig` kept at the top level.
+_LEGACY_ENV_KEYS = ("obs", "scs", "ttc_threshold", "scs_brake")
 
 
 class TrainConfig(BaseModel):
-    """Everything that defines a training run (Table 1 defaults)."""
+    """Everything that defines a training run (Table 1 defaults).
+
+    ``env`` is the :class:`~ttc_sumo.env_config.EnvConfig` of the training episodes (and of
+    the evaluations). The flat ``obs`` / ``scs`` / ``ttc_threshold`` / ``scs_brake`` keys of
+    older ``config.json`` files (and as keywords) are accepted and moved into ``env``.
+    """
 
     model_config = ConfigDict(extra="forbid")
 
     scenario: str = "simple"
-    obs: Literal["kinematic", "ttc"] = "ttc"
-    scs: bool = True
-    ttc_threshold: float = Field(3.0, gt=0)
-    scs_brake: bool = Field(False, description="the SCS may also BRAKE to a standstill (not in the paper)")
+    env: EnvConfig = DEFAULT_TRAIN_ENV
     timesteps: PositiveInt = 300_000
     seed: int = 0
     n_steps: PositiveInt = 240
@@ -67,11 +74,33 @@ class TrainConfig(BaseModel):
     eval_episodes: PositiveInt = 5
     checkpoint_every: PositiveInt = Field(4, description="updates between checkpoints")
 
-    @model_validator(mode="after")
-    def _brake_needs_scs(self) -> TrainConfig:
-        if self.scs_brake and not self.scs:
-            raise ValueError("scs_brake extends the safety check: set scs=True (--scs) or drop scs_brake")
-        return self
+    @model_validator(mode="before")
+    @classmethod
+    def _legacy_env_keys(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or not any(k in data for k in _LEGACY_ENV_KEYS):
+            return data
+        if "env" in data:
+            raise ValueError(f"give the env options either in env or as {', '.join(_LEGACY_ENV_KEYS)}, not both")
+        data = dict(data)
+        legacy = {k: data.pop(k) for k in _LEGACY_ENV_KEYS if k in data}
+        data["env"] = {"obs": DEFAULT_TRAIN_ENV.obs, "scs": DEFAULT_TRAIN_ENV.scs, **legacy}
+        return data
+
+    @property
+    def obs(self) -> str:
+        return self.env.obs
+
+    @property
+    def scs(self) -> bool:
+        return self.env.scs
+
+    @property
+    def scs_brake(self) -> bool:
+        return self.env.scs_brake
+
+    @property
+    def ttc_threshold(self) -> float:
+        return self.env.ttc_threshold
 
     @property
     def transitions_per_update(self) -> int:
@@ -80,10 +109,9 @@ class TrainConfig(BaseModel):
     def build_model(self, tensorboard_log: str | None = None) -> SharedPPO:
         """A fresh :class:`SharedPPO` with this config's spaces and hyper-parameters."""
         from ttc_sumo.actions import N_ACTIONS
-        from ttc_sumo.env import make_observation_space
 
         return build_model(
-            make_observation_space(self.obs),
+            self.env.observation_space(),
             spaces.Discrete(N_ACTIONS),
             transitions_per_update=self.transitions_per_update,
             batch_size=self.batch_size,
@@ -98,14 +126,9 @@ class TrainConfig(BaseModel):
             tensorboard_log=tensorboard_log,
         )
 
-    def env_kwargs(self) -> dict:
-        return {
-            "scenario": load_scenario(self.scenario),
-            "obs": self.obs,
-            "scs": self.scs,
-            "ttc_threshold": self.ttc_threshold,
-            "scs_brake": self.scs_brake,
-        }
+    def env_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :class:`~ttc_sumo.env.RampMergeEnv` for the training episodes."""
+        return {"scenario": load_scenario(self.scenario), "config": self.env}
 
 
 EVAL_SEED_OFFSET = 10_000_000  # evaluation episodes never share a seed with training ones

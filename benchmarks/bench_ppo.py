@@ -27,7 +27,6 @@ from agents.ppo import SpacesOnlyEnv
 from agents.rollout import SharedPolicyCollector
 from agents.train import TrainConfig
 from agents.workers import EnvPool
-from ttc_sumo.env import make_observation_space
 
 
 def _timed_learn(model, cfg: TrainConfig, updates: int) -> float:
@@ -39,7 +38,7 @@ def _timed_learn(model, cfg: TrainConfig, updates: int) -> float:
 
 
 def bound(cfg: TrainConfig, updates: int) -> float:
-    obs, act = make_observation_space(cfg.obs), spaces.Discrete(5)
+    obs, act = cfg.env.observation_space(), spaces.Discrete(5)
     env = DummyVecEnv([lambda: SpacesOnlyEnv(obs, act)] * cfg.n_envs)
     model = PPO(
         "MlpPolicy",

@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
 
 import ttc_sumo  # noqa: F401  (registers ttc_sumo/RampMerge-v0)
-from ttc_sumo.cli import main
+from ttc_sumo_cli.main import main
 
 pytestmark = pytest.mark.sumo
 

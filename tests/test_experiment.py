@@ -91,7 +91,7 @@ def test_local_executor_runs_a_tiny_training_in_a_subprocess(tmp_path, write_sce
 
 
 def test_cli_threshold_sweep_end_to_end_with_a_fake_trainer(tmp_path, monkeypatch, capsys):
-    from ttc_sumo.cli import main
+    from ttc_sumo_cli.main import main
 
     def fake(spec):
         _fake_run(spec, 1.0)

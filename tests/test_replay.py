@@ -15,9 +15,9 @@ import pytest
 
 from agents.reference import RandomPolicy
 from agents.replay import TraceMismatch, replay_episode
-from ttc_sumo.cli import main
 from ttc_sumo.render import AV_GREEN
 from ttc_sumo.trace import read_trace
+from ttc_sumo_cli.main import main
 
 pytestmark = pytest.mark.sumo
 
@@ -39,10 +39,10 @@ def test_trace_round_trip_is_exact_and_a_changed_trace_is_caught(tmp_path):
     trace_path = tmp_path / "ep.jsonl"
     first = replay_episode("simple", RandomPolicy(), seed=12, obs="ttc", scs=True, save_trace=trace_path)
     trace = read_trace(trace_path)
-    assert trace.header["seed"] == 12 and trace.header["env"]["scs"] is True
+    assert trace.header["seed"] == 12 and trace.header["env"]["safety"] == "scs" and trace.config.scs
     assert len(trace.decisions) == first.decisions and trace.episode == first.metrics
+    from agents.reference import TracePolicy
     from ttc_sumo.scenario import Scenario
-    from ttc_sumo.trace import TracePolicy
 
     again = replay_episode(
         Scenario.model_validate(trace.header["scenario"]), TracePolicy(trace), 12, obs="ttc", scs=True, expected=trace
@@ -130,7 +130,7 @@ def test_gui_replay_writes_screenshots_showing_the_road(tmp_path):
         cmd = [
             sys.executable,
             "-m",
-            "ttc_sumo.cli",
+            "ttc_sumo_cli",
             "replay",
             "--scenario",
             "simple",

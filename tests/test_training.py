@@ -20,7 +20,7 @@ from agents.rollout import Segment, SharedPolicyCollector, Transition, write_seg
 from agents.train import TrainConfig, train
 from agents.workers import EnvPool
 from tests.conftest import tiny_scenario_dict
-from ttc_sumo.cli import main
+from ttc_sumo_cli.main import main
 
 OBS = spaces.Box(0.0, 1.0, (2,), dtype=np.float32)
 
@@ -64,10 +64,10 @@ class _Counter(BaseCallback):
 def _collect(pool: EnvPool, obs: str, n: int, seed: int):
     """A tiny shared-policy PPO and one collection of ``n`` transitions from ``pool``."""
     from agents.ppo import build_model
-    from ttc_sumo.env import make_observation_space
+    from ttc_sumo.env_config import EnvConfig
 
     model = build_model(
-        make_observation_space(obs),
+        EnvConfig(obs=obs).observation_space(),
         spaces.Discrete(5),
         transitions_per_update=n,
         batch_size=50,
@@ -172,7 +172,7 @@ def test_tiny_train_eval_json_round_trip(write_scenario, tmp_path):
     assert rows[0].startswith("timesteps,episodes,arrivals,collisions")
     assert [int(r.split(",")[0]) for r in rows[1:]][0] == 0 and len(rows) >= 3
     cfg = json.loads((out / "config.json").read_text())
-    assert cfg["train"]["obs"] == "ttc" and cfg["scenario"]["name"] == "tiny"
+    assert cfg["train"]["env"]["obs"] == "ttc" and cfg["scenario"]["name"] == "tiny"
     assert list((out / "tb").rglob("events.out.tfevents*"))
     js = tmp_path / "eval.json"
     assert main(["eval", "--model", str(out), "--episodes", "2", "--json", str(js)]) == 0
@@ -209,7 +209,7 @@ def test_resume_after_an_interrupted_run_continues_the_count(write_scenario, tmp
         "1",
     ]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ttc_sumo.cli", "train", "--timesteps", "100000", *common],
+        [sys.executable, "-m", "ttc_sumo_cli", "train", "--timesteps", "100000", *common],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
@@ -250,11 +250,11 @@ def test_resume_refuses_a_different_config(write_scenario, tmp_path):
 
 def test_one_pass_log_probs_match_sb3_evaluate_actions():
     from agents.rollout import _act
-    from ttc_sumo.env import make_observation_space
+    from ttc_sumo.env_config import EnvConfig
 
     cfg = TrainConfig(scenario="simple", obs="ttc", net_arch=[32, 32])
     model = cfg.build_model()
-    obs = np.stack([make_observation_space("ttc").sample() for _ in range(6)])
+    obs = np.stack([EnvConfig(obs="ttc").observation_space().sample() for _ in range(6)])
     actions, values, log_p = _act(model.policy, obs)
     with th.no_grad():
         v, lp, _ = model.policy.evaluate_actions(th.as_tensor(obs), th.as_tensor(actions))

@@ -13,11 +13,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ttc_sumo.env import ObsType, RampMergeEnv
+from ttc_sumo.env import RampMergeEnv
+from ttc_sumo.env_config import ObsType
 from ttc_sumo.scenario import Scenario
 
 
-class RampMergeGymEnv(gym.Env):
+class RampMergeGymEnv(gym.Env[np.ndarray, int]):
     """One AV merging from the ramp and taking the exit, SUMO traffic around it.
 
     Args:
@@ -49,7 +50,7 @@ class RampMergeGymEnv(gym.Env):
         self.action_space = self.env.action_space(self.agent)
         self.render_mode = render_mode
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         # The wrapped env owns the episode RNG; seed it from ours so that
         # reset(seed=s) fixes the episode and reset() continues the sequence.
@@ -57,12 +58,12 @@ class RampMergeGymEnv(gym.Env):
         obs, infos = self.env.reset(seed=episode_seed, options=options)
         return obs[self.agent], infos[self.agent]
 
-    def step(self, action: int | np.integer):
+    def step(self, action: int | np.integer) -> tuple[np.ndarray, float, bool, bool, dict]:
         obs, rewards, terms, truncs, infos = self.env.step({self.agent: int(action)})
         a = self.agent
         return obs[a], rewards[a], terms[a], truncs[a], infos[a]
 
-    def render(self) -> None:
+    def render(self) -> np.ndarray | None:
         return self.env.render()
 
     def close(self) -> None:

@@ -15,8 +15,16 @@ reflects driving on the angled ramps.
 from __future__ import annotations
 
 import numpy as np
+from gymnasium import spaces
 
 FEATURES = ("presence", "x", "y", "vx", "vy")
+#: Rows of the observation: the AV itself and its 15 nearest vehicles (the paper's 16 x 5).
+ROWS = 16
+
+
+def observation_space(rows: int = ROWS) -> spaces.Box:
+    """``Box(-1, 1, (rows, 5))`` float32 of one AV."""
+    return spaces.Box(-1.0, 1.0, (rows, len(FEATURES)), dtype=np.float32)
 
 
 def kinematic_observations(
@@ -24,7 +32,7 @@ def kinematic_observations(
     vel: np.ndarray,
     s: np.ndarray,
     ego: np.ndarray,
-    rows: int = 16,
+    rows: int = ROWS,
     road_length: float = 1000.0,
     x_range: float = 100.0,
     y_range: float = 12.0,

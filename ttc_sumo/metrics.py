@@ -1,54 +1,66 @@
-"""Per-episode metrics of the AVs (what the CLI prints and ``info["episode"]`` carries)."""
+"""Per-episode metrics of the AVs (what the CLI prints and ``info["episode"]`` carries).
+
+The metric lists every report uses are derived from :class:`EpisodeMetrics` itself: a
+field's ``metadata["reports"]`` names the reports it appears in, so a new metric is one
+field here.
+
+* :data:`METRIC_FIELDS` -- per-episode metrics: the CLI table, ``--json`` means.
+* :data:`EVAL_FIELDS` -- the columns of training evaluations (``metrics.csv``) and
+  ``train_episodes.csv``.
+* :data:`FINAL_FIELDS` -- the columns of the experiments' final tables (mean ± std).
+"""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, fields
 
-METRIC_FIELDS = (
-    "arrivals",
-    "collisions",
-    "missed",
-    "timeouts",
-    "mean_speed",
-    "interventions",
-    "steps",
-    "sim_time",
-)
+EPISODE, EVAL, FINAL = "episode", "eval", "final"
+
+
+def _metric(default: float, *reports: str, doc: str):
+    return field(default=default, metadata={"reports": (EPISODE, *reports), "doc": doc})
 
 
 @dataclass
 class EpisodeMetrics:
-    """Counts are AVs, not events: a collision of two AVs counts 2.
+    """Counts are AVs, not events: a collision of two AVs counts 2."""
 
-    * ``arrivals``: AVs that entered the off-ramp.
-    * ``collisions``: AVs involved in a collision (collider or victim), barrier hits included
-      (``barrier`` counts those alone).
-    * ``missed``: AVs that passed the exit in a main lane.
-    * ``timeouts``: AVs still driving at the time limit.
-    * ``mean_speed``: mean AV speed over AV driving time (m/s), sampled at every decision.
-    * ``interventions``: actions replaced by the safety check system.
-    * ``steps``: decisions; ``sim_time``: simulated seconds.
-    """
+    arrivals: int = _metric(0, EVAL, FINAL, doc="AVs that entered the off-ramp")
+    collisions: int = _metric(
+        0, EVAL, FINAL, doc="AVs involved in a collision (collider or victim), barrier hits included"
+    )
+    missed: int = _metric(0, EVAL, FINAL, doc="AVs that passed the exit in a main lane")
+    timeouts: int = _metric(0, EVAL, doc="AVs still driving at the time limit")
+    mean_speed: float = _metric(
+        0.0, EVAL, FINAL, doc="mean AV speed over AV driving time (m/s), sampled every decision"
+    )
+    interventions: int = _metric(0, EVAL, FINAL, doc="actions replaced by the safety layer")
+    steps: int = _metric(0, EVAL, doc="decisions")
+    sim_time: float = _metric(0.0, doc="simulated seconds")
+    barrier: int = field(
+        default=0, metadata={"doc": "of the collisions, AVs that hit the end of the acceleration lane"}
+    )
+    speed_sum: float = field(default=0.0, repr=False)
+    speed_samples: int = field(default=0, repr=False)
 
-    arrivals: int = 0
-    collisions: int = 0
-    barrier: int = 0
-    missed: int = 0
-    timeouts: int = 0
-    interventions: int = 0
-    steps: int = 0
-    sim_time: float = 0.0
-    speed_sum: float = 0.0
-    speed_samples: int = 0
-
-    @property
-    def mean_speed(self) -> float:
-        return self.speed_sum / self.speed_samples if self.speed_samples else 0.0
+    def add_speed(self, speed: float) -> None:
+        """Sample one AV's speed at a decision."""
+        self.speed_sum += speed
+        self.speed_samples += 1
+        self.mean_speed = self.speed_sum / self.speed_samples
 
     def as_dict(self) -> dict[str, float]:
         d = asdict(self)
-        d.pop("speed_sum")
-        d.pop("speed_samples")
+        del d["speed_sum"], d["speed_samples"]
         d["mean_speed"] = round(self.mean_speed, 4)
         d["sim_time"] = round(self.sim_time, 4)
         return d
+
+
+def _reported_in(report: str) -> tuple[str, ...]:
+    return tuple(f.name for f in fields(EpisodeMetrics) if report in f.metadata.get("reports", ()))
+
+
+METRIC_FIELDS = _reported_in(EPISODE)
+EVAL_FIELDS = _reported_in(EVAL)
+FINAL_FIELDS = _reported_in(FINAL)

@@ -188,13 +188,16 @@ def lane_capacity(length: float, margin: float, spacing: float) -> int:
     return 0 if usable < 0 else int(math.floor(usable / spacing)) + 1
 
 
-def _format_error(exc: ValidationError) -> str:
+def format_validation_error(exc: ValidationError) -> str:
+    """A pydantic validation error as one line: ``field: message; ...``."""
     parts = []
     for err in exc.errors():
         loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
         msg = err["msg"]
         if err["type"] == "extra_forbidden":
             msg = "unknown field"
+        elif err["type"] == "value_error" and "error" in err.get("ctx", {}):
+            msg = str(err["ctx"]["error"])
         parts.append(f"{loc}: {msg}")
     return "; ".join(parts)
 
@@ -206,7 +209,7 @@ def scenario_from_dict(data: object, source: str = "<dict>", base_dir: Path | No
     try:
         sc = Scenario.model_validate(data)
     except ValidationError as exc:
-        raise ScenarioError(f"{source}: {_format_error(exc)}") from None
+        raise ScenarioError(f"{source}: {format_validation_error(exc)}") from None
     if sc.net_file is not None:
         net = sc.net_file if sc.net_file.is_absolute() else (base_dir or Path.cwd()) / sc.net_file
         if not net.exists():

@@ -1,9 +1,10 @@
 """Episode recordings: what happened at every decision, and re-running it exactly.
 
-Format ``ttc-sumo-trace/1``: JSON Lines, one object per line.
+Format ``ttc-sumo-trace/2``: JSON Lines, one object per line.
 
-* line 1, the header: ``{"format", "scenario": <full scenario>, "env": {obs, av_driver,
-  scs, ttc_threshold, scs_brake, ttc_horizon, ttc_bin_width}, "seed", "policy", "versions"}``;
+* line 1, the header: ``{"format", "scenario": <full scenario>, "env": <EnvConfig>, "seed",
+  "policy", "versions"}`` (``env`` is :class:`~ttc_sumo.env_config.EnvConfig` as JSON: obs,
+  av_driver, safety, ttc_threshold, ttc_horizon, ttc_bin_width);
 * ``{"decision": k, "time": s, "vehicles": {...}, "proposed": {...}, "executed": {...},
   "scs": {agent: record}, "rewards": {...}, "outcomes": {...}}`` per decision (an
   infinite TTC in an SCS record is ``null``), where
@@ -11,10 +12,13 @@ Format ``ttc-sumo-trace/1``: JSON Lines, one object per line.
   (m, front bumper), ``speed`` (m/s) and road-frame ``s`` (m), rounded to 1e-6;
 * last line ``{"episode": <metrics>}``.
 
+Format ``ttc-sumo-trace/1`` (before :class:`EnvConfig`) is read too: its header's ``env``
+had the flat ``scs`` / ``scs_brake`` booleans, which :class:`EnvConfig` maps to ``safety``.
+
 Replaying resets the same env with the same seed and feeds the recorded *proposed*
-actions (the safety check decides again, deterministically), comparing every decision's
+actions (the safety layer decides again, deterministically), comparing every decision's
 vehicles, executed actions and rewards with the recording. A custom ``SafetyLayer`` is
-not recorded: replay uses ``scs``/``ttc_threshold`` as written.
+not recorded: replay uses the header's ``safety`` as written.
 """
 
 from __future__ import annotations
@@ -25,31 +29,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-FORMAT = "ttc-sumo-trace/1"
+from ttc_sumo.env_config import EnvConfig
 
-
-def env_header(env) -> dict[str, Any]:
-    """What it takes to rebuild ``env`` (a :class:`~ttc_sumo.env.RampMergeEnv`)."""
-    from ttc_sumo.scs import SafetyCheck
-
-    safety = env.safety
-    return {
-        "obs": env.obs_type,
-        "av_driver": env.av_driver,
-        "scs": safety is not None,
-        "ttc_threshold": safety.threshold if isinstance(safety, SafetyCheck) else 3.0,
-        "scs_brake": safety.brake if isinstance(safety, SafetyCheck) else False,
-        "ttc_horizon": env.ttc_horizon,
-        "ttc_bin_width": env.ttc_bin_width,
-    }
+FORMAT = "ttc-sumo-trace/2"
+READABLE_FORMATS = ("ttc-sumo-trace/1", FORMAT)
 
 
 class TraceWriter:
     """Writes one episode's trace as it happens."""
 
     def __init__(self, path: str | Path, env, seed: int, policy: str) -> None:
-        import libsumo  # noqa: F401  (version below)
-
         from ttc_sumo import __version__
 
         self.path = Path(path)
@@ -60,7 +49,7 @@ class TraceWriter:
             {
                 "format": FORMAT,
                 "scenario": env.scenario.model_dump(mode="json"),
-                "env": env_header(env),
+                "env": env.config.model_dump(mode="json"),
                 "seed": seed,
                 "policy": policy,
                 "versions": {"ttc_sumo": __version__, "sumo": _sumo_version()},
@@ -112,9 +101,16 @@ def _sumo_version() -> str:
 
 @dataclass
 class Trace:
+    """A parsed recording: its header, decisions and final metrics."""
+
     header: dict[str, Any]
     decisions: list[dict[str, Any]] = field(default_factory=list)
     episode: dict[str, Any] | None = None
+
+    @property
+    def config(self) -> EnvConfig:
+        """The env options it was recorded with."""
+        return EnvConfig.model_validate(self.header["env"])
 
 
 def read_trace(path: str | Path) -> Trace:
@@ -125,7 +121,7 @@ def read_trace(path: str | Path) -> Trace:
         objs = [json.loads(line) for line in lines if line.strip()]
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: not a ttc-sumo trace (bad JSON line: {exc})") from None
-    if not objs or objs[0].get("format") != FORMAT:
+    if not objs or objs[0].get("format") not in READABLE_FORMATS:
         raise ValueError(f"{path}: not a {FORMAT} file")
     trace = Trace(objs[0])
     for o in objs[1:]:
@@ -134,27 +130,6 @@ def read_trace(path: str | Path) -> Trace:
         elif "episode" in o:
             trace.episode = o["episode"]
     return trace
-
-
-class TracePolicy:
-    """Plays back the proposed actions of a trace."""
-
-    name = "trace"
-
-    def __init__(self, trace: Trace) -> None:
-        self.trace = trace
-        self.av_driver = trace.header["env"]["av_driver"]
-        self._k = 0
-
-    def reset(self, seed: int | None) -> None:
-        self._k = 0
-
-    def act(self, observations: dict) -> dict[str, int]:
-        if self._k >= len(self.trace.decisions):
-            raise ValueError(f"the trace has only {len(self.trace.decisions)} decisions but the episode goes on")
-        actions = self.trace.decisions[self._k]["proposed"]
-        self._k += 1
-        return dict(actions)
 
 
 def compare_decision(recorded: dict, vehicles: dict, infos: dict, rewards: dict) -> str | None:

@@ -39,6 +39,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from gymnasium import spaces
 
 from ttc_sumo.snapshot import Road, TrafficSnapshot
 from ttc_sumo.ttc import observation_kernel, observation_ttc_kernel, pair_ttc
@@ -262,3 +263,8 @@ def ttc_grid(
 ) -> np.ndarray:
     """One-hot TTC observation ``(3, 3, n_bins)`` float32 of one AV."""
     return ttc_observations(snap, road, [av_index], horizon, bin_width)[0]
+
+
+def observation_space(horizon: float = DEFAULT_HORIZON, bin_width: float = DEFAULT_BIN_WIDTH) -> spaces.Box:
+    """``Box(0, 1, (3, 3, n_bins))`` float32 of one AV."""
+    return spaces.Box(0.0, 1.0, (3, 3, n_bins(horizon, bin_width)), dtype=np.float32)

@@ -3,6 +3,9 @@
 run         run a policy (idle, random, sumo, ppo:PATH) and print per-episode metrics
 eval        evaluate a trained model (defaults from its training config)
 train       train the shared PPO policy of the AVs
+experiment  the paper's experiments (ablation, threshold sweep)
+replay      watch, record or re-run one episode
+report      TTC/conflict plots from SUMO outputs
 netgen      write a scenario's network (plain XML, .net.xml, .sumocfg)
 """
 
@@ -15,136 +18,110 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
+from ttc_sumo.env_config import EnvConfig
+from ttc_sumo.metrics import METRIC_FIELDS
 from ttc_sumo.network import NetworkError
-from ttc_sumo.scenario import ScenarioError, load_scenario
+from ttc_sumo.scenario import ScenarioError, format_validation_error, load_scenario
 from ttc_sumo.simulation import SimulationError
 
 log = logging.getLogger("ttc_sumo")
-TABLE_FIELDS = ("arrivals", "collisions", "missed", "timeouts", "mean_speed", "interventions", "steps", "sim_time")
+#: The defaults of the env options' flags come from EnvConfig.
+ENV_DEFAULTS = EnvConfig()
 
 
 def _table(rows: list[tuple[str, dict[str, float]]]) -> str:
-    head = f"{'episode':>8} " + " ".join(f"{f:>13}" for f in TABLE_FIELDS)
+    head = f"{'episode':>8} " + " ".join(f"{f:>13}" for f in METRIC_FIELDS)
     lines = [head, "-" * len(head)]
     for label, m in rows:
         cells = []
-        for f in TABLE_FIELDS:
+        for f in METRIC_FIELDS:
             v = m.get(f, 0)
             cells.append(f"{v:>13.2f}" if isinstance(v, float) and not float(v).is_integer() else f"{v:>13g}")
         lines.append(f"{label:>8} " + " ".join(cells))
     return "\n".join(lines)
 
 
-def evaluate_and_report(
-    scenario_spec: str,
-    policy_spec: str,
-    obs: str,
-    scs: bool,
-    ttc_threshold: float,
-    episodes: int,
-    seed: int,
-    gui: bool = False,
-    json_out: str | None = None,
-    save_trace: str | None = None,
-    sumo_output: str | None = None,
-    scs_brake: bool = False,
-) -> dict[str, Any]:
-    """Run ``episodes`` episodes, print the table, optionally write the JSON; return it."""
-    from agents.evaluate import mean_metrics, run_episodes
-    from agents.reference import make_policy
-    from ttc_sumo.env import RampMergeEnv
-
-    scenario = load_scenario(scenario_spec)
-    policy = make_policy(policy_spec)
-    if scs and policy.av_driver == "sumo":
-        raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
-    env = RampMergeEnv(
-        scenario,
-        obs=obs,
-        av_driver=policy.av_driver,
-        gui=gui,
-        scs=scs,
-        ttc_threshold=ttc_threshold,
-        scs_brake=scs_brake,
-        sumo_output=sumo_output,
-    )
+def env_config(**fields: Any) -> EnvConfig:
+    """An :class:`EnvConfig` from flag values; fields given as None keep their defaults."""
     try:
-        rows: list[tuple[str, dict[str, float]]] = []
+        return EnvConfig.model_validate({k: v for k, v in fields.items() if v is not None})
+    except ValidationError as exc:
+        raise ValueError(format_validation_error(exc)) from None
 
-        def show(k: int, m: dict[str, float]) -> None:
-            rows.append((str(k), m))
-            log.debug("episode %d: %s", k, m)
 
-        episodes_out = run_episodes(env, policy, episodes, seed, on_episode=show, trace_dir=save_trace)
-    finally:
-        env.close()
-    mean = mean_metrics(episodes_out)
-    scs_txt = f"scs(threshold={ttc_threshold}{', brake' if scs_brake else ''})" if scs else "no-scs"
-    print(f"scenario={scenario.name} policy={policy.name} obs={obs} {scs_txt} seed={seed}")
-    print(_table([*rows, ("mean", mean)]))
-    out = {
-        "scenario": scenario.name,
-        "policy": policy.name,
-        "obs": obs,
-        "scs": scs,
-        "ttc_threshold": ttc_threshold,
-        "scs_brake": scs_brake,
-        "seed": seed,
-        "episodes": episodes_out,
-        "mean": mean,
-    }
-    if json_out:
-        Path(json_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_out).write_text(json.dumps(out, indent=2) + "\n")
-        log.info("wrote %s", json_out)
-    return out
+def _evaluate(args: argparse.Namespace, scenario: str, policy: str, config: EnvConfig) -> None:
+    """Run the episodes, print the table, write the JSON (``ttc-sumo run`` and ``eval``)."""
+    from agents.evaluate import evaluate
+
+    rows: list[tuple[str, dict[str, float]]] = []
+
+    def show(k: int, m: dict[str, float]) -> None:
+        rows.append((str(k), m))
+        log.debug("episode %d: %s", k, m)
+
+    ev = evaluate(
+        scenario,
+        policy,
+        config,
+        args.episodes,
+        args.seed,
+        gui=args.gui,
+        save_trace=args.save_trace,
+        sumo_output=args.sumo_output,
+        on_episode=show,
+    )
+    print(f"scenario={ev.scenario} policy={ev.policy} obs={config.obs} {config.describe_safety()} seed={ev.seed}")
+    print(_table([*rows, ("mean", ev.mean)]))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(ev.as_json(), indent=2) + "\n")
+        log.info("wrote %s", args.json)
+
+
+def _model_train_config(policy_spec: str):
+    """The training config saved with a ``ppo:PATH`` model, if any."""
+    if not policy_spec.startswith("ppo:"):
+        return None
+    from agents.ppo import model_config
+    from agents.train import TrainConfig
+
+    saved = model_config(policy_spec[4:])
+    return TrainConfig.model_validate(saved["train"]) if saved else None
 
 
 def _policy_obs(policy_spec: str) -> str | None:
-    if policy_spec.startswith("ppo:"):
-        from agents.ppo import model_config
-
-        cfg = model_config(policy_spec[4:])
-        return cfg["train"]["obs"] if cfg else None
-    return None
+    cfg = _model_train_config(policy_spec)
+    return cfg.obs if cfg else None
 
 
-def _evaluate_args(
-    args: argparse.Namespace, scenario: str, policy: str, obs: str, scs: bool, threshold: float, brake: bool
-) -> None:
-    evaluate_and_report(
-        scenario,
-        policy,
-        obs,
-        scs,
-        threshold,
-        args.episodes,
-        args.seed,
-        args.gui,
-        args.json,
-        args.save_trace,
-        args.sumo_output,
-        brake,
-    )
+def _flag_config(args: argparse.Namespace, obs: str) -> EnvConfig:
+    return env_config(obs=obs, scs=args.scs, scs_brake=args.scs_brake, ttc_threshold=args.ttc_threshold)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     obs = args.obs or _policy_obs(args.policy) or "kinematic"
-    _evaluate_args(args, args.scenario, args.policy, obs, args.scs, args.ttc_threshold, args.scs_brake)
+    _evaluate(args, args.scenario, args.policy, _flag_config(args, obs))
     return 0
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from agents.ppo import model_config, resolve_model_path
+    from agents.ppo import resolve_model_path
+    from agents.train import TrainConfig
 
     model = resolve_model_path(args.model)
-    cfg = (model_config(model) or {}).get("train", {})
-    scenario = args.scenario or cfg.get("scenario", "simple")
-    obs = args.obs or cfg.get("obs", "ttc")
-    scs = cfg.get("scs", False) if args.scs is None else args.scs
-    threshold = args.ttc_threshold if args.ttc_threshold is not None else cfg.get("ttc_threshold", 3.0)
-    brake = (scs and cfg.get("scs_brake", False)) if args.scs_brake is None else args.scs_brake
-    _evaluate_args(args, scenario, f"ppo:{model}", obs, scs, threshold, brake)
+    # a model without its config.json: TTC observations, no safety layer unless asked
+    cfg = _model_train_config(f"ppo:{model}") or TrainConfig(scenario="simple", env=EnvConfig(obs="ttc"))
+    scs = cfg.scs if args.scs is None else args.scs
+    config = env_config(
+        obs=args.obs or cfg.obs,
+        scs=scs,
+        ttc_threshold=args.ttc_threshold if args.ttc_threshold is not None else cfg.ttc_threshold,
+        # the model's brake only comes with its SCS
+        scs_brake=(scs and cfg.scs_brake) if args.scs_brake is None else args.scs_brake,
+    )
+    _evaluate(args, args.scenario or cfg.scenario, f"ppo:{model}", config)
     return 0
 
 
@@ -153,10 +130,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     cfg = TrainConfig(
         scenario=args.scenario,
-        obs=args.obs,
-        scs=args.scs,
-        ttc_threshold=args.ttc_threshold,
-        scs_brake=args.scs_brake,
+        env=_flag_config(args, args.obs),
         timesteps=args.timesteps,
         seed=args.seed,
         n_workers=args.workers,
@@ -201,43 +175,38 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from agents.reference import make_policy
+    from agents.reference import Policy, TracePolicy, make_policy
     from agents.replay import TraceMismatch, replay_episode
     from ttc_sumo.scenario import Scenario
-    from ttc_sumo.trace import TracePolicy, read_trace
+    from ttc_sumo.trace import Trace, read_trace
 
+    policy: Policy
+    expected: Trace | None
     if args.trace:
         trace = read_trace(args.trace)
-        h = trace.header
         policy = TracePolicy(trace)
-        scenario = Scenario.model_validate(h["scenario"])
-        opts = {
-            "obs": h["env"]["obs"],
-            "scs": h["env"]["scs"],
-            "ttc_threshold": h["env"]["ttc_threshold"],
-            "scs_brake": h["env"].get("scs_brake", False),
-        }
-        seed, expected = h["seed"], trace
+        scenario = Scenario.model_validate(trace.header["scenario"])
+        config = trace.config
+        seed, expected = trace.header["seed"], trace
     else:
         policy = make_policy(args.policy)
         scenario = load_scenario(args.scenario)
-        obs = args.obs or _policy_obs(args.policy) or "kinematic"
-        opts = {"obs": obs, "scs": args.scs, "ttc_threshold": args.ttc_threshold, "scs_brake": args.scs_brake}
+        config = _flag_config(args, args.obs or _policy_obs(args.policy) or "kinematic")
         seed, expected = args.seed, None
-        if args.scs and policy.av_driver == "sumo":
+        if config.safety != "none" and policy.av_driver == "sumo":
             raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
     try:
         res = replay_episode(
             scenario,
             policy,
             seed,
+            config,
             gui=args.gui,
             record=args.record,
             save_trace=args.save_trace,
             sumo_output=args.sumo_output,
             expected=expected,
             gui_delay=args.delay,
-            **opts,
         )
     except TraceMismatch as exc:
         print(f"ttc-sumo: replay differs from {args.trace}: {exc}", file=sys.stderr)
@@ -275,7 +244,11 @@ def _safety_args(p: argparse.ArgumentParser, default: bool | None = False) -> No
         help=f"safety check system (default: {default})",
     )
     p.add_argument(
-        "--ttc-threshold", type=float, default=3.0 if default is not None else None, help="SCS TTC threshold, s"
+        "--ttc-threshold",
+        type=float,
+        default=ENV_DEFAULTS.ttc_threshold if default is not None else None,
+        help=f"SCS TTC threshold, s (default: {ENV_DEFAULTS.ttc_threshold}"
+        + (", eval: the model's)" if default is None else ")"),
     )
     p.add_argument(
         "--scs-brake",
@@ -400,6 +373,9 @@ def main(argv: list[str] | None = None) -> int:
             args.seeds = 10 if args.which == "ablation" else 1
     try:
         return args.func(args)
+    except ValidationError as exc:
+        print(f"ttc-sumo: error: {format_validation_error(exc)}", file=sys.stderr)
+        return 2
     except (ScenarioError, SimulationError, NetworkError, ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f"ttc-sumo: error: {exc}", file=sys.stderr)
         return 2
