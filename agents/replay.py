@@ -57,41 +57,60 @@ def replay_episode(
         sumo_output=sumo_output,
         **{**options, "av_driver": policy.av_driver},
     )
-    out = Path(record) if record is not None else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-    result = ReplayResult(metrics={})
-
-    def on_decision(env: RampMergeEnv, before: dict, actions: dict, rewards: dict, infos: dict) -> None:
-        k = result.decisions
-        result.decisions += 1
-        if expected is not None:
-            if k >= len(expected.decisions):
-                raise TraceMismatch(f"the episode goes on past the recorded {len(expected.decisions)} decisions")
-            diff = compare_decision(expected.decisions[k], before, infos, rewards)
-            if diff is not None:
-                raise TraceMismatch(diff)
-        if out is not None:
-            path = out / f"frame_{k:04d}.png"
-            if gui:
-                env.gui_screenshot(path)  # written after the next simulation step
-            else:
-                from PIL import Image
-
-                Image.fromarray(env.render()).save(path)
-            result.frames.append(path)
-
+    watcher = _Watcher(Path(record) if record is not None else None, gui, expected)
     try:
-        result.metrics = run_episode(env, policy, seed, trace=save_trace, on_decision=on_decision)
-        if out is not None:
+        watcher.result.metrics = run_episode(env, policy, seed, trace=save_trace, on_decision=watcher.on_decision)
+        if record is not None:
             env.flush_gui()  # write the last screenshot
     finally:
         env.close()
-    if expected is not None and result.decisions != len(expected.decisions):
-        raise TraceMismatch(f"replay ended after {result.decisions} of {len(expected.decisions)} recorded decisions")
-    if out is not None:
-        result.gif = _gif([p for p in result.frames if p.exists()], out / "replay.gif")
-    return result
+    return watcher.finish()
+
+
+class _Watcher:
+    """Checks each decision against a recording and saves a frame of it."""
+
+    def __init__(self, out: Path | None, gui: bool, expected: Trace | None) -> None:
+        self.out, self.gui, self.expected = out, gui, expected
+        self.result = ReplayResult(metrics={})
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+
+    def on_decision(self, env: RampMergeEnv, before: dict, actions: dict, rewards: dict, infos: dict) -> None:
+        k = self.result.decisions
+        self.result.decisions += 1
+        if self.expected is not None:
+            self._check(k, before, infos, rewards)
+        if self.out is not None:
+            self._save_frame(env, self.out / f"frame_{k:04d}.png")
+
+    def _check(self, k: int, before: dict, infos: dict, rewards: dict) -> None:
+        recorded = self.expected.decisions if self.expected is not None else []
+        if k >= len(recorded):
+            raise TraceMismatch(f"the episode goes on past the recorded {len(recorded)} decisions")
+        diff = compare_decision(recorded[k], before, infos, rewards)
+        if diff is not None:
+            raise TraceMismatch(diff)
+
+    def _save_frame(self, env: RampMergeEnv, path: Path) -> None:
+        if self.gui:
+            env.gui_screenshot(path)  # written after the next simulation step
+        else:
+            from PIL import Image
+
+            Image.fromarray(env.render()).save(path)
+        self.result.frames.append(path)
+
+    def finish(self) -> ReplayResult:
+        """The result once the episode is over (raises if a recording had more decisions)."""
+        res = self.result
+        if self.expected is not None and res.decisions != len(self.expected.decisions):
+            raise TraceMismatch(
+                f"replay ended after {res.decisions} of {len(self.expected.decisions)} recorded decisions"
+            )
+        if self.out is not None:
+            res.gif = _gif([p for p in res.frames if p.exists()], self.out / "replay.gif")
+        return res
 
 
 def _gif(frames: list[Path], path: Path, ms_per_frame: int = 200) -> Path | None:

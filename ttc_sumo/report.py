@@ -287,44 +287,53 @@ def build_report(
     Writes ``ttc_distribution.png`` (histogram and ECDF of conflict min TTC per label),
     ``conflict_counts.png`` (conflicts per label under each threshold) and ``summary.csv``.
     """
-    from matplotlib.figure import Figure  # Agg canvas, no pyplot: no display, no global state
-    from matplotlib.ticker import MaxNLocator
-
     runs = _labelled_dirs(run_dirs)
     if not runs:
         raise ValueError("build_report needs at least one run directory")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    data = {label: _load_run(run_dir, dedupe) for label, run_dir in runs.items()}
+    return [
+        _plot_ttc_distribution(data, out_dir / "ttc_distribution.png", ttc_max, ttc_thresholds),
+        _plot_conflict_counts(data, out_dir / "conflict_counts.png", ttc_thresholds, drac_threshold),
+        _write_summary(data, out_dir / "summary.csv", ttc_thresholds, drac_threshold),
+    ]
 
-    data: dict[str, dict[str, Any]] = {}
-    for label, run_dir in runs.items():
-        # per file: vehicle ids repeat across the episodes of one run
-        records = [r for f in _ssm_files(run_dir) for r in (unique_conflicts(read_ssm(f)) if dedupe else read_ssm(f))]
-        trips = _read_beside_ssm(run_dir, TRIPINFO_FILE, read_tripinfo)
-        crashes = _read_beside_ssm(run_dir, COLLISION_FILE, read_collisions)
-        ttc = np.array([r["min_ttc"] for r in records], dtype=float)
-        drac = np.array([r["max_drac"] for r in records], dtype=float)
-        pet = np.array([r["pet"] for r in records], dtype=float)
-        data[label] = {
-            "records": records,
-            "ttc": ttc[np.isfinite(ttc)],
-            "drac": drac[np.isfinite(drac)],
-            "pet": pet[np.isfinite(pet)],
-            "trips": trips,
-            "crashes": crashes,
-        }
-    labels = list(data)
-    any_conflict = any(d["records"] for d in data.values())
-    has_drac = any(d["drac"].size for d in data.values())
-    colors = [f"C{i % 10}" for i in range(len(labels))]
-    written: list[Path] = []
 
-    # (a) distribution of conflict min TTC
+def _load_run(run_dir: Path, dedupe: bool) -> dict[str, Any]:
+    """One run's conflicts (and their finite TTC/DRAC/PET values), trips and crashes."""
+    # per file: vehicle ids repeat across the episodes of one run
+    records = [r for f in _ssm_files(run_dir) for r in (unique_conflicts(read_ssm(f)) if dedupe else read_ssm(f))]
+    ttc = np.array([r["min_ttc"] for r in records], dtype=float)
+    drac = np.array([r["max_drac"] for r in records], dtype=float)
+    pet = np.array([r["pet"] for r in records], dtype=float)
+    return {
+        "records": records,
+        "ttc": ttc[np.isfinite(ttc)],
+        "drac": drac[np.isfinite(drac)],
+        "pet": pet[np.isfinite(pet)],
+        "trips": _read_beside_ssm(run_dir, TRIPINFO_FILE, read_tripinfo),
+        "crashes": _read_beside_ssm(run_dir, COLLISION_FILE, read_collisions),
+    }
+
+
+def _any_conflict(data: dict[str, dict[str, Any]]) -> bool:
+    return any(d["records"] for d in data.values())
+
+
+def _plot_ttc_distribution(
+    data: dict[str, dict[str, Any]], path: Path, ttc_max: float, ttc_thresholds: Sequence[float]
+) -> Path:
+    """Histogram and ECDF of conflict min TTC per label."""
+    from matplotlib.figure import Figure  # Agg canvas, no pyplot: no display, no global state
+    from matplotlib.ticker import MaxNLocator
+
     fig = Figure(figsize=(10, 4), layout="constrained")
     ax_h, ax_e = fig.subplots(1, 2)
     bins = np.linspace(0.0, ttc_max, max(int(round(ttc_max / 0.25)), 1) + 1)
-    for label, color in zip(labels, colors, strict=True):
-        ttc = data[label]["ttc"]
+    for i, (label, d) in enumerate(data.items()):
+        color = f"C{i % 10}"
+        ttc = d["ttc"]
         legend = f"{label} (n={ttc.size})"
         if ttc.size:
             ax_h.hist(ttc[ttc <= ttc_max], bins=bins, histtype="step", linewidth=1.8, color=color, label=legend)
@@ -343,7 +352,7 @@ def build_report(
         ax.set_xlabel("conflict min TTC [s]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-        if not any_conflict:
+        if not _any_conflict(data):
             _note_empty(ax)
     ax_h.set_ylabel("conflicts")
     ax_h.set_ylim(bottom=0.0, top=max(1.0, ax_h.get_ylim()[1]))
@@ -352,13 +361,20 @@ def build_report(
     ax_e.set_ylim(0.0, 1.02)
     ax_e.set_ylabel("fraction of conflicts with min TTC ≤ x")
     ax_e.set_title("ECDF of min TTC")
-    path = out_dir / "ttc_distribution.png"
     fig.savefig(path, dpi=100)
-    written.append(path)
+    return path
 
-    # (b) counts under thresholds
+
+def _plot_conflict_counts(
+    data: dict[str, dict[str, Any]], path: Path, ttc_thresholds: Sequence[float], drac_threshold: float
+) -> Path:
+    """Conflicts per label under each TTC threshold (and above the DRAC one, if logged)."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    labels = list(data)
     groups = [(f"TTC < {t:g} s", lambda d, t=t: int((d["ttc"] < t).sum())) for t in ttc_thresholds]
-    if has_drac:
+    if any(d["drac"].size for d in data.values()):
         groups.append((f"DRAC > {drac_threshold:g} m/s²", lambda d: int((d["drac"] > drac_threshold).sum())))
     fig = Figure(figsize=(max(6.0, 1.5 + 1.6 * len(labels)), 4), layout="constrained")
     ax = fig.subplots()
@@ -377,38 +393,45 @@ def build_report(
     ax.set_title("conflicts per run")
     ax.legend(fontsize=8)
     ax.grid(axis="y", alpha=0.3)
-    if not any_conflict:
+    if not _any_conflict(data):
         _note_empty(ax)
-    path = out_dir / "conflict_counts.png"
     fig.savefig(path, dpi=100)
-    written.append(path)
+    return path
 
-    # summary CSV
+
+def _write_summary(
+    data: dict[str, dict[str, Any]], path: Path, ttc_thresholds: Sequence[float], drac_threshold: float
+) -> Path:
+    """One CSV row per label: conflict counts and quantiles, trips, collisions."""
     fields = ["label", "conflicts", "conflicts_with_ttc"]
     fields += [f"ttc_{k}" for k in ("min", "p05", "p25", "median")]
     fields += [f"ttc_lt_{t:g}" for t in ttc_thresholds]
     fields += ["drac_max", f"drac_gt_{drac_threshold:g}", "pet_min", "trips", "mean_duration", "mean_time_loss"]
     fields += ["collisions"]
-    path = out_dir / "summary.csv"
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=fields)
         writer.writeheader()
-        for label in labels:
-            d = data[label]
-            row: dict[str, Any] = {"label": label, "conflicts": len(d["records"]), "conflicts_with_ttc": d["ttc"].size}
-            row.update({f"ttc_{k}": v for k, v in _quantiles(d["ttc"]).items()})
-            row.update({f"ttc_lt_{t:g}": int((d["ttc"] < t).sum()) for t in ttc_thresholds})
-            row["drac_max"] = float(d["drac"].max()) if d["drac"].size else _NAN
-            row[f"drac_gt_{drac_threshold:g}"] = int((d["drac"] > drac_threshold).sum())
-            row["pet_min"] = float(d["pet"].min()) if d["pet"].size else _NAN
-            trips = d["trips"]
-            if trips is None:
-                row.update(trips="", mean_duration=_NAN, mean_time_loss=_NAN)
-            else:
-                row["trips"] = len(trips)
-                row["mean_duration"] = float(np.nanmean([t["duration"] for t in trips])) if trips else _NAN
-                row["mean_time_loss"] = float(np.nanmean([t["timeLoss"] for t in trips])) if trips else _NAN
-            row["collisions"] = "" if d["crashes"] is None else len(d["crashes"])
+        for label, d in data.items():
+            row = _summary_row(label, d, ttc_thresholds, drac_threshold)
             writer.writerow({k: _fmt(v) for k, v in row.items()})
-    written.append(path)
-    return written
+    return path
+
+
+def _summary_row(
+    label: str, d: dict[str, Any], ttc_thresholds: Sequence[float], drac_threshold: float
+) -> dict[str, Any]:
+    row: dict[str, Any] = {"label": label, "conflicts": len(d["records"]), "conflicts_with_ttc": d["ttc"].size}
+    row.update({f"ttc_{k}": v for k, v in _quantiles(d["ttc"]).items()})
+    row.update({f"ttc_lt_{t:g}": int((d["ttc"] < t).sum()) for t in ttc_thresholds})
+    row["drac_max"] = float(d["drac"].max()) if d["drac"].size else _NAN
+    row[f"drac_gt_{drac_threshold:g}"] = int((d["drac"] > drac_threshold).sum())
+    row["pet_min"] = float(d["pet"].min()) if d["pet"].size else _NAN
+    trips = d["trips"]
+    if trips is None:
+        row.update(trips="", mean_duration=_NAN, mean_time_loss=_NAN)
+    else:
+        row["trips"] = len(trips)
+        row["mean_duration"] = float(np.nanmean([t["duration"] for t in trips])) if trips else _NAN
+        row["mean_time_loss"] = float(np.nanmean([t["timeLoss"] for t in trips])) if trips else _NAN
+    row["collisions"] = "" if d["crashes"] is None else len(d["crashes"])
+    return row
