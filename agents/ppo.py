@@ -11,9 +11,11 @@ import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from agents.rollout import SharedPolicyCollector
+from agents.rollout import SegmentRolloutBuffer, SharedPolicyCollector
 
 
 class SpacesOnlyEnv(gym.Env):
@@ -40,14 +42,36 @@ class SpacesOnlyEnv(gym.Env):
         return self.observation_space.sample(), 0.1, self._t >= self.episode_length, False, {}
 
 
+def _check_buffer_class(buffer_class: object) -> None:
+    if not (isinstance(buffer_class, type) and issubclass(buffer_class, SegmentRolloutBuffer)):
+        name = getattr(buffer_class, "__name__", repr(buffer_class))
+        raise TypeError(
+            f"SharedPPO stores whole segments: rollout_buffer_class must be SegmentRolloutBuffer "
+            f"(or a subclass), got {name}; leave it unset"
+        )
+
+
 class SharedPPO(PPO):
     """PPO whose rollouts are every AV's real transitions (see :mod:`agents.rollout`).
 
     ``n_steps`` here is the number of AV transitions per update (the config's
-    ``n_steps * n_envs``), stored as one sequence (``n_envs = 1``).
+    ``n_steps * n_envs``), stored as one sequence (``n_envs = 1``) in a
+    :class:`~agents.rollout.SegmentRolloutBuffer`.
     """
 
     collector: SharedPolicyCollector | None = None
+
+    def __init__(self, policy: str | type[ActorCriticPolicy], env: GymEnv | str | None, **kwargs: Any) -> None:
+        buffer_class = kwargs.get("rollout_buffer_class") or SegmentRolloutBuffer
+        _check_buffer_class(buffer_class)
+        super().__init__(policy, env, **{**kwargs, "rollout_buffer_class": buffer_class})
+
+    def _setup_model(self) -> None:
+        # SharedPPO.load: zips saved before SegmentRolloutBuffer existed (or by plain PPO) name SB3's buffer
+        if self.rollout_buffer_class in (None, RolloutBuffer):
+            self.rollout_buffer_class = SegmentRolloutBuffer
+        _check_buffer_class(self.rollout_buffer_class)
+        super()._setup_model()
 
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int

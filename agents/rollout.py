@@ -2,8 +2,9 @@
 
 SB3's PPO expects ``n_envs`` slots that all step together; our AVs leave mid-episode, so
 fixed slots would need made-up transitions for AVs that are gone. Instead each AV's
-trajectory piece is a *segment* and the rollout buffer is one long sequence
-(``n_envs = 1``, ``buffer_size = n_steps * n_envs`` of the config) of whole segments:
+trajectory piece is a *segment* and the rollout buffer (:class:`SegmentRolloutBuffer`) is
+one long sequence (``n_envs = 1``, ``buffer_size = n_steps * n_envs`` of the config) of
+whole segments:
 
 * a segment starts with ``episode_start = 1``, so GAE never links two segments;
 * an AV that arrives, crashes or misses ends its segment as terminal;
@@ -20,11 +21,13 @@ the policy action closest to it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import obs_as_tensor
@@ -51,43 +54,65 @@ class Segment:
     steps: list[Transition] = field(default_factory=list)
 
 
-def write_segments(buffer: RolloutBuffer, segments: list[Segment], gamma: float) -> int:
-    """Fill ``buffer`` (``n_envs == 1``) with whole segments, in order, up to its size.
+class SegmentRolloutBuffer(RolloutBuffer):
+    """SB3's rollout buffer filled with whole :class:`Segment` s as one sequence (``n_envs == 1``).
 
-    A segment that does not fit is cut and bootstrapped with the value of its first
-    dropped transition; later segments are dropped. Returns the transitions written.
+    :meth:`add_segments` is the only writer of ``pos`` and ``full`` besides SB3's own
+    ``reset``; GAE (``compute_returns_and_advantage``) is SB3's, unchanged.
     """
-    if buffer.n_envs != 1:
-        raise ValueError("write_segments needs a rollout buffer with n_envs == 1")
-    capacity = buffer.buffer_size - buffer.pos
-    steps: list[Transition] = []
-    rewards: list[float] = []
-    starts: list[float] = []
-    for seg in segments:
-        room = capacity - len(steps)
-        if room <= 0:
-            break
-        if not seg.steps:
-            continue
-        part = seg.steps[:room]
-        boot = gamma * seg.steps[room].value if len(seg.steps) > room else 0.0
-        steps += part
-        rewards += [t.reward for t in part]
-        rewards[-1] += boot
-        starts += [1.0] + [0.0] * (len(part) - 1)
-    n = len(steps)
-    if n:
-        # one vectorised write instead of n RolloutBuffer.add calls
-        lo, hi = buffer.pos, buffer.pos + n
-        buffer.observations[lo:hi, 0] = np.stack([t.obs for t in steps]).reshape((n, *buffer.obs_shape))
-        buffer.actions[lo:hi, 0] = np.array([t.action for t in steps]).reshape(n, -1)
-        buffer.rewards[lo:hi, 0] = rewards
-        buffer.episode_starts[lo:hi, 0] = starts
-        buffer.values[lo:hi, 0] = [t.value for t in steps]
-        buffer.log_probs[lo:hi, 0] = [t.log_prob for t in steps]
-        buffer.pos = hi
-        buffer.full = hi == buffer.buffer_size
-    return n
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+    ) -> None:
+        if n_envs != 1:
+            raise ValueError(f"SegmentRolloutBuffer stores one sequence of segments: use n_envs=1, got {n_envs}")
+        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
+
+    def add_segments(self, segments: Sequence[Segment], gamma: float) -> int:
+        """Append whole segments, in order, up to the buffer's size; returns the transitions written.
+
+        A segment that does not fit is cut and bootstrapped with ``gamma`` times the value of
+        its first dropped transition; later segments are dropped.
+        """
+        steps: list[Transition] = []
+        rewards: list[float] = []
+        starts: list[float] = []
+        capacity = self.buffer_size - self.pos
+        for seg in segments:
+            room = capacity - len(steps)
+            if room <= 0:
+                break
+            if not seg.steps:
+                continue
+            part = seg.steps[:room]
+            boot = gamma * seg.steps[room].value if len(seg.steps) > room else 0.0
+            steps += part
+            rewards += [t.reward for t in part]
+            rewards[-1] += boot
+            starts += [1.0] + [0.0] * (len(part) - 1)
+        if steps:
+            self._write(steps, rewards, starts)
+        return len(steps)
+
+    def _write(self, steps: list[Transition], rewards: list[float], starts: list[float]) -> None:
+        """One vectorised write at ``pos`` instead of ``len(steps)`` calls of ``add``."""
+        n = len(steps)
+        lo, hi = self.pos, self.pos + n
+        self.observations[lo:hi, 0] = np.stack([t.obs for t in steps]).reshape((n, *self.obs_shape))
+        self.actions[lo:hi, 0] = np.array([t.action for t in steps]).reshape(n, -1)
+        self.rewards[lo:hi, 0] = rewards
+        self.episode_starts[lo:hi, 0] = starts
+        self.values[lo:hi, 0] = [t.value for t in steps]
+        self.log_probs[lo:hi, 0] = [t.log_prob for t in steps]
+        self.pos = hi
+        self.full = hi == self.buffer_size
 
 
 def _act(policy, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -137,7 +162,7 @@ class SharedPolicyCollector:
             for a in obs:
                 self._ret[(w, a)] = [0.0, 0]
 
-    def collect(self, model, buffer: RolloutBuffer, n: int, callback: BaseCallback) -> bool:
+    def collect(self, model, buffer: SegmentRolloutBuffer, n: int, callback: BaseCallback) -> bool:
         """Collect ``n`` real AV transitions into ``buffer``; False if a callback stopped it."""
         policy = model.policy
         if not self._obs:
@@ -212,5 +237,5 @@ class SharedPolicyCollector:
                 seg = open_.pop(key)
                 seg.steps[-1].reward += self.gamma * float(val)
                 done.append(seg)
-        write_segments(buffer, done, self.gamma)
+        buffer.add_segments(done, self.gamma)
         return keep_going

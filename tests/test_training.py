@@ -13,10 +13,9 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.rollout import Segment, SharedPolicyCollector, Transition, write_segments
+from agents.rollout import Segment, SegmentRolloutBuffer, SharedPolicyCollector, Transition
 from agents.train import TrainConfig, train
 from agents.workers import EnvPool
 from tests.conftest import tiny_scenario_dict
@@ -25,8 +24,8 @@ from ttc_sumo.cli import main
 OBS = spaces.Box(0.0, 1.0, (2,), dtype=np.float32)
 
 
-def _buffer(n: int, gamma: float = 0.5) -> RolloutBuffer:
-    return RolloutBuffer(n, OBS, spaces.Discrete(5), device="cpu", gamma=gamma, gae_lambda=1.0, n_envs=1)
+def _buffer(n: int, gamma: float = 0.5) -> SegmentRolloutBuffer:
+    return SegmentRolloutBuffer(n, OBS, spaces.Discrete(5), device="cpu", gamma=gamma, gae_lambda=1.0)
 
 
 def _seg(rewards, values, start=0.0):
@@ -43,7 +42,7 @@ def test_segments_fill_the_buffer_with_bootstrap_only_where_cut():
     terminal = _seg([1.0, 2.0], [0.0, 0.0])  # AV that left: no bootstrap
     cut = _seg([1.0, 1.0, 1.0, 1.0], [0.0, 0.0, 0.0, 8.0])  # only 3 fit: bootstrap from the 4th value
     dropped = _seg([5.0], [0.0])
-    assert write_segments(buf, [terminal, cut, dropped], gamma=0.5) == 5
+    assert buf.add_segments([terminal, cut, dropped], gamma=0.5) == 5
     assert buf.full
     np.testing.assert_allclose(buf.rewards[:, 0], [1.0, 2.0, 1.0, 1.0, 1.0 + 0.5 * 8.0])
     np.testing.assert_allclose(buf.episode_starts[:, 0], [1, 0, 1, 0, 0])
