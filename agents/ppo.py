@@ -57,14 +57,33 @@ class SharedPPO(PPO):
     ``n_steps`` here is the number of AV transitions per update (the config's
     ``n_steps * n_envs``), stored as one sequence (``n_envs = 1``) in a
     :class:`~agents.rollout.SegmentRolloutBuffer`.
+
+    :param policy: the policy (as for :class:`~stable_baselines3.PPO`)
+    :param env: an env with the AVs' spaces, e.g. :class:`SpacesOnlyEnv` (it is never stepped)
+    :param collector: where the rollouts come from; optional so that ``SharedPPO.load`` (which
+        builds the object first and sets ``collector`` from its keywords afterwards) works,
+        but required by :meth:`learn`. It is not saved with the model.
+    :param kwargs: the rest of :class:`~stable_baselines3.PPO`'s parameters
     """
 
-    collector: SharedPolicyCollector | None = None
-
-    def __init__(self, policy: str | type[ActorCriticPolicy], env: GymEnv | str | None, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        policy: str | type[ActorCriticPolicy],
+        env: GymEnv | str | None,
+        *,
+        collector: SharedPolicyCollector | None = None,
+        **kwargs: Any,
+    ) -> None:
         buffer_class = kwargs.get("rollout_buffer_class") or SegmentRolloutBuffer
         _check_buffer_class(buffer_class)
+        self.collector = collector
         super().__init__(policy, env, **{**kwargs, "rollout_buffer_class": buffer_class})
+
+    def set_collector(self, collector: SharedPolicyCollector) -> None:
+        """Use ``collector`` for the next rollouts (for a model built without one)."""
+        if not isinstance(collector, SharedPolicyCollector):
+            raise TypeError(f"collector must be a SharedPolicyCollector, got {type(collector).__name__}")
+        self.collector = collector
 
     def _setup_model(self) -> None:
         # SharedPPO.load: zips saved before SegmentRolloutBuffer existed (or by plain PPO) name SB3's buffer
@@ -76,20 +95,41 @@ class SharedPPO(PPO):
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
     ) -> bool:
+        """Fill ``rollout_buffer`` with ``n_rollout_steps`` AV transitions from the collector.
+
+        ``num_timesteps`` counts every collected transition (the last pool step may collect
+        a few more than the buffer keeps). It is kept current *during* the collection: the
+        collector reports its running count after every pool step, and the model sets
+        ``num_timesteps`` from it before calling ``callback.on_step()``, so callbacks see the
+        same count SB3's own ``collect_rollouts`` would show them.
+        """
         if self.collector is None:
-            raise RuntimeError("SharedPPO needs a collector: set model.collector before learn()")
+            raise RuntimeError(
+                "SharedPPO has no collector: build it with SharedPPO(..., collector=SharedPolicyCollector(pool, ...)) "
+                "(or build_model(..., collector=...)), load it with SharedPPO.load(path, env=..., collector=...), "
+                "or call model.set_collector(...) before learn()"
+            )
+        assert isinstance(rollout_buffer, SegmentRolloutBuffer)  # ensured by _setup_model
         self.policy.set_training_mode(False)
         rollout_buffer.reset()
         callback.on_rollout_start()
+        start = self.num_timesteps
         before = len(self.collector.agent_returns)
-        keep_going = self.collector.collect(self, rollout_buffer, n_rollout_steps, callback)
+
+        def on_step(collected: int) -> bool:
+            self.num_timesteps = start + collected
+            callback.update_locals({"collected": collected, "n_rollout_steps": n_rollout_steps})
+            return callback.on_step()
+
+        collected = self.collector.collect(self.policy, rollout_buffer, n_rollout_steps, on_step)
+        self.num_timesteps = start + collected.transitions
         for ret, length in self.collector.agent_returns[before:]:
             self.ep_info_buffer.extend([{"r": ret, "l": length}])
         if rollout_buffer.full:
             rollout_buffer.compute_returns_and_advantage(last_values=th.zeros(1), dones=np.ones(1))
         callback.update_locals(locals())
         callback.on_rollout_end()
-        return keep_going and rollout_buffer.full
+        return collected.keep_going and rollout_buffer.full
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "collector"]
@@ -110,12 +150,14 @@ def build_model(
     net_arch: list[int],
     seed: int,
     tensorboard_log: str | None,
+    collector: SharedPolicyCollector | None = None,
 ) -> SharedPPO:
     """A :class:`SharedPPO` with separate actor and critic MLPs of ``net_arch``."""
     placeholder = DummyVecEnv([lambda: SpacesOnlyEnv(observation_space, action_space)])
     return SharedPPO(
         "MlpPolicy",
         placeholder,
+        collector=collector,
         n_steps=transitions_per_update,
         batch_size=batch_size,
         learning_rate=learning_rate,

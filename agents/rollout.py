@@ -21,15 +21,15 @@ the policy action closest to it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.utils import obs_as_tensor
 
 from agents.workers import EnvPool
@@ -115,7 +115,7 @@ class SegmentRolloutBuffer(RolloutBuffer):
         self.full = hi == self.buffer_size
 
 
-def _act(policy, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _act(policy: ActorCriticPolicy, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sampled actions, values and the log-probabilities of *every* action, in one forward
     pass of an SB3 ``ActorCriticPolicy`` with a categorical action head (the executed action's
     log-probability then needs no second pass)."""
@@ -126,6 +126,13 @@ def _act(policy, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         actions = th.multinomial(log_p.exp(), 1).reshape(-1)
         values = policy.value_net(latent_vf).reshape(-1)
     return actions.numpy(), values.numpy(), log_p.numpy()
+
+
+class Collected(NamedTuple):
+    """What one :meth:`SharedPolicyCollector.collect` did."""
+
+    transitions: int  # real AV transitions collected (the buffer keeps at most its size)
+    keep_going: bool  # False if ``on_step`` asked to stop
 
 
 class SharedPolicyCollector:
@@ -162,9 +169,20 @@ class SharedPolicyCollector:
             for a in obs:
                 self._ret[(w, a)] = [0.0, 0]
 
-    def collect(self, model, buffer: SegmentRolloutBuffer, n: int, callback: BaseCallback) -> bool:
-        """Collect ``n`` real AV transitions into ``buffer``; False if a callback stopped it."""
-        policy = model.policy
+    def collect(
+        self,
+        policy: ActorCriticPolicy,
+        buffer: SegmentRolloutBuffer,
+        n: int,
+        on_step: Callable[[int], bool],
+    ) -> Collected:
+        """Collect at least ``n`` real AV transitions and add them to ``buffer`` as segments.
+
+        ``on_step(collected)`` is called after every step of the pool with the number of
+        transitions collected so far in this call (SharedPPO keeps ``num_timesteps`` current
+        with it and runs its callbacks); returning False stops the collection early. The
+        segments still open at the end are cut and bootstrapped.
+        """
         if not self._obs:
             self._reset(list(range(self.pool.size)))
         done: list[Segment] = []
@@ -222,9 +240,7 @@ class SharedPolicyCollector:
             if finished_workers:
                 self._reset(finished_workers)
             count += len(keys)
-            model.num_timesteps += len(keys)
-            callback.update_locals(locals())
-            if not callback.on_step():
+            if not on_step(count):
                 keep_going = False
                 break
         # AVs still driving: cut their segments, bootstrapped from their current observation
@@ -238,4 +254,4 @@ class SharedPolicyCollector:
                 seg.steps[-1].reward += self.gamma * float(val)
                 done.append(seg)
         buffer.add_segments(done, self.gamma)
-        return keep_going
+        return Collected(count, keep_going)

@@ -276,20 +276,23 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
     )
     pool = EnvPool(cfg.env_kwargs(), n_workers=cfg.n_workers)
     try:
-        model = cfg.build_model(tensorboard_log=str(out / "tb"))
         collector = SharedPolicyCollector(pool, cfg.seed, cfg.gamma, cfg.learn_from)
+        model = cfg.build_model(tensorboard_log=str(out / "tb"))
+        # TrainConfig.build_model takes no collector (yet): attach it to the fresh model
+        model.set_collector(collector)
         reset_num_timesteps = True
         latest = _latest_checkpoint(out) if resume else None
         if latest is not None:
             path, state = latest
             log.info("resuming from %s (%d timesteps)", path, state["num_timesteps"])
-            model = SharedPPO.load(str(path), env=model.get_env(), device="cpu", tensorboard_log=str(out / "tb"))
+            model = SharedPPO.load(
+                str(path), env=model.get_env(), device="cpu", tensorboard_log=str(out / "tb"), collector=collector
+            )
             model.num_timesteps = state["num_timesteps"]
             collector.episodes_started = state["episodes_started"]
             reset_num_timesteps = False
             for name in ("metrics.csv", "train_episodes.csv"):
                 _truncate_csv(out / name, state["num_timesteps"])
-        model.collector = collector
         callback = TrainingCallback(cfg, out, pool, collector)
         if model.num_timesteps < cfg.timesteps:
             model.learn(

@@ -15,6 +15,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.ppo import SharedPPO
 from agents.rollout import Segment, SegmentRolloutBuffer, SharedPolicyCollector, Transition
 from agents.train import TrainConfig, train
 from agents.workers import EnvPool
@@ -56,16 +57,22 @@ def _tiny_path(write_scenario, **kw):
 
 
 class _Counter(BaseCallback):
+    """Records ``model.num_timesteps`` at every ``on_step``."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: list[int] = []
+
     def _on_step(self) -> bool:
+        self.seen.append(self.num_timesteps)
         return True
 
 
-def _collect(pool: EnvPool, obs: str, n: int, seed: int):
-    """A tiny shared-policy PPO and one collection of ``n`` transitions from ``pool``."""
+def _model(obs: str, n: int, collector: SharedPolicyCollector | None = None):
     from agents.ppo import build_model
     from ttc_sumo.env import make_observation_space
 
-    model = build_model(
+    return build_model(
         make_observation_space(obs),
         spaces.Discrete(5),
         transitions_per_update=n,
@@ -79,11 +86,23 @@ def _collect(pool: EnvPool, obs: str, n: int, seed: int):
         net_arch=[16],
         seed=0,
         tensorboard_log=None,
+        collector=collector,
     )
+
+
+def _collect(pool: EnvPool, obs: str, n: int, seed: int):
+    """A tiny shared-policy PPO and one collection of ``n`` transitions from ``pool``."""
     collector = SharedPolicyCollector(pool, seed=seed, gamma=0.99)
-    cb = _Counter()
-    cb.init_callback(model)
-    assert collector.collect(model, model.rollout_buffer, n, cb)
+    model = _model(obs, n, collector)
+    counts: list[int] = []
+
+    def on_step(collected: int) -> bool:
+        counts.append(collected)
+        return True
+
+    collected = collector.collect(model.policy, model.rollout_buffer, n, on_step)
+    assert collected.keep_going and collected.transitions == counts[-1] >= n
+    assert counts == sorted(set(counts))  # one report per pool step, counting up
     return model, collector
 
 
@@ -135,6 +154,53 @@ def test_collector_stores_a_safety_brake_as_slower(write_scenario):
         assert BRAKE in executed  # the situation does call for the brake ...
         stored = model.rollout_buffer.actions[:, 0].astype(int)
         assert stored.max() < 5 and stored.min() >= 0  # ... but only policy actions are trained on
+    finally:
+        pool.close()
+
+
+def test_shared_ppo_without_a_collector_says_how_to_give_one(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.buffers import RolloutBuffer
+
+    model = _model("kinematic", 100)
+    assert isinstance(model.rollout_buffer, SegmentRolloutBuffer)
+    fix = r"SharedPPO\(\.\.\., collector=.*SharedPPO\.load\(path, env=\.\.\., collector="
+    with pytest.raises(RuntimeError, match=fix):
+        model.learn(100)
+    with pytest.raises(TypeError, match="SegmentRolloutBuffer"):
+        SharedPPO("MlpPolicy", model.get_env(), rollout_buffer_class=RolloutBuffer)
+    with pytest.raises(TypeError, match="SharedPolicyCollector"):
+        model.set_collector(object())
+    # a zip that names SB3's own buffer (plain PPO, or saved before SegmentRolloutBuffer) loads with ours
+    legacy = PPO("MlpPolicy", model.get_env(), n_steps=64, batch_size=64, device="cpu")
+    legacy.save(str(tmp_path / "legacy.zip"))
+    loaded = SharedPPO.load(str(tmp_path / "legacy.zip"), env=model.get_env(), device="cpu")
+    assert isinstance(loaded.rollout_buffer, SegmentRolloutBuffer) and loaded.collector is None
+
+
+@pytest.mark.sumo
+def test_collector_comes_in_through_the_constructor_and_load(write_scenario, tmp_path):
+    """Callbacks see the running count at every on_step; the collector is not saved; load takes it."""
+    import zipfile
+
+    path = _tiny_path(write_scenario, time_limit=20.0)
+    pool = EnvPool({"scenario": path, "obs": "kinematic"}, n_workers=0)
+    try:
+        collector = SharedPolicyCollector(pool, seed=1, gamma=0.99)
+        model = _model("kinematic", 100, collector)
+        cb = _Counter()
+        model.learn(100, callback=cb)
+        assert cb.seen == sorted(set(cb.seen)) and 0 < cb.seen[0] <= 2  # +1 per running AV (2 in tiny)
+        assert cb.seen[-1] == model.num_timesteps >= 100
+        zip_path = tmp_path / "model.zip"
+        model.save(str(zip_path))
+        assert "collector" not in json.loads(zipfile.ZipFile(zip_path).read("data"))
+        loaded = SharedPPO.load(str(zip_path), env=model.get_env(), device="cpu", collector=collector)
+        assert loaded.collector is collector and isinstance(loaded.rollout_buffer, SegmentRolloutBuffer)
+        loaded.learn(100, reset_num_timesteps=False)
+        assert loaded.num_timesteps >= model.num_timesteps + 100
+        with pytest.raises(RuntimeError, match="collector="):
+            SharedPPO.load(str(zip_path), env=model.get_env(), device="cpu").learn(100)
     finally:
         pool.close()
 
