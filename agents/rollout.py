@@ -32,10 +32,11 @@ from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.utils import obs_as_tensor
 
-from agents.workers import EnvPool
+from agents.workers import EnvPool, StepResult
 from ttc_sumo.actions import BRAKE, Action
 
 LearnFrom = Literal["executed", "proposed"]
+AgentKey = tuple[int, str]  # (worker, agent id)
 
 
 @dataclass
@@ -128,6 +129,30 @@ def _act(policy: ActorCriticPolicy, obs: np.ndarray) -> tuple[np.ndarray, np.nda
     return actions.numpy(), values.numpy(), log_p.numpy()
 
 
+def _values(policy: ActorCriticPolicy, obs: np.ndarray) -> np.ndarray:
+    """The critic's values of a batch of observations."""
+    with th.no_grad():
+        return policy.predict_values(obs_as_tensor(obs, policy.device)).cpu().numpy().reshape(-1)
+
+
+@dataclass
+class _Segments:
+    """The segments of one collection: ``done`` in the order they ended, ``open`` still running."""
+
+    open: dict[AgentKey, Segment] = field(default_factory=dict)
+    done: list[Segment] = field(default_factory=list)
+
+    def append(self, key: AgentKey, transition: Transition) -> None:
+        self.open.setdefault(key, Segment()).steps.append(transition)
+
+    def close(self, key: AgentKey, bootstrap: float | None = None) -> None:
+        """End ``key``'s segment; ``bootstrap`` (``gamma * V``) is added to its last reward."""
+        seg = self.open.pop(key)
+        if bootstrap is not None:
+            seg.steps[-1].reward += bootstrap
+        self.done.append(seg)
+
+
 class Collected(NamedTuple):
     """What one :meth:`SharedPolicyCollector.collect` did."""
 
@@ -152,7 +177,7 @@ class SharedPolicyCollector:
         self.finished: list[dict[str, float]] = []  # metrics of finished training episodes
         self.agent_returns: list[tuple[float, int]] = []  # (return, length) of finished AVs
         self._obs: dict[int, dict[str, np.ndarray]] = {}
-        self._ret: dict[tuple[int, str], list[float]] = {}
+        self._ret: dict[AgentKey, list[float]] = {}
 
     def invalidate(self) -> None:
         """Forget the running episodes (after the pool was used for something else)."""
@@ -185,73 +210,92 @@ class SharedPolicyCollector:
         """
         if not self._obs:
             self._reset(list(range(self.pool.size)))
-        done: list[Segment] = []
-        open_: dict[tuple[int, str], Segment] = {}
+        segments = _Segments()
         count = 0
         keep_going = True
-        while count < n:
-            keys = [(w, a) for w in sorted(self._obs) for a in sorted(self._obs[w])]
-            obs = np.stack([self._obs[w][a] for w, a in keys])
-            actions, values, log_probs_all = _act(policy, obs)
-            log_probs = log_probs_all[np.arange(len(actions)), actions]
-            per_worker: dict[int, dict[str, int]] = {}
-            for (w, a), act in zip(keys, actions, strict=True):
-                per_worker.setdefault(w, {})[a] = int(act)
-            results = self.pool.step(per_worker)
-
-            stored = actions.copy()
-            if self.learn_from == "executed":
-                executed = np.array([results[w][4][a]["executed_action"] for w, a in keys])
-                executed[executed == BRAKE] = Action.SLOWER
-                if np.any(executed != actions):
-                    log_probs = log_probs_all[np.arange(len(executed)), executed]
-                    stored = executed
-            # values of the final observations of truncated AVs (time limit)
-            trunc_keys = [(w, a) for w, a in keys if results[w][3][a]]
-            boot = {}
-            if trunc_keys:
-                final = np.stack([results[w][0][a] for w, a in trunc_keys])
-                with th.no_grad():
-                    v = policy.predict_values(obs_as_tensor(final, policy.device)).cpu().numpy().reshape(-1)
-                boot = dict(zip(trunc_keys, v, strict=True))
-
-            for i, key in enumerate(keys):
-                w, a = key
-                nobs, rew, term, trunc, infos = results[w]
-                seg = open_.setdefault(key, Segment())
-                r = float(rew[a])
-                seg.steps.append(Transition(obs[i], int(stored[i]), r, float(values[i]), float(log_probs[i])))
-                acc = self._ret[key]
-                acc[0] += r
-                acc[1] += 1
-                if term[a] or trunc[a]:
-                    if trunc[a] and not term[a]:
-                        seg.steps[-1].reward += self.gamma * float(boot[key])
-                    done.append(open_.pop(key))
-                    self.agent_returns.append((acc[0], acc[1]))
-                    del self._ret[key]
-            finished_workers = []
-            for w in per_worker:
-                nobs, rew, term, trunc, infos = results[w]
-                self._obs[w] = {a: nobs[a] for a in nobs if not (term[a] or trunc[a])}
-                if not self._obs[w]:
-                    self.finished.append(next(iter(infos.values()))["episode"])
-                    finished_workers.append(w)
-            if finished_workers:
-                self._reset(finished_workers)
-            count += len(keys)
-            if not on_step(count):
-                keep_going = False
-                break
-        # AVs still driving: cut their segments, bootstrapped from their current observation
-        if open_:
-            cut = list(open_)
-            cur = np.stack([self._obs[w][a] for w, a in cut])
-            with th.no_grad():
-                v = policy.predict_values(obs_as_tensor(cur, policy.device)).cpu().numpy().reshape(-1)
-            for key, val in zip(cut, v, strict=True):
-                seg = open_.pop(key)
-                seg.steps[-1].reward += self.gamma * float(val)
-                done.append(seg)
-        buffer.add_segments(done, self.gamma)
+        while keep_going and count < n:
+            count += self._step(policy, segments)
+            keep_going = on_step(count)
+        self._cut_open(policy, segments)
+        buffer.add_segments(segments.done, self.gamma)
         return Collected(count, keep_going)
+
+    def _step(self, policy: ActorCriticPolicy, segments: _Segments) -> int:
+        """Act for every running AV, step the pool, record the transitions; returns their number."""
+        keys = [(w, a) for w in sorted(self._obs) for a in sorted(self._obs[w])]
+        obs = np.stack([self._obs[w][a] for w, a in keys])
+        actions, values, log_probs_all = _act(policy, obs)
+        results = self._step_pool(keys, actions)
+        stored = self._stored_actions(keys, actions, results)
+        log_probs = log_probs_all[np.arange(len(stored)), stored]
+        boot = self._truncation_values(policy, keys, results)
+        for i, (w, a) in enumerate(keys):
+            reward = float(results[w][1][a])
+            transition = Transition(obs[i], int(stored[i]), reward, float(values[i]), float(log_probs[i]))
+            self._record((w, a), transition, results[w], boot, segments)
+        self._restart_finished_workers(results)
+        return len(keys)
+
+    def _step_pool(self, keys: list[AgentKey], actions: np.ndarray) -> dict[int, StepResult]:
+        per_worker: dict[int, dict[str, int]] = {}
+        for (w, a), act in zip(keys, actions, strict=True):
+            per_worker.setdefault(w, {})[a] = int(act)
+        return self.pool.step(per_worker)
+
+    def _stored_actions(self, keys: list[AgentKey], actions: np.ndarray, results: dict[int, StepResult]) -> np.ndarray:
+        """The actions to train on: the proposed ones, or the executed ones (BRAKE as SLOWER)."""
+        if self.learn_from == "proposed":
+            return actions
+        executed = np.array([results[w][4][a]["executed_action"] for w, a in keys])
+        executed[executed == BRAKE] = Action.SLOWER
+        return executed
+
+    def _truncation_values(
+        self, policy: ActorCriticPolicy, keys: list[AgentKey], results: dict[int, StepResult]
+    ) -> dict[AgentKey, float]:
+        """Values of the final observations of the AVs truncated by the time limit."""
+        truncated = [(w, a) for w, a in keys if results[w][3][a]]
+        if not truncated:
+            return {}
+        final = np.stack([results[w][0][a] for w, a in truncated])
+        return {key: float(v) for key, v in zip(truncated, _values(policy, final), strict=True)}
+
+    def _record(
+        self,
+        key: AgentKey,
+        transition: Transition,
+        result: StepResult,
+        boot: dict[AgentKey, float],
+        segments: _Segments,
+    ) -> None:
+        """Store one AV's transition; end its segment if the AV left (bootstrapped if truncated)."""
+        _, _, term, trunc, _ = result
+        a = key[1]
+        segments.append(key, transition)
+        acc = self._ret[key]
+        acc[0] += transition.reward
+        acc[1] += 1
+        if term[a] or trunc[a]:
+            segments.close(key, self.gamma * boot[key] if trunc[a] and not term[a] else None)
+            self.agent_returns.append((acc[0], acc[1]))
+            del self._ret[key]
+
+    def _restart_finished_workers(self, results: dict[int, StepResult]) -> None:
+        """Keep the still-driving AVs' observations; reset the workers whose episode ended."""
+        finished = []
+        for w, (nobs, _, term, trunc, infos) in results.items():
+            self._obs[w] = {a: nobs[a] for a in nobs if not (term[a] or trunc[a])}
+            if not self._obs[w]:
+                self.finished.append(next(iter(infos.values()))["episode"])
+                finished.append(w)
+        if finished:
+            self._reset(finished)
+
+    def _cut_open(self, policy: ActorCriticPolicy, segments: _Segments) -> None:
+        """Cut the segments of the AVs still driving, bootstrapped from their current observation."""
+        if not segments.open:
+            return
+        cut = list(segments.open)
+        values = _values(policy, np.stack([self._obs[w][a] for w, a in cut]))
+        for key, v in zip(cut, values, strict=True):
+            segments.close(key, self.gamma * float(v))
