@@ -2,8 +2,9 @@
 
 SB3's PPO expects ``n_envs`` slots that all step together; our AVs leave mid-episode, so
 fixed slots would need made-up transitions for AVs that are gone. Instead each AV's
-trajectory piece is a *segment* and the rollout buffer is one long sequence
-(``n_envs = 1``, ``buffer_size = n_steps * n_envs`` of the config) of whole segments:
+trajectory piece is a *segment* and the rollout buffer (:class:`SegmentRolloutBuffer`) is
+one long sequence (``n_envs = 1``, ``buffer_size = n_steps * n_envs`` of the config) of
+whole segments:
 
 * a segment starts with ``episode_start = 1``, so GAE never links two segments;
 * an AV that arrives, crashes or misses ends its segment as terminal;
@@ -20,19 +21,22 @@ the policy action closest to it.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.utils import obs_as_tensor
 
-from agents.workers import EnvPool
+from agents.workers import EnvPool, StepResult
 from ttc_sumo.actions import BRAKE, Action
 
 LearnFrom = Literal["executed", "proposed"]
+AgentKey = tuple[int, str]  # (worker, agent id)
 
 
 @dataclass
@@ -51,46 +55,68 @@ class Segment:
     steps: list[Transition] = field(default_factory=list)
 
 
-def write_segments(buffer: RolloutBuffer, segments: list[Segment], gamma: float) -> int:
-    """Fill ``buffer`` (``n_envs == 1``) with whole segments, in order, up to its size.
+class SegmentRolloutBuffer(RolloutBuffer):
+    """SB3's rollout buffer filled with whole :class:`Segment` s as one sequence (``n_envs == 1``).
 
-    A segment that does not fit is cut and bootstrapped with the value of its first
-    dropped transition; later segments are dropped. Returns the transitions written.
+    :meth:`add_segments` is the only writer of ``pos`` and ``full`` besides SB3's own
+    ``reset``; GAE (``compute_returns_and_advantage``) is SB3's, unchanged.
     """
-    if buffer.n_envs != 1:
-        raise ValueError("write_segments needs a rollout buffer with n_envs == 1")
-    capacity = buffer.buffer_size - buffer.pos
-    steps: list[Transition] = []
-    rewards: list[float] = []
-    starts: list[float] = []
-    for seg in segments:
-        room = capacity - len(steps)
-        if room <= 0:
-            break
-        if not seg.steps:
-            continue
-        part = seg.steps[:room]
-        boot = gamma * seg.steps[room].value if len(seg.steps) > room else 0.0
-        steps += part
-        rewards += [t.reward for t in part]
-        rewards[-1] += boot
-        starts += [1.0] + [0.0] * (len(part) - 1)
-    n = len(steps)
-    if n:
-        # one vectorised write instead of n RolloutBuffer.add calls
-        lo, hi = buffer.pos, buffer.pos + n
-        buffer.observations[lo:hi, 0] = np.stack([t.obs for t in steps]).reshape((n, *buffer.obs_shape))
-        buffer.actions[lo:hi, 0] = np.array([t.action for t in steps]).reshape(n, -1)
-        buffer.rewards[lo:hi, 0] = rewards
-        buffer.episode_starts[lo:hi, 0] = starts
-        buffer.values[lo:hi, 0] = [t.value for t in steps]
-        buffer.log_probs[lo:hi, 0] = [t.log_prob for t in steps]
-        buffer.pos = hi
-        buffer.full = hi == buffer.buffer_size
-    return n
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+    ) -> None:
+        if n_envs != 1:
+            raise ValueError(f"SegmentRolloutBuffer stores one sequence of segments: use n_envs=1, got {n_envs}")
+        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
+
+    def add_segments(self, segments: Sequence[Segment], gamma: float) -> int:
+        """Append whole segments, in order, up to the buffer's size; returns the transitions written.
+
+        A segment that does not fit is cut and bootstrapped with ``gamma`` times the value of
+        its first dropped transition; later segments are dropped.
+        """
+        steps: list[Transition] = []
+        rewards: list[float] = []
+        starts: list[float] = []
+        capacity = self.buffer_size - self.pos
+        for seg in segments:
+            room = capacity - len(steps)
+            if room <= 0:
+                break
+            if not seg.steps:
+                continue
+            part = seg.steps[:room]
+            boot = gamma * seg.steps[room].value if len(seg.steps) > room else 0.0
+            steps += part
+            rewards += [t.reward for t in part]
+            rewards[-1] += boot
+            starts += [1.0] + [0.0] * (len(part) - 1)
+        if steps:
+            self._write(steps, rewards, starts)
+        return len(steps)
+
+    def _write(self, steps: list[Transition], rewards: list[float], starts: list[float]) -> None:
+        """One vectorised write at ``pos`` instead of ``len(steps)`` calls of ``add``."""
+        n = len(steps)
+        lo, hi = self.pos, self.pos + n
+        self.observations[lo:hi, 0] = np.stack([t.obs for t in steps]).reshape((n, *self.obs_shape))
+        self.actions[lo:hi, 0] = np.array([t.action for t in steps]).reshape(n, -1)
+        self.rewards[lo:hi, 0] = rewards
+        self.episode_starts[lo:hi, 0] = starts
+        self.values[lo:hi, 0] = [t.value for t in steps]
+        self.log_probs[lo:hi, 0] = [t.log_prob for t in steps]
+        self.pos = hi
+        self.full = hi == self.buffer_size
 
 
-def _act(policy, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _act(policy: ActorCriticPolicy, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sampled actions, values and the log-probabilities of *every* action, in one forward
     pass of an SB3 ``ActorCriticPolicy`` with a categorical action head (the executed action's
     log-probability then needs no second pass)."""
@@ -101,6 +127,37 @@ def _act(policy, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         actions = th.multinomial(log_p.exp(), 1).reshape(-1)
         values = policy.value_net(latent_vf).reshape(-1)
     return actions.numpy(), values.numpy(), log_p.numpy()
+
+
+def _values(policy: ActorCriticPolicy, obs: np.ndarray) -> np.ndarray:
+    """The critic's values of a batch of observations."""
+    with th.no_grad():
+        return policy.predict_values(obs_as_tensor(obs, policy.device)).cpu().numpy().reshape(-1)
+
+
+@dataclass
+class _Segments:
+    """The segments of one collection: ``done`` in the order they ended, ``open`` still running."""
+
+    open: dict[AgentKey, Segment] = field(default_factory=dict)
+    done: list[Segment] = field(default_factory=list)
+
+    def append(self, key: AgentKey, transition: Transition) -> None:
+        self.open.setdefault(key, Segment()).steps.append(transition)
+
+    def close(self, key: AgentKey, bootstrap: float | None = None) -> None:
+        """End ``key``'s segment; ``bootstrap`` (``gamma * V``) is added to its last reward."""
+        seg = self.open.pop(key)
+        if bootstrap is not None:
+            seg.steps[-1].reward += bootstrap
+        self.done.append(seg)
+
+
+class Collected(NamedTuple):
+    """What one :meth:`SharedPolicyCollector.collect` did."""
+
+    transitions: int  # real AV transitions collected (the buffer keeps at most its size)
+    keep_going: bool  # False if ``on_step`` asked to stop
 
 
 class SharedPolicyCollector:
@@ -120,7 +177,7 @@ class SharedPolicyCollector:
         self.finished: list[dict[str, float]] = []  # metrics of finished training episodes
         self.agent_returns: list[tuple[float, int]] = []  # (return, length) of finished AVs
         self._obs: dict[int, dict[str, np.ndarray]] = {}
-        self._ret: dict[tuple[int, str], list[float]] = {}
+        self._ret: dict[AgentKey, list[float]] = {}
 
     def invalidate(self) -> None:
         """Forget the running episodes (after the pool was used for something else)."""
@@ -137,80 +194,108 @@ class SharedPolicyCollector:
             for a in obs:
                 self._ret[(w, a)] = [0.0, 0]
 
-    def collect(self, model, buffer: RolloutBuffer, n: int, callback: BaseCallback) -> bool:
-        """Collect ``n`` real AV transitions into ``buffer``; False if a callback stopped it."""
-        policy = model.policy
+    def collect(
+        self,
+        policy: ActorCriticPolicy,
+        buffer: SegmentRolloutBuffer,
+        n: int,
+        on_step: Callable[[int], bool],
+    ) -> Collected:
+        """Collect at least ``n`` real AV transitions and add them to ``buffer`` as segments.
+
+        ``on_step(collected)`` is called after every step of the pool with the number of
+        transitions collected so far in this call (SharedPPO keeps ``num_timesteps`` current
+        with it and runs its callbacks); returning False stops the collection early. The
+        segments still open at the end are cut and bootstrapped.
+        """
         if not self._obs:
             self._reset(list(range(self.pool.size)))
-        done: list[Segment] = []
-        open_: dict[tuple[int, str], Segment] = {}
+        segments = _Segments()
         count = 0
         keep_going = True
-        while count < n:
-            keys = [(w, a) for w in sorted(self._obs) for a in sorted(self._obs[w])]
-            obs = np.stack([self._obs[w][a] for w, a in keys])
-            actions, values, log_probs_all = _act(policy, obs)
-            log_probs = log_probs_all[np.arange(len(actions)), actions]
-            per_worker: dict[int, dict[str, int]] = {}
-            for (w, a), act in zip(keys, actions, strict=True):
-                per_worker.setdefault(w, {})[a] = int(act)
-            results = self.pool.step(per_worker)
+        while keep_going and count < n:
+            count += self._step(policy, segments)
+            keep_going = on_step(count)
+        self._cut_open(policy, segments)
+        buffer.add_segments(segments.done, self.gamma)
+        return Collected(count, keep_going)
 
-            stored = actions.copy()
-            if self.learn_from == "executed":
-                executed = np.array([results[w][4][a]["executed_action"] for w, a in keys])
-                executed[executed == BRAKE] = Action.SLOWER
-                if np.any(executed != actions):
-                    log_probs = log_probs_all[np.arange(len(executed)), executed]
-                    stored = executed
-            # values of the final observations of truncated AVs (time limit)
-            trunc_keys = [(w, a) for w, a in keys if results[w][3][a]]
-            boot = {}
-            if trunc_keys:
-                final = np.stack([results[w][0][a] for w, a in trunc_keys])
-                with th.no_grad():
-                    v = policy.predict_values(obs_as_tensor(final, policy.device)).cpu().numpy().reshape(-1)
-                boot = dict(zip(trunc_keys, v, strict=True))
+    def _step(self, policy: ActorCriticPolicy, segments: _Segments) -> int:
+        """Act for every running AV, step the pool, record the transitions; returns their number."""
+        keys = [(w, a) for w in sorted(self._obs) for a in sorted(self._obs[w])]
+        obs = np.stack([self._obs[w][a] for w, a in keys])
+        actions, values, log_probs_all = _act(policy, obs)
+        results = self._step_pool(keys, actions)
+        stored = self._stored_actions(keys, actions, results)
+        log_probs = log_probs_all[np.arange(len(stored)), stored]
+        boot = self._truncation_values(policy, keys, results)
+        for i, (w, a) in enumerate(keys):
+            reward = float(results[w][1][a])
+            transition = Transition(obs[i], int(stored[i]), reward, float(values[i]), float(log_probs[i]))
+            self._record((w, a), transition, results[w], boot, segments)
+        self._restart_finished_workers(results)
+        return len(keys)
 
-            for i, key in enumerate(keys):
-                w, a = key
-                nobs, rew, term, trunc, infos = results[w]
-                seg = open_.setdefault(key, Segment())
-                r = float(rew[a])
-                seg.steps.append(Transition(obs[i], int(stored[i]), r, float(values[i]), float(log_probs[i])))
-                acc = self._ret[key]
-                acc[0] += r
-                acc[1] += 1
-                if term[a] or trunc[a]:
-                    if trunc[a] and not term[a]:
-                        seg.steps[-1].reward += self.gamma * float(boot[key])
-                    done.append(open_.pop(key))
-                    self.agent_returns.append((acc[0], acc[1]))
-                    del self._ret[key]
-            finished_workers = []
-            for w in per_worker:
-                nobs, rew, term, trunc, infos = results[w]
-                self._obs[w] = {a: nobs[a] for a in nobs if not (term[a] or trunc[a])}
-                if not self._obs[w]:
-                    self.finished.append(next(iter(infos.values()))["episode"])
-                    finished_workers.append(w)
-            if finished_workers:
-                self._reset(finished_workers)
-            count += len(keys)
-            model.num_timesteps += len(keys)
-            callback.update_locals(locals())
-            if not callback.on_step():
-                keep_going = False
-                break
-        # AVs still driving: cut their segments, bootstrapped from their current observation
-        if open_:
-            cut = list(open_)
-            cur = np.stack([self._obs[w][a] for w, a in cut])
-            with th.no_grad():
-                v = policy.predict_values(obs_as_tensor(cur, policy.device)).cpu().numpy().reshape(-1)
-            for key, val in zip(cut, v, strict=True):
-                seg = open_.pop(key)
-                seg.steps[-1].reward += self.gamma * float(val)
-                done.append(seg)
-        write_segments(buffer, done, self.gamma)
-        return keep_going
+    def _step_pool(self, keys: list[AgentKey], actions: np.ndarray) -> dict[int, StepResult]:
+        per_worker: dict[int, dict[str, int]] = {}
+        for (w, a), act in zip(keys, actions, strict=True):
+            per_worker.setdefault(w, {})[a] = int(act)
+        return self.pool.step(per_worker)
+
+    def _stored_actions(self, keys: list[AgentKey], actions: np.ndarray, results: dict[int, StepResult]) -> np.ndarray:
+        """The actions to train on: the proposed ones, or the executed ones (BRAKE as SLOWER)."""
+        if self.learn_from == "proposed":
+            return actions
+        executed = np.array([results[w][4][a]["executed_action"] for w, a in keys])
+        executed[executed == BRAKE] = Action.SLOWER
+        return executed
+
+    def _truncation_values(
+        self, policy: ActorCriticPolicy, keys: list[AgentKey], results: dict[int, StepResult]
+    ) -> dict[AgentKey, float]:
+        """Values of the final observations of the AVs truncated by the time limit."""
+        truncated = [(w, a) for w, a in keys if results[w][3][a]]
+        if not truncated:
+            return {}
+        final = np.stack([results[w][0][a] for w, a in truncated])
+        return {key: float(v) for key, v in zip(truncated, _values(policy, final), strict=True)}
+
+    def _record(
+        self,
+        key: AgentKey,
+        transition: Transition,
+        result: StepResult,
+        boot: dict[AgentKey, float],
+        segments: _Segments,
+    ) -> None:
+        """Store one AV's transition; end its segment if the AV left (bootstrapped if truncated)."""
+        _, _, term, trunc, _ = result
+        a = key[1]
+        segments.append(key, transition)
+        acc = self._ret[key]
+        acc[0] += transition.reward
+        acc[1] += 1
+        if term[a] or trunc[a]:
+            segments.close(key, self.gamma * boot[key] if trunc[a] and not term[a] else None)
+            self.agent_returns.append((acc[0], acc[1]))
+            del self._ret[key]
+
+    def _restart_finished_workers(self, results: dict[int, StepResult]) -> None:
+        """Keep the still-driving AVs' observations; reset the workers whose episode ended."""
+        finished = []
+        for w, (nobs, _, term, trunc, infos) in results.items():
+            self._obs[w] = {a: nobs[a] for a in nobs if not (term[a] or trunc[a])}
+            if not self._obs[w]:
+                self.finished.append(next(iter(infos.values()))["episode"])
+                finished.append(w)
+        if finished:
+            self._reset(finished)
+
+    def _cut_open(self, policy: ActorCriticPolicy, segments: _Segments) -> None:
+        """Cut the segments of the AVs still driving, bootstrapped from their current observation."""
+        if not segments.open:
+            return
+        cut = list(segments.open)
+        values = _values(policy, np.stack([self._obs[w][a] for w, a in cut]))
+        for key, v in zip(cut, values, strict=True):
+            segments.close(key, self.gamma * float(v))

@@ -106,8 +106,11 @@ class TrainConfig(BaseModel):
     def transitions_per_update(self) -> int:
         return self.n_steps * self.n_envs
 
-    def build_model(self, tensorboard_log: str | None = None) -> SharedPPO:
-        """A fresh :class:`SharedPPO` with this config's spaces and hyper-parameters."""
+    def build_model(
+        self, tensorboard_log: str | None = None, collector: SharedPolicyCollector | None = None
+    ) -> SharedPPO:
+        """A fresh :class:`SharedPPO` with this config's spaces and hyper-parameters
+        (``collector``: where its rollouts come from; needed before ``learn()``)."""
         from ttc_sumo.actions import N_ACTIONS
 
         return build_model(
@@ -124,6 +127,7 @@ class TrainConfig(BaseModel):
             net_arch=self.net_arch,
             seed=self.seed,
             tensorboard_log=tensorboard_log,
+            collector=collector,
         )
 
     def env_kwargs(self) -> dict[str, Any]:
@@ -299,20 +303,21 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
     )
     pool = EnvPool(cfg.env_kwargs(), n_workers=cfg.n_workers)
     try:
-        model = cfg.build_model(tensorboard_log=str(out / "tb"))
         collector = SharedPolicyCollector(pool, cfg.seed, cfg.gamma, cfg.learn_from)
+        model = cfg.build_model(tensorboard_log=str(out / "tb"), collector=collector)
         reset_num_timesteps = True
         latest = _latest_checkpoint(out) if resume else None
         if latest is not None:
             path, state = latest
             log.info("resuming from %s (%d timesteps)", path, state["num_timesteps"])
-            model = SharedPPO.load(str(path), env=model.get_env(), device="cpu", tensorboard_log=str(out / "tb"))
+            model = SharedPPO.load(
+                str(path), env=model.get_env(), device="cpu", tensorboard_log=str(out / "tb"), collector=collector
+            )
             model.num_timesteps = state["num_timesteps"]
             collector.episodes_started = state["episodes_started"]
             reset_num_timesteps = False
             for name in ("metrics.csv", "train_episodes.csv"):
                 _truncate_csv(out / name, state["num_timesteps"])
-        model.collector = collector
         callback = TrainingCallback(cfg, out, pool, collector)
         if model.num_timesteps < cfg.timesteps:
             model.learn(

@@ -59,8 +59,7 @@ def bound(cfg: TrainConfig, updates: int) -> float:
 def ours(cfg: TrainConfig, updates: int, workers: int) -> float:
     pool = EnvPool(cfg.env_kwargs(), n_workers=workers)
     try:
-        model = cfg.build_model()
-        model.collector = SharedPolicyCollector(pool, 0, cfg.gamma, cfg.learn_from)
+        model = cfg.build_model(collector=SharedPolicyCollector(pool, 0, cfg.gamma, cfg.learn_from))
         return _timed_learn(model, cfg, updates)
     finally:
         pool.close()
