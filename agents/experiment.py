@@ -161,23 +161,29 @@ def tidy_curves(specs: list[RunSpec], group: Callable[[RunSpec], str]) -> list[d
     transitions later in some runs than in others; ``timesteps`` is that mark (so seeds
     line up for mean ± std) and ``timesteps_exact`` the true count.
     """
-    rows = []
+    read: list[tuple[RunSpec, dict[str, str]]] = []
     for s in specs:
         path = s.out / "metrics.csv"
-        if not path.exists():
-            continue
-        with path.open() as f:
-            for r in csv.DictReader(f):
-                rows.append(
-                    {
-                        "group": group(s),
-                        "seed": s.config.seed,
-                        "timesteps": int(round(float(r["timesteps"]) / s.config.eval_every)) * s.config.eval_every,
-                        "timesteps_exact": int(float(r["timesteps"])),
-                        **{k: float(r[k]) for k in EVAL_FIELDS},
-                    }
-                )
-    return rows
+        if path.exists():
+            with path.open() as f:
+                read += [(s, r) for r in csv.DictReader(f)]
+    fields = _reported(EVAL_FIELDS, [r for _, r in read])
+    return [
+        {
+            "group": group(s),
+            "seed": s.config.seed,
+            "timesteps": int(round(float(r["timesteps"]) / s.config.eval_every)) * s.config.eval_every,
+            "timesteps_exact": int(float(r["timesteps"])),
+            **{k: float(r.get(k, 0.0)) for k in fields},
+        }
+        for s, r in read
+    ]
+
+
+def _reported(fields: tuple[str, ...], records: list[dict]) -> list[str]:
+    """The metrics some record has: runs that predate a metric (e.g. ``fallbacks``, which
+    only the shield counts) leave it out of their files, and count 0 for it."""
+    return [k for k in fields if any(k in r for r in records)]
 
 
 def write_csv(rows: list[dict], path: Path) -> Path:
@@ -231,10 +237,11 @@ def final_table(specs: list[RunSpec], group: Callable[[RunSpec], str]) -> list[d
         if done.exists():
             by.setdefault(group(s), []).append(json.loads(done.read_text())["final"])
     rows = []
+    fields = _reported(FINAL_FIELDS, [f for finals in by.values() for f in finals])
     for g, finals in by.items():
         row: dict = {"group": g, "seeds": len(finals)}
-        for k in FINAL_FIELDS:
-            vals = [f[k] for f in finals]
+        for k in fields:
+            vals = [f.get(k, 0.0) for f in finals]
             row[k] = float(np.mean(vals))
             row[f"{k}_std"] = float(np.std(vals))
         rows.append(row)

@@ -18,8 +18,10 @@ from ttc_sumo.metrics import EpisodeMetrics
 from ttc_sumo.network import NetworkFiles, ensure_ramp_net
 from ttc_sumo.observations import needs_positions, observe
 from ttc_sumo.road_frame import RoadFrame
+from ttc_sumo.safety import Following, SafetyLayer, Supervisor
 from ttc_sumo.scenario import Scenario, load_scenario
-from ttc_sumo.scs import SafetyCheck, SafetyLayer
+from ttc_sumo.scs import SafetyCheck
+from ttc_sumo.shield import Shield
 from ttc_sumo.simulation import SumoSimulation
 from ttc_sumo.snapshot import TrafficSnapshot
 from ttc_sumo.spawn import Start, check_start_capacity, custom_starts, random_starts, start_edges
@@ -30,6 +32,8 @@ log = logging.getLogger(__name__)
 
 BARRIER_TOLERANCE = 1.0  # m: an AV's front this close to the acceleration lane's end has hit it
 GUI_ZOOM = 450.0  # sumo-gui zoom (%): ~240 m around the tracked AV in a 1280-px view
+BRAKED_MAGENTA = (230, 0, 230)  # an AV the shield braked between decisions (replays)
+LEADER_LOOKAHEAD = 250.0  # m: how far along its route an AV's leader is looked for between decisions
 Obs = dict[str, np.ndarray]
 Infos = dict[str, dict[str, Any]]
 
@@ -117,9 +121,9 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-        self.safety: SafetyLayer | None = safety_layer or (
-            SafetyCheck(cfg.ttc_threshold, cfg.ttc_horizon, brake=cfg.scs_brake) if cfg.scs else None
-        )
+        self.safety: SafetyLayer | None = safety_layer or _safety_layer(cfg, self.scenario)
+        self._supervisor = self.safety if isinstance(self.safety, Supervisor) else None
+        self._sumo_safety = cfg.safety == "sumo"
         self.render_mode = render_mode
         sc = self.scenario
         self.possible_agents = [f"av_{i}" for i in range(sc.n_avs)]
@@ -150,6 +154,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.render_span = render_span
         self._renderer = None
         # Per episode: every vehicle's parameters, the AVs' target-speed indices, obstacles.
+        av = sc.autonomous.vehicle
+        self._av_params = VehicleParams(av.length, av.accel, av.decel, av.max_speed, True, False, av.min_gap, False)
         self._params: dict[str, VehicleParams] = {}
         self._target: dict[str, int] = {}
         self._obstacles: set[str] = set()
@@ -159,6 +165,10 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self._snapshot: TrafficSnapshot | None = None
         self._replaced: set[str] = set()
         self._braking: set[str] = set()  # AVs executing BRAKE (speed 0 commanded)
+        self._capped: set[str] = set()  # AVs the supervisor is braking below their command
+        self._barrier_watch: set[str] = set()  # AVs that may drive toward the barrier this decision
+        self._braked: dict[str, int] = {}  # SUMO steps of this decision each AV was braked
+        self._columns: tuple[tuple[str, ...], np.ndarray] = ((), np.zeros((0, len(VehicleParams._fields))))
         self._tracked: str | None = None
         self._closed = False
 
@@ -212,6 +222,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.agents = list(self.possible_agents)
         self._replaced = set()
         self._braking = set()
+        self._capped = set()
+        self._braked = {}
         self._tracked = None
         if self.sim.gui:
             self.sim.gui_zoom(GUI_ZOOM)
@@ -225,9 +237,11 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     def _insert(self, starts: list[Start]) -> None:
         """Add the vehicles and obstacles, insert them with one SUMO step, take the AVs over."""
         sc = self.scenario
-        av, env = sc.autonomous.vehicle, sc.environmental.vehicle
-        av_params = VehicleParams(av.length, av.accel, av.decel, av.max_speed, True, False)
-        env_params = VehicleParams(env.length, env.accel, env.decel, env.max_speed, False, False)
+        env = sc.environmental.vehicle
+        av_params = self._av_params
+        env_params = VehicleParams(
+            env.length, env.accel, env.decel, env.max_speed, False, False, env.min_gap, sc.environmental.model == "idm"
+        )
         self._params, self._target, self._obstacles = {}, {}, set()
         n_av = n_env = 0
         for kind, origin, lane, pos, speed in starts:
@@ -245,7 +259,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         for k, ob in enumerate(sc.obstacles):
             vid = f"obstacle_{k}"
             self.sim.add_vehicle(vid, "obstacle", f"obstacle_{k}", ob.lane, ob.position, 0.0)
-            self._params[vid] = VehicleParams(ob.length, 1.0, 1.0, 0.0, False, True)
+            self._params[vid] = VehicleParams(ob.length, 1.0, 1.0, 0.0, False, True, 0.0, False)
             self._obstacles.add(vid)
         self.sim.step()  # inserts everything (insertion checks are off)
         missing = set(self._params) - set(self.sim.vehicle_ids())
@@ -255,7 +269,10 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             self.sim.hold(vid)
         if self.av_driver == "policy":
             for vid in self.possible_agents:
-                self.sim.set_manual(vid)
+                if self._sumo_safety:
+                    self.sim.set_guarded(vid)
+                else:
+                    self.sim.set_manual(vid)
                 self.sim.set_speed(vid, float(self._target_speeds[self._target[vid]]))
 
     def step(self, actions: dict[str, int]) -> tuple[Obs, dict[str, float], dict[str, bool], dict[str, bool], Infos]:
@@ -266,7 +283,11 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         proposed = {a: self._validate_action(a, actions.get(a, int(Action.IDLE))) for a in self.agents}
         executed, records = self._apply_safety(proposed)
         lane_changed, planned_lane = self._apply_actions(executed)
+        before = self._frame
         outcome = self._simulate(planned_lane)
+        self.metrics.brakings += len(self._braked)
+        if self._sumo_safety:  # SUMO changes lanes only when it is safe: count what happened
+            lane_changed = {a: changed and self._changed_lane(a, before) for a, changed in lane_changed.items()}
         self.metrics.steps += 1
         self.metrics.sim_time = self.sim.time - self._t0
         truncate = self.metrics.sim_time >= self.scenario.time_limit - 1e-9
@@ -283,6 +304,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
                 "proposed_action": proposed[a],
                 "executed_action": executed[a],
                 "scs": records.get(a),
+                "braked_steps": self._braked.get(a, 0),
                 "outcome": result or ("timeout" if truncs[a] else "driving"),
                 **self._where(a),
             }
@@ -325,8 +347,10 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
                         "chosen": r.chosen,
                         "ttc_before": float(r.ttc_before),
                         "ttc_after": float(r.ttc_after),
+                        "kind": getattr(r, "kind", "replaced"),
                     }
             self.metrics.interventions += len(records)
+            self.metrics.fallbacks += sum(1 for r in records.values() if r["kind"] == "fallback")
         if self.sim.gui:
             self._show_interventions(set(records))
         self._replaced = set(records)
@@ -339,10 +363,16 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         planned_lane: dict[str, int] = {}
         if self.av_driver == "policy":
             for a in self.agents:
+                if a in self._capped and executed[a] != BRAKE:  # lift the last step's braking
+                    self.sim.set_speed(a, float(self._target_speeds[self._target[a]]))
                 target = self._apply(a, executed[a])
                 if target is not None:
                     planned_lane[a] = target
                     lane_changed[a] = True
+        self._capped = set()
+        self._braked = {}
+        if self._supervisor is not None:
+            self._barrier_watch = self._near_barrier(planned_lane)
         return lane_changed, planned_lane
 
     def _apply(self, vid: str, action: int) -> int | None:
@@ -358,7 +388,9 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             info = self.frame.lanes[lane_id]
             target = info.index + delta
             if 0 <= target < info.n_lanes:
-                self.sim.change_lane(vid, target)
+                # SUMO's safety may hold the change back: keep asking for the whole decision
+                hold = self.scenario.decision_period - self.sim.step_length if self._sumo_safety else None
+                self.sim.change_lane(vid, target, hold)
                 target_lane = target
         new = next_target_index(self._target[vid], action, len(self._target_speeds))
         if new != self._target[vid] or vid in self._braking:
@@ -371,9 +403,12 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         """Run the SUMO steps of one decision; the outcome of every AV that left
         (``missed``, ``crashed``, ``arrived``). Reads the new frame."""
         outcome: dict[str, str] = {}
-        self._reroute_missed(planned_lane, outcome)
+        # under SUMO's safety a requested change may not happen: only the lane it is in counts
+        self._reroute_missed({} if self._sumo_safety else planned_lane, outcome)
         agents = set(self.agents)
-        for _ in range(self.scenario.steps_per_decision):
+        for k in range(self.scenario.steps_per_decision):
+            if k and self._supervisor is not None:
+                self._supervise(outcome)
             for pair in self.sim.step():
                 for vid in pair:
                     if vid in agents and vid not in outcome:
@@ -419,9 +454,11 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
                 self.sim.set_sumo_driven(vid)
             elif (
                 # A policy AV cannot stop (its lowest target speed is > 0) and SUMO halts it
-                # at the lane end with an emergency stop: it hit the barrier. A SUMO-driven
-                # AV (safety on) brakes in time and waits there for a gap: no crash.
+                # at the lane end with an emergency stop: it hit the barrier. An AV under
+                # SUMO's safety (SUMO-driven or guarded) brakes in time and waits there for
+                # a gap: no crash. The shield stops its AVs before BARRIER_TOLERANCE.
                 self.av_driver == "policy"
+                and not self._sumo_safety
                 and info.edge == "accel"
                 and info.index == 0
                 and fr.pos[i] >= info.length - BARRIER_TOLERANCE
@@ -429,6 +466,76 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
                 outcome[vid] = "crashed"
                 self.metrics.barrier += 1
                 self.sim.remove(vid)
+
+    def _supervise(self, outcome: dict[str, str]) -> None:
+        """One SUMO step of the supervising safety layer: what each AV has ahead (SUMO's
+        leader and the acceleration lane's end), then brake those whose next step would
+        break the layer's invariant and release those that no longer need it."""
+        assert self._supervisor is not None
+        agents = [a for a in self.agents if a not in outcome]
+        if not agents:
+            return
+        sim, dt, p = self.sim, self.sim.step_length, self._av_params
+        speed, leaders, gap, lead_speed = sim.following(agents, LEADER_LOOKAHEAD)
+        lead = [self._params_of(vid) if vid else p for vid in leaders]
+        lead_decel = np.array([q.decel for q in lead])
+        lead_static = np.array([q.is_static for q in lead], dtype=bool)
+        command = np.array([self._command(a) for a in agents])
+        desired = np.minimum(np.maximum(command, np.maximum(speed - p.decel * dt, 0.0)), speed + p.accel * dt)
+        barrier_gap = np.full(len(agents), np.inf)
+        for k, a in enumerate(agents):
+            if a in self._barrier_watch:
+                lane, pos = sim.read_lanes((a,))[:2]
+                info = self.frame.lanes[lane[0]]
+                if info.road_lane == 0 and info.edge in ("onramp", "accel"):
+                    barrier_gap[k] = self.frame.road.barriers[0] - (info.offset + float(pos[0]))
+        m = len(agents)
+        safe = self._supervisor.supervise(
+            Following(
+                gap + p.min_gap,
+                speed,
+                np.full(m, p.accel),
+                np.full(m, p.decel),
+                desired,
+                np.where(lead_static, 0.0, lead_speed),
+                lead_decel,
+                lead_static,
+                barrier_gap,
+            )
+        )
+        for k in np.flatnonzero(safe < desired - 1e-9):
+            a = agents[k]
+            sim.set_speed(a, float(safe[k]))
+            if a not in self._capped and sim.gui:
+                self._color(a, BRAKED_MAGENTA)
+            self._capped.add(a)
+            self._braked[a] = self._braked.get(a, 0) + 1
+        for k in np.flatnonzero(safe >= desired - 1e-9):
+            a = agents[k]
+            if a in self._capped:
+                sim.set_speed(a, float(command[k]))
+                self._capped.discard(a)
+
+    def _command(self, agent: str) -> float:
+        """The speed the AV's executed action commands (0 while it brakes)."""
+        return 0.0 if agent in self._braking else float(self._target_speeds[self._target[agent]])
+
+    def _near_barrier(self, planned_lane: dict[str, int]) -> set[str]:
+        """AVs that are, or will be after their lane change, in lane 0 before the barrier."""
+        fr, barrier = self._frame, float(self.frame.road.barriers[0])
+        out = set()
+        for a in self.agents:
+            i = fr.index.get(a)
+            if i is None or fr.s[i] > barrier:
+                continue
+            info = self.frame.lanes[fr.lanes[i]]
+            if fr.road_lane[i] == 0 or (info.edge == "accel" and planned_lane.get(a) == 0):
+                out.add(a)
+        return out
+
+    def _changed_lane(self, agent: str, before: VehicleFrame) -> bool:
+        i, j = before.index.get(agent), self._frame.index.get(agent)
+        return i is not None and j is not None and int(before.road_lane[i]) != int(self._frame.road_lane[j])
 
     def _reward_terms(self, agent: str, result: str | None, lane_changed: bool) -> dict[str, float]:
         """The paper's reward terms of one AV for this decision (and its speed sample)."""
@@ -482,7 +589,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         v = self._params.get(vid)
         if v is None:  # not inserted by reset (e.g. added through libsumo by a user)
             e = self.scenario.environmental.vehicle
-            v = VehicleParams(e.length, e.accel, e.decel, e.max_speed, False, False)
+            idm = self.scenario.environmental.model == "idm"
+            v = VehicleParams(e.length, e.accel, e.decel, e.max_speed, False, False, e.min_gap, idm)
         return v
 
     def snapshot(self) -> TrafficSnapshot:
@@ -490,23 +598,34 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         empty before the first reset)."""
         if self._snapshot is None:
             fr = self._frame
-            ids = fr.ids
-            spec = np.array([self._params_of(v) for v in ids], dtype=float).reshape(len(ids), 6)
-            target = np.array([self._target.get(v, -1) for v in ids], dtype=np.int64)
-            self._snapshot = TrafficSnapshot(
-                ids=ids,
-                s=fr.s,
-                lane=fr.road_lane,
-                speed=fr.speed,
-                length=spec[:, 0],
-                accel=spec[:, 1],
-                decel=spec[:, 2],
-                max_speed=spec[:, 3],
-                is_av=spec[:, 4].astype(bool),
-                is_static=spec[:, 5].astype(bool),
-                target_index=target,
-            )
+            self._snapshot = self._snapshot_of(fr.ids, fr.s, fr.road_lane, fr.speed)
         return self._snapshot
+
+    def _snapshot_of(
+        self, ids: tuple[str, ...], s: np.ndarray, road_lane: np.ndarray, speed: np.ndarray
+    ) -> TrafficSnapshot:
+        if self._columns[0] != ids:  # the vehicles' parameters, rebuilt when the set changes
+            spec = np.array([self._params_of(v) for v in ids], dtype=float).reshape(
+                len(ids), len(VehicleParams._fields)
+            )
+            self._columns = (ids, spec)
+        spec = self._columns[1]
+        target = np.array([self._target.get(v, -1) for v in ids], dtype=np.int64)
+        return TrafficSnapshot(
+            ids=ids,
+            s=s,
+            lane=road_lane,
+            speed=speed,
+            length=spec[:, 0],
+            accel=spec[:, 1],
+            decel=spec[:, 2],
+            max_speed=spec[:, 3],
+            is_av=spec[:, 4].astype(bool),
+            is_static=spec[:, 5].astype(bool),
+            target_index=target,
+            min_gap=spec[:, 6],
+            idm=spec[:, 7].astype(bool),
+        )
 
     def _observe(self, agents: list[str]) -> Obs:
         space = self._observation_space
@@ -560,6 +679,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             colors[i] = (
                 rd.SCS_ORANGE
                 if vid in self._replaced
+                else BRAKED_MAGENTA
+                if vid in self._braked
                 else rd.AV_GREEN
                 if p.is_av
                 else rd.OBSTACLE_RED
@@ -600,10 +721,12 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     def _show_interventions(self, replaced: set[str]) -> None:
         from ttc_sumo.render import AV_GREEN, SCS_ORANGE
 
-        for vid in replaced | self._replaced:
+        for vid in replaced | self._replaced | set(self._braked):
             if vid in self.agents and vid in self._frame.index:  # not crashed or gone since
-                rgb = SCS_ORANGE if vid in replaced else AV_GREEN
-                self.sim.set_color(vid, (*(int(c) for c in rgb), 255))
+                self._color(vid, SCS_ORANGE if vid in replaced else AV_GREEN)
+
+    def _color(self, vid: str, rgb: tuple[int, int, int]) -> None:
+        self.sim.set_color(vid, (*(int(c) for c in rgb), 255))
 
     def _follow_in_gui(self) -> None:
         if self._tracked not in self.agents and self.agents:
@@ -623,6 +746,15 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             self.close()
         except Exception:  # interpreter shutdown
             pass
+
+
+def _safety_layer(config: EnvConfig, scenario: Scenario) -> SafetyLayer | None:
+    """The safety layer object of ``config.safety`` (``sumo`` and ``none`` have none)."""
+    if config.scs:
+        return SafetyCheck(config.ttc_threshold, config.ttc_horizon, brake=config.scs_brake)
+    if config.safety == "shield":
+        return Shield(scenario.step_length, scenario.steps_per_decision, barrier_clearance=BARRIER_TOLERANCE)
+    return None
 
 
 def _config(config: EnvConfig | None, options: dict[str, Any], custom_layer: bool) -> EnvConfig:

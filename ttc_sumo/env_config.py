@@ -13,9 +13,9 @@ from typing import Any, Literal
 from gymnasium import spaces
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-ObsType = Literal["kinematic", "ttc"]
+ObsType = Literal["kinematic", "ttc", "ttc_goal"]
 AvDriver = Literal["policy", "sumo"]
-SafetyName = Literal["none", "scs", "scs-brake"]
+SafetyName = Literal["none", "scs", "scs-brake", "sumo", "shield"]
 #: Safety layers that wrap the paper's safety check system.
 SCS_LAYERS = ("scs", "scs-brake")
 
@@ -45,13 +45,16 @@ class EnvConfig(BaseModel):
     """What defines an episode's dynamics and the AVs' observations.
 
     Attributes:
-        obs: ``"kinematic"`` (the paper's 16 x 5 baseline) or ``"ttc"`` (the 3 x 3 x 10 TTC grid).
+        obs: ``"kinematic"`` (the paper's 16 x 5 baseline), ``"ttc"`` (the 3 x 3 x 10 TTC grid)
+            or ``"ttc_goal"`` (the TTC grid plus route features; see :mod:`ttc_sumo.observations`).
         av_driver: ``"policy"`` (actions drive the AVs, SUMO's safety off) or ``"sumo"``
             (SUMO's Krauss/LC2013 drive them with safety on: the rule-based baseline).
-        safety: the safety layer between the policy and SUMO: ``"none"``, ``"scs"`` (the
-            paper's safety check system) or ``"scs-brake"`` (the SCS that may also brake
-            to a standstill; not in the paper). The flat booleans ``scs`` / ``scs_brake``
-            are accepted as input and mapped to it.
+        safety: the safety layer between the policy and SUMO (see :mod:`ttc_sumo.safety`):
+            ``"none"``, ``"scs"`` (the paper's safety check system), ``"scs-brake"`` (the
+            SCS that may also brake to a standstill; not in the paper), ``"shield"`` (the
+            fail-safe shield, :mod:`ttc_sumo.shield`) or ``"sumo"`` (SUMO's own safety for
+            the AVs). The flat booleans ``scs`` / ``scs_brake`` are accepted as input and
+            mapped to ``none`` / ``scs`` / ``scs-brake``.
         ttc_threshold: SCS threshold (s): an AV whose TTC is below it is re-examined.
         ttc_horizon, ttc_bin_width: TTC look-ahead and bin width (s) of the TTC
             observation and the SCS.
@@ -99,7 +102,8 @@ class EnvConfig(BaseModel):
         return observation_space(self)
 
     def describe_safety(self) -> str:
-        """One word for logs and tables: ``scs(threshold=3.0)``, ``scs(threshold=3.0, brake)``, ``no-scs``."""
+        """One word for logs and tables: ``scs(threshold=3.0)``, ``scs(threshold=3.0, brake)``,
+        ``no-scs``, ``shield``, ``sumo-safety``."""
         if self.scs:
             return f"scs(threshold={self.ttc_threshold}{', brake' if self.scs_brake else ''})"
-        return "no-scs"
+        return {"none": "no-scs", "sumo": "sumo-safety"}.get(self.safety, self.safety)

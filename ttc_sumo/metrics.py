@@ -34,7 +34,9 @@ class EpisodeMetrics:
     mean_speed: float = _metric(
         0.0, EVAL, FINAL, doc="mean AV speed over AV driving time (m/s), sampled every decision"
     )
-    interventions: int = _metric(0, EVAL, FINAL, doc="actions replaced by the safety layer")
+    interventions: int = _metric(0, EVAL, FINAL, doc="actions replaced by the safety layer at a decision")
+    fallbacks: int = _metric(0, EVAL, FINAL, doc="of those, decisions with no admissible action: the fail-safe ran")
+    brakings: int = _metric(0, EVAL, FINAL, doc="AV decisions in which the safety layer braked between decisions")
     steps: int = _metric(0, EVAL, doc="decisions")
     sim_time: float = _metric(0.0, doc="simulated seconds")
     barrier: int = field(

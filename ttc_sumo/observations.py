@@ -1,5 +1,11 @@
 """The AVs' observation types: their spaces and how each is computed from a decision's state.
 
+* ``kinematic`` -- the paper's baseline ``(16, 5)`` (:mod:`ttc_sumo.kinematic`);
+* ``ttc`` -- the paper's ``(3, 3, 10)`` TTC grid (:mod:`ttc_sumo.ttc_observation`);
+* ``ttc_goal`` -- the TTC grid flattened (C order, 90 values) followed by the 7 route
+  features of :mod:`ttc_sumo.route_features`: ``Box(0, 1, (97,))`` (our extension: the
+  TTC grid alone has no sense of the exit).
+
 A new observation type is a name in :data:`ttc_sumo.env_config.ObsType`, a branch in
 :func:`observation_space` and one in :func:`observe`, its math in a module of its own
 (like :mod:`ttc_sumo.kinematic` and :mod:`ttc_sumo.ttc_observation`). Nothing here
@@ -14,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from gymnasium import spaces
 
-from ttc_sumo import kinematic, ttc_observation
+from ttc_sumo import kinematic, route_features, ttc_observation
 from ttc_sumo.snapshot import TrafficSnapshot
 from ttc_sumo.vehicle_frame import VehicleFrame
 
@@ -27,7 +33,11 @@ def observation_space(config: EnvConfig) -> spaces.Box:
     """The space of one AV's observation under ``config``."""
     if config.obs == "kinematic":
         return kinematic.observation_space()
-    return ttc_observation.observation_space(config.ttc_horizon, config.ttc_bin_width)
+    grid = ttc_observation.observation_space(config.ttc_horizon, config.ttc_bin_width)
+    if config.obs == "ttc_goal":
+        n = int(np.prod(grid.shape)) + len(route_features.ROUTE_FEATURES)
+        return spaces.Box(0.0, 1.0, (n,), dtype=np.float32)
+    return grid
 
 
 def needs_positions(config: EnvConfig) -> bool:
@@ -49,4 +59,9 @@ def observe(
         return kinematic.kinematic_observations(
             frame.xy, frame.velocity, frame.s, ego, rows=kinematic.ROWS, road_length=road.end_s
         )
-    return ttc_observation.ttc_observations(snapshot(), road.road, ego, config.ttc_horizon, config.ttc_bin_width)
+    snap = snapshot()
+    grid = ttc_observation.ttc_observations(snap, road.road, ego, config.ttc_horizon, config.ttc_bin_width)
+    if config.obs == "ttc_goal":
+        route = route_features.route_features(snap.s[ego], snap.lane[ego], road.road)
+        return np.concatenate([grid.reshape(len(ego), -1), route], axis=1)
+    return grid

@@ -50,11 +50,13 @@ class RoadFrame:
                 road_lane = idx if n == 3 else (idx + 1 if n == 2 else AUX_LANE)
                 lanes[lane.getID()] = LaneInfo(eid, idx, n, road_lane, off, float(lane.getLength()))
         accel_end = offsets["accel"] + net.getEdge("accel").getLength()
+        decel_end = offsets["decel"] + net.getEdge("decel").getLength()
         off_end = offsets["offramp"] + net.getEdge("offramp").getLength()
         road = Road(
             aux_segments=np.array([[offsets["onramp"], accel_end], [offsets["decel"], off_end]]),
             barriers=np.array([accel_end]),
             target_speeds=np.asarray(target_speeds, dtype=float),
+            adjacent=np.array([[offsets["accel"], accel_end], [offsets["decel"], decel_end]]),
         )
         end_s = offsets["downstream"] + net.getEdge("downstream").getLength()
         return cls(lanes, road, end_s)

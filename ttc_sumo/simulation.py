@@ -36,6 +36,11 @@ SPEED_MODE_UNSAFE = 6
 LANE_CHANGE_MODE_MANUAL = 0
 SPEED_MODE_DEFAULT = 31
 LANE_CHANGE_MODE_DEFAULT = 1621
+# SUMO's safety for a TraCI-driven vehicle: safe speed, accel/decel limits, right of way
+# (speed mode 31); no lane changes of its own, and requested ones only where the new
+# follower keeps its secure gap (lane-change mode 512: bits 8-9 = 2).
+SPEED_MODE_SAFE = 31
+LANE_CHANGE_MODE_GUARDED = 512
 
 _owner: SumoSimulation | None = None
 
@@ -211,6 +216,12 @@ class SumoSimulation:
         libsumo.vehicle.setSpeedMode(vid, SPEED_MODE_UNSAFE)
         libsumo.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_MANUAL)
 
+    def set_guarded(self, vid: str) -> None:
+        """Hand ``vid`` to the caller with SUMO's safety on: ``setSpeed`` targets are capped at
+        the safe speed, requested lane changes wait until they are safe for the others."""
+        libsumo.vehicle.setSpeedMode(vid, SPEED_MODE_SAFE)
+        libsumo.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_GUARDED)
+
     def set_sumo_driven(self, vid: str) -> None:
         """Give ``vid`` back to SUMO's own models with safety on."""
         libsumo.vehicle.setSpeed(vid, -1)
@@ -226,10 +237,11 @@ class SumoSimulation:
     def set_speed(self, vid: str, speed: float) -> None:
         libsumo.vehicle.setSpeed(vid, speed)
 
-    def change_lane(self, vid: str, lane_index: int) -> None:
-        # A one-step request: lane indices differ between edges, so a longer hold
-        # would drag the vehicle to the wrong lane on the next edge.
-        libsumo.vehicle.changeLane(vid, lane_index, self.step_length)
+    def change_lane(self, vid: str, lane_index: int, duration: float | None = None) -> None:
+        """Request a change to ``lane_index`` of the current edge, tried at every step for
+        ``duration`` s (default one step; under lane-change mode 0 it happens at once). A
+        held request follows the lane across edges, not the index."""
+        libsumo.vehicle.changeLane(vid, lane_index, self.step_length if duration is None else duration)
 
     def set_route(self, vid: str, edges: Sequence[str]) -> None:
         """Replace the route; ``edges[0]`` must be the vehicle's current edge."""
@@ -245,6 +257,22 @@ class SumoSimulation:
         pos = np.fromiter((v.getLanePosition(i) for i in ids), dtype=float, count=len(ids))
         speed = np.fromiter((v.getSpeed(i) for i in ids), dtype=float, count=len(ids))
         return lanes, pos, speed
+
+    def following(self, ids: Sequence[str], dist: float) -> tuple[np.ndarray, list[str], np.ndarray, np.ndarray]:
+        """Per vehicle of ``ids``: its speed, its leader in its lane along its route ("" if
+        none within ``dist``), the gap to it (bumper to bumper minus the follower's
+        ``minGap``, as SUMO reports it; ``inf`` if none) and the leader's speed."""
+        v = libsumo.vehicle
+        get_speed, get_leader = v.getSpeed, v.getLeader
+        n = len(ids)
+        speed, gap, lead_speed = np.empty(n), np.full(n, np.inf), np.zeros(n)
+        leaders = [""] * n
+        for k, i in enumerate(ids):
+            speed[k] = get_speed(i)
+            lead = get_leader(i, dist)
+            if lead and lead[0]:
+                leaders[k], gap[k], lead_speed[k] = lead[0], lead[1], get_speed(lead[0])
+        return speed, leaders, gap, lead_speed
 
     def read_xy(self, ids: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """Cartesian front-bumper position ``(n, 2)`` and heading (rad, 0 = +x, ccw) of ``ids``."""

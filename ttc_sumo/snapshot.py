@@ -41,6 +41,43 @@ class Road:
     aux_segments: np.ndarray
     barriers: np.ndarray
     target_speeds: np.ndarray
+    adjacent: np.ndarray | None = None
+    """``(k, 2)`` ranges of ``s`` where lane 0 runs beside lane 1, so that a vehicle can change
+    between them (the acceleration and deceleration lanes; not the on-ramp before the merge
+    nor the off-ramp). ``None``: all of :attr:`aux_segments` (what the TTC observation and
+    the SCS assume)."""
+
+    @property
+    def adjacent_ranges(self) -> np.ndarray:
+        return self.aux_segments if self.adjacent is None else self.adjacent
+
+    @property
+    def merge_range(self) -> np.ndarray:
+        """``[start, end]`` of the adjacent range that ends in a barrier (the acceleration
+        lane); ``[nan, nan]`` if there is none."""
+        return self._range(ends_in_barrier=True)
+
+    @property
+    def exit_range(self) -> np.ndarray:
+        """``[start, end]`` of the adjacent range that does not end in a barrier (the
+        deceleration lane toward the off-ramp); ``[nan, nan]`` if there is none."""
+        return self._range(ends_in_barrier=False)
+
+    def _range(self, ends_in_barrier: bool) -> np.ndarray:
+        for start, end in self.adjacent_ranges:
+            in_barrier = bool(np.any(np.isclose(self.barriers, end)))
+            if in_barrier == ends_in_barrier:
+                return np.array([start, end], dtype=float)
+        return np.array([np.nan, np.nan])
+
+    def can_change(self, lane: int, target: int, s: float) -> bool:
+        """Whether a vehicle at ``s`` in road-frame ``lane`` can change to ``target`` (next to
+        it): the main lanes always; lane 0 and 1 only where they run side by side."""
+        if abs(target - lane) != 1 or not (0 <= target < N_ROAD_LANES and 0 <= lane < N_ROAD_LANES):
+            return False
+        if min(lane, target) == MAIN_RIGHT:
+            return True
+        return bool(np.any((self.adjacent_ranges[:, 0] <= s) & (s <= self.adjacent_ranges[:, 1])))
 
     def lane_exists(self, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Whether road-frame ``lane`` exists at position ``s`` (broadcasting)."""
@@ -71,6 +108,8 @@ class TrafficSnapshot:
         is_static: True for static obstacles (never move).
         target_index: for AVs the index into ``Road.target_speeds`` of the current target
             speed; -1 for other vehicles.
+        min_gap: SUMO ``minGap`` (m) the vehicle keeps when SUMO drives it (``None``: 2.5).
+        idm: True where SUMO drives the vehicle with IDM, else Krauss (``None``: all Krauss).
     """
 
     ids: tuple[str, ...]
@@ -84,6 +123,8 @@ class TrafficSnapshot:
     is_av: np.ndarray
     is_static: np.ndarray
     target_index: np.ndarray
+    min_gap: np.ndarray | None = None
+    idm: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)

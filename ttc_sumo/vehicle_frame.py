@@ -10,7 +10,8 @@ import numpy as np
 
 
 class VehicleParams(NamedTuple):
-    """A vehicle's physical parameters and role, fixed for an episode."""
+    """A vehicle's physical parameters and role, fixed for an episode (``min_gap`` and
+    ``idm``: how SUMO drives it when it does, see :class:`~ttc_sumo.snapshot.TrafficSnapshot`)."""
 
     length: float
     accel: float
@@ -18,6 +19,8 @@ class VehicleParams(NamedTuple):
     max_speed: float
     is_av: bool
     is_static: bool
+    min_gap: float = 2.5
+    idm: bool = False
 
 
 @dataclass(frozen=True)

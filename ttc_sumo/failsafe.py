@@ -1,0 +1,525 @@
+"""Fail-safe braking math of the shield (:mod:`ttc_sumo.shield`), at SUMO-step resolution.
+
+Pure and compiled (numba), no SUMO calls. Time advances in SUMO steps of ``dt`` seconds
+with SUMO's default Euler update, which is what the AVs (speed mode 6) and the background
+vehicles follow:
+
+* speed: ``v[j] = clamp(v_cmd, v[j-1] - decel * dt, v[j-1] + accel * dt)``, never below 0;
+* position: ``x[j] = x[j-1] + v[j] * dt`` (the new speed moves the vehicle).
+
+A **fail-safe** of an ego vehicle is braking in its lane at its own ``decel`` to a
+standstill. It *exists* toward a vehicle ahead if, with that vehicle braking at its own
+``decel`` from now on (the worst it can do; a static obstacle or a wall never moves),
+the bumper-to-bumper gap stays above ``margin`` at every step until the ego stands.
+Full braking from now is the worst case of the leader at every future step (its position
+is then the lowest it can be at every time), so checking it covers every leader
+behaviour within its ``decel``.
+
+An ego trajectory is a *prefix* of commanded speeds (its action over the decision
+period) followed by the fail-safe. Because braking is the slowest thing an AV can do,
+"prefix of m steps, then brake" reaches at least as far at every time as "prefix of
+k < m steps, then brake": checking the whole prefix checks that the fail-safe exists at
+every step of the period.
+
+SUMO-driven followers need a gap that their own car-following model accepts:
+:func:`secure_gap` is SUMO's ``MSCFModel::getSecureGap`` (Krauss and every model that does
+not override it) with ``brakeGap`` for Euler updates; see the README for why it is the
+follower's criterion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Bound on the steps of a simulated braking manoeuvre (a guard against a zero decel).
+_MAX_STEPS = 100_000
+
+
+@njit(cache=True)
+def next_speed(v: float, v_cmd: float, accel: float, decel: float, dt: float) -> float:
+    """SUMO's next speed (speed mode 6) after commanding ``v_cmd`` at speed ``v``."""
+    lo = max(v - decel * dt, 0.0)
+    hi = v + accel * dt
+    return min(max(v_cmd, lo), hi)
+
+
+@njit(cache=True)
+def plan_speeds(v: float, v_target: float, accel: float, decel: float, dt: float, out: np.ndarray) -> None:
+    """Fill ``out`` (one entry per step) with the speeds of driving toward ``v_target``."""
+    for j in range(out.size):
+        v = next_speed(v, v_target, accel, decel, dt)
+        out[j] = v
+
+
+@njit(cache=True)
+def brake_gap(speed: float, decel: float, dt: float, headway: float) -> float:
+    """SUMO's ``MSCFModel::brakeGapEuler``: distance (m) to stand still from ``speed`` braking
+    at ``decel`` per step, plus ``speed * headway``."""
+    if speed <= 0.0:
+        return 0.0
+    reduction = decel * dt
+    steps = int(speed / reduction)
+    return dt * (steps * speed - reduction * steps * (steps + 1) / 2.0) + speed * headway
+
+
+@njit(cache=True)
+def secure_gap(speed: float, leader_speed: float, leader_decel: float, decel: float, headway: float, dt: float):
+    """SUMO's ``MSCFModel::getSecureGap``: the gap (bumper to bumper minus the follower's
+    ``minGap``) that a follower at ``speed`` with ``decel`` and ``headway`` (tau) needs
+    behind a leader at ``leader_speed`` that may brake at ``leader_decel``."""
+    max_decel = max(decel, leader_decel)
+    return max(0.0, brake_gap(speed, decel, dt, headway) - brake_gap(leader_speed, max_decel, dt, 0.0))
+
+
+@njit(cache=True)
+def braking_min_gap(
+    ego_front: float,
+    ego_speed: float,
+    prefix: np.ndarray,
+    n_prefix: int,
+    ego_decel: float,
+    lead_rear: float,
+    lead_speed: float,
+    lead_decel: float,
+    lead_static: bool,
+    dt: float,
+    steps: int,
+) -> float:
+    """Smallest gap (m) between the ego and a leader over steps ``1..steps`` (``steps <= 0``:
+    until the ego stands). The ego drives ``prefix[:n_prefix]`` then brakes at ``ego_decel``;
+    the leader brakes at ``lead_decel`` from now (a static one stays)."""
+    xe, ve = ego_front, ego_speed
+    xl, vl = lead_rear, 0.0 if lead_static else lead_speed
+    best = np.inf
+    j = 0
+    while j < _MAX_STEPS:
+        j += 1
+        ve = prefix[j - 1] if j <= n_prefix else max(ve - ego_decel * dt, 0.0)
+        xe += ve * dt
+        if not lead_static:
+            vl = max(vl - lead_decel * dt, 0.0)
+            xl += vl * dt
+        gap = xl - xe
+        if gap < best:
+            best = gap
+        if (steps > 0 and j >= steps) or (steps <= 0 and j >= n_prefix and ve <= 0.0):
+            break  # a standing ego behind a leader that never moves backward: the gap only grows
+    return best
+
+
+@njit(cache=True)
+def follower_min_gap(
+    fol_front: float,
+    fol_speed: float,
+    fol_prefix: np.ndarray,
+    n_prefix: int,
+    fol_decel: float,
+    ego_rear: float,
+    ego_speed: float,
+    ego_first: float,
+    ego_decel: float,
+    dt: float,
+) -> float:
+    """Smallest gap (m) between a planned follower (``fol_prefix``, then braking) and the ego
+    ahead that drives ``ego_first`` for one step and then brakes at ``ego_decel`` (the worst
+    the ego may do after changing in front of it)."""
+    xf, vf = fol_front, fol_speed
+    xe, ve = ego_rear, ego_speed
+    best = np.inf
+    j = 0
+    while j < _MAX_STEPS:
+        j += 1
+        vf = fol_prefix[j - 1] if j <= n_prefix else max(vf - fol_decel * dt, 0.0)
+        ve = ego_first if j == 1 else max(ve - ego_decel * dt, 0.0)
+        xf += vf * dt
+        xe += ve * dt
+        gap = xe - xf
+        if gap < best:
+            best = gap
+        if j >= n_prefix and vf <= 0.0:
+            break
+    return best
+
+
+@njit(cache=True)
+def max_safe_speed(
+    ego_front: float,
+    ego_speed: float,
+    ego_accel: float,
+    ego_decel: float,
+    v_desired: float,
+    lead_rear: np.ndarray,
+    lead_speed: np.ndarray,
+    lead_decel: np.ndarray,
+    lead_static: np.ndarray,
+    dt: float,
+    margin: float,
+    tol: float,
+) -> float:
+    """The highest next speed in ``[v - decel * dt, v_desired]`` after which the fail-safe
+    toward every leader still exists (the least braking that keeps or restores the
+    invariant; ``tol`` m/s resolution); full braking ``v - decel * dt`` if none does."""
+    lowest = max(ego_speed - ego_decel * dt, 0.0)
+    v_desired = max(min(v_desired, ego_speed + ego_accel * dt), lowest)
+    one = np.empty(1)
+
+    def ok(v1: float) -> bool:
+        one[0] = v1
+        for k in range(lead_rear.size):
+            g = braking_min_gap(
+                ego_front,
+                ego_speed,
+                one,
+                1,
+                ego_decel,
+                lead_rear[k],
+                lead_speed[k],
+                lead_decel[k],
+                lead_static[k],
+                dt,
+                0,
+            )
+            if g <= margin:
+                return False
+        return True
+
+    if ok(v_desired):
+        return v_desired
+    if not ok(lowest):
+        return lowest
+    lo, hi = lowest, v_desired
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def stopping_distance(speed: float, decel: float, dt: float) -> float:
+    """Distance (m) braking at ``decel`` from ``speed`` to a standstill under Euler updates."""
+    return float(brake_gap(float(speed), float(decel), float(dt), 0.0))
+
+
+def kinematic_stopping_distance(speed: float, decel: float) -> float:
+    """The continuous ``v^2 / (2 decel)`` (for comparison: Euler stops ``~v dt / 2`` sooner)."""
+    return speed * speed / (2.0 * decel) if speed > 0 else 0.0
+
+
+@njit(cache=True)
+def idm_secure_gap(speed: float, leader_speed: float, accel: float, decel: float, headway: float) -> float:
+    """SUMO's ``MSCFModel_IDM::getSecureGap``: IDM's dynamic desired gap without ``s0``."""
+    return max(0.0, speed * headway + speed * (speed - leader_speed) / (2.0 * np.sqrt(accel * decel)))
+
+
+@njit(cache=True)
+def _sumo_follower_ok(
+    fol_front: float,
+    fol_speed: float,
+    fol_accel: float,
+    fol_decel: float,
+    fol_max_speed: float,
+    fol_min_gap: float,
+    fol_idm: bool,
+    ego_rear: float,
+    ego_first: float,
+    ego_decel: float,
+    headway: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """A SUMO-driven new follower after the ego's lane change, one step on (the follower at
+    its most, accelerating): the net gap (bumper gap minus its ``minGap``) covers its own
+    model's secure gap, and braking at its ``decel`` it stops behind the ego braking at ``ego_decel``."""
+    vf = min(fol_speed + fol_accel * dt, fol_max_speed)
+    front = fol_front + vf * dt
+    rear = ego_rear + ego_first * dt
+    gap = rear - front
+    if fol_idm:
+        need = idm_secure_gap(vf, ego_first, fol_accel, fol_decel, headway)
+    else:
+        need = secure_gap(vf, ego_first, ego_decel, fol_decel, headway, dt)
+    if gap - fol_min_gap < need:
+        return False
+    # the follower's own fail-safe: it reacts one step late, then brakes at its decel
+    ahead = brake_gap(ego_first, ego_decel, dt, 0.0)
+    return gap + ahead - brake_gap(vf, fol_decel, dt, dt) > margin
+
+
+@njit(cache=True)
+def candidate_admissible(
+    e: int,
+    lane_from: int,
+    lane_to: int,
+    prefix: np.ndarray,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    max_speed: np.ndarray,
+    is_static: np.ndarray,
+    min_gap: np.ndarray,
+    idm: np.ndarray,
+    lane0: np.ndarray,
+    lane1: np.ndarray,
+    planned: np.ndarray,
+    resolved: np.ndarray,
+    plan_prefix: np.ndarray,
+    walls: np.ndarray,
+    headway: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """Whether ego ``e`` may drive ``prefix`` (its speeds over the decision period) moving
+    from road-frame ``lane_from`` to ``lane_to`` at the end of the first step (SUMO moves,
+    then changes lanes), with the fail-safe existing at every step.
+
+    The world: ``lane0`` every vehicle's lane now, ``lane1`` after the first step under the
+    broadcast plans; a ``planned`` vehicle drives its ``plan_prefix`` row, final if
+    ``resolved``, else proposed: an unresolved one may still keep its lane, so it counts in
+    both. Every leader is taken to brake at its ``decel`` from now (``is_static`` ones and
+    ``walls``, lane-0 positions, never move). Checked: the first step in ``lane_from``
+    behind everything in it; the whole prefix and the fail-safe toward every vehicle ahead
+    in ``lane_to`` and its walls; after a lane change no overlap and the new followers
+    (planned: their own fail-safe toward the ego; SUMO-driven: :func:`_sumo_follower_ok`).
+    """
+    n_prefix = prefix.size
+    front, rear, ve, be = s[e], s[e] - length[e], speed[e], decel[e]
+    change = lane_to != lane_from
+    for j in range(s.size):
+        if j == e:
+            continue
+        j_rear = s[j] - length[j]
+        ahead = j_rear - front > 0.0
+        behind = rear - s[j] > 0.0
+        if lane0[j] == lane_from and ahead:
+            # the first step is driven in lane_from, whatever the leader does next
+            g = braking_min_gap(front, ve, prefix, 1, be, j_rear, speed[j], decel[j], is_static[j], dt, 1)
+            if g <= margin:
+                return False
+        in_target = lane1[j] == lane_to or (not resolved[j] and lane0[j] == lane_to)
+        if not in_target:
+            continue
+        if ahead:
+            g = braking_min_gap(front, ve, prefix, n_prefix, be, j_rear, speed[j], decel[j], is_static[j], dt, 0)
+            if g <= margin:
+                return False
+        elif behind:
+            if not change or is_static[j]:
+                continue  # a follower in its own lane keeps its own distance
+            if planned[j]:
+                g = follower_min_gap(s[j], speed[j], plan_prefix[j], n_prefix, decel[j], rear, ve, prefix[0], be, dt)
+                if g <= margin:
+                    return False
+            elif not _sumo_follower_ok(
+                s[j],
+                speed[j],
+                accel[j],
+                decel[j],
+                max_speed[j],
+                min_gap[j],
+                idm[j],
+                rear,
+                prefix[0],
+                be,
+                headway,
+                dt,
+                margin,
+            ):
+                return False
+        elif change or lane1[j] == lane_to:
+            return False  # overlapping it in that lane
+    if lane_to == 0:
+        for w in walls:
+            if w + margin >= front:
+                g = braking_min_gap(front, ve, prefix, n_prefix, be, w, 0.0, 0.0, True, dt, 0)
+                if g <= margin:
+                    return False
+    return True
+
+
+@njit(cache=True)
+def safe_next_speeds(
+    gap: np.ndarray,
+    ego_speed: np.ndarray,
+    ego_accel: np.ndarray,
+    ego_decel: np.ndarray,
+    desired: np.ndarray,
+    lead_speed: np.ndarray,
+    lead_decel: np.ndarray,
+    lead_static: np.ndarray,
+    wall_gap: np.ndarray,
+    dt: float,
+    margin: float,
+    tol: float,
+) -> np.ndarray:
+    """Per AV, the highest next speed up to ``desired`` after which its fail-safe toward its
+    leader (bumper ``gap`` m ahead; ``inf``: none) and its wall (``wall_gap`` m; ``inf``:
+    none) still exists (:func:`max_safe_speed`)."""
+    m = gap.size
+    out = np.empty(m)
+    rear = np.empty(2)
+    spd = np.empty(2)
+    dec = np.empty(2)
+    stat = np.empty(2, dtype=np.bool_)
+    for k in range(m):
+        n = 0
+        if np.isfinite(gap[k]):
+            rear[n], spd[n], dec[n], stat[n] = gap[k], lead_speed[k], lead_decel[k], lead_static[k]
+            n += 1
+        if np.isfinite(wall_gap[k]):
+            rear[n], spd[n], dec[n], stat[n] = wall_gap[k], 0.0, 0.0, True
+            n += 1
+        out[k] = max_safe_speed(
+            0.0,
+            ego_speed[k],
+            ego_accel[k],
+            ego_decel[k],
+            desired[k],
+            rear[:n],
+            spd[:n],
+            dec[:n],
+            stat[:n],
+            dt,
+            margin,
+            tol,
+        )
+    return out
+
+
+@njit(cache=True)
+def _can_change(lane: int, target: int, s: float, adjacent: np.ndarray) -> bool:
+    """:meth:`ttc_sumo.snapshot.Road.can_change` (``adjacent``: its adjacent ranges)."""
+    if abs(target - lane) != 1 or min(lane, target) < 0 or max(lane, target) > 2:
+        return False
+    if min(lane, target) == 1:
+        return True
+    for r in range(adjacent.shape[0]):
+        if adjacent[r, 0] <= s <= adjacent[r, 1]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def shield_candidates(
+    avs: np.ndarray,
+    s: np.ndarray,
+    lane: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    max_speed: np.ndarray,
+    target_index: np.ndarray,
+    target_speeds: np.ndarray,
+    adjacent: np.ndarray,
+    lane_delta: np.ndarray,
+    speed_delta: np.ndarray,
+    stops: np.ndarray,
+    dt: float,
+    steps: int,
+):
+    """Every AV's plan for every action (the tables of :mod:`ttc_sumo.actions`): its lane after
+    the first step (a change that cannot happen there keeps the lane, as the env executes
+    it), target index, target speed and speeds per step. Shapes ``(m, A)`` and ``(m, A, steps)``."""
+    m, n_act = avs.size, lane_delta.size
+    last = target_speeds.size - 1
+    lane_to = np.empty((m, n_act), dtype=np.int64)
+    tindex = np.empty((m, n_act), dtype=np.int64)
+    vt = np.empty((m, n_act))
+    prefix = np.empty((m, n_act, steps))
+    for k in range(m):
+        i = avs[k]
+        ln = lane[i]
+        ti = min(max(target_index[i], 0), last)
+        for a in range(n_act):
+            tgt = ln + lane_delta[a]
+            lane_to[k, a] = tgt if lane_delta[a] != 0 and _can_change(ln, tgt, s[i], adjacent) else ln
+            tindex[k, a] = min(max(ti + speed_delta[a], 0), last)
+            vt[k, a] = 0.0 if stops[a] else min(target_speeds[tindex[k, a]], max_speed[i])
+            plan_speeds(speed[i], vt[k, a], accel[i], decel[i], dt, prefix[k, a])
+    return lane_to, tindex, vt, prefix
+
+
+@njit(cache=True)
+def _rank_key(k: int, a: int, a0: int, lane_from: int, goal: int, lane_to, tindex, vt):
+    """Sort key of replacing ``a0`` by ``a``: away from the exit last, then the lane and speed
+    steps from ``a0``, toward the exit first, faster first, lower index."""
+    toward = np.sign(abs(lane_to[k, a] - goal) - abs(lane_from - goal))
+    dist = abs((lane_to[k, a] - lane_from) - (lane_to[k, a0] - lane_from)) + abs(tindex[k, a] - tindex[k, a0])
+    return (1 if toward > 0 else 0, dist, toward, -vt[k, a], a)
+
+
+@njit(cache=True)
+def shield_resolve(
+    order: np.ndarray,
+    avs: np.ndarray,
+    prop: np.ndarray,
+    goal: np.ndarray,
+    lane_to: np.ndarray,
+    tindex: np.ndarray,
+    vt: np.ndarray,
+    prefix: np.ndarray,
+    n_policy_actions: int,
+    fallback: int,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    max_speed: np.ndarray,
+    is_static: np.ndarray,
+    min_gap: np.ndarray,
+    idm: np.ndarray,
+    lane0: np.ndarray,
+    walls: np.ndarray,
+    headway: float,
+    dt: float,
+    margin: float,
+):
+    """The shield's decision (:meth:`ttc_sumo.shield.Shield.check`) on arrays: AVs at rows
+    ``avs`` propose ``prop``; positions ``order`` (into ``avs``) are resolved in turn against
+    the broadcast plans. Returns ``(executed, kind)``; ``kind`` 0 kept, 1 replaced, 2 fallback."""
+    n, m = s.size, avs.size
+    lane1 = lane0.copy()
+    planned = np.zeros(n, dtype=np.bool_)
+    resolved = np.zeros(n, dtype=np.bool_)
+    plan_prefix = np.zeros((n, prefix.shape[2]))
+    for k in range(m):
+        i = avs[k]
+        lane1[i] = lane_to[k, prop[k]]
+        planned[i] = True
+        plan_prefix[i] = prefix[k, prop[k]]
+    executed = prop.copy()
+    kind = np.zeros(m, dtype=np.int64)
+    for q in range(m):
+        k = order[q]
+        i = avs[k]
+        a0 = prop[k]
+        chosen = -1
+        if candidate_admissible(
+            i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, max_speed, is_static,
+            min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, walls, headway, dt, margin,
+        ):  # fmt: skip
+            chosen = a0
+        else:
+            for a in range(n_policy_actions):
+                if a == a0 or not candidate_admissible(
+                    i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, max_speed, is_static,
+                    min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, walls, headway, dt, margin,
+                ):  # fmt: skip
+                    continue
+                if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt) < _rank_key(
+                    k, chosen, a0, lane0[i], goal[k], lane_to, tindex, vt
+                ):
+                    chosen = a
+            kind[k] = 1 if chosen >= 0 else 2
+            if chosen < 0:
+                chosen = fallback
+        executed[k] = chosen
+        lane1[i] = lane_to[k, chosen]
+        plan_prefix[i] = prefix[k, chosen]
+        resolved[i] = True
+    return executed, kind
