@@ -110,6 +110,7 @@ class Evaluation:
             "scs": c.scs,
             "ttc_threshold": c.ttc_threshold,
             "scs_brake": c.scs_brake,
+            "safety": c.safety,
             "seed": self.seed,
             "episodes": self.episodes,
             "mean": self.mean,
@@ -135,7 +136,9 @@ def evaluate(
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     pol = make_policy(policy) if isinstance(policy, str) else policy
     if config.safety != "none" and pol.av_driver == "sumo":
-        raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
+        raise ValueError(
+            f"--safety {config.safety} wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --safety none)"
+        )
     config = config.model_copy(update={"av_driver": pol.av_driver})
     env = RampMergeEnv(sc, config, gui=gui, sumo_output=sumo_output)
     try:

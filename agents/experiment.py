@@ -33,8 +33,26 @@ METHODS: dict[str, EnvConfig] = {
     "kinematic": EnvConfig(obs="kinematic"),
     "ttc": EnvConfig(obs="ttc"),
     "ttc_scs": EnvConfig(obs="ttc", safety="scs"),
+    # ours: the fail-safe shield, SUMO's own safety, the goal-aware observation
+    "ttc_shield": EnvConfig(obs="ttc", safety="shield"),
+    "ttc_goal_shield": EnvConfig(obs="ttc_goal", safety="shield"),
+    "ttc_sumo": EnvConfig(obs="ttc", safety="sumo"),
+    "ttc_goal": EnvConfig(obs="ttc_goal"),
+    "ttc_goal_scs": EnvConfig(obs="ttc_goal", safety="scs"),
 }
-METHOD_LABELS = {"kinematic": "PPO, kinematic", "ttc": "PPO, TTC", "ttc_scs": "PPO, TTC + SCS (proposed)"}
+"""Every method of the ablation tables, named for its observation and safety layer."""
+PAPER_METHODS = ("kinematic", "ttc", "ttc_scs")
+"""What ``experiment ablation`` trains unless told otherwise (``--methods``)."""
+METHOD_LABELS = {
+    "kinematic": "PPO, kinematic",
+    "ttc": "PPO, TTC",
+    "ttc_scs": "PPO, TTC + SCS (proposed)",
+    "ttc_shield": "PPO, TTC + shield",
+    "ttc_goal_shield": "PPO, TTC-goal + shield",
+    "ttc_sumo": "PPO, TTC + SUMO safety",
+    "ttc_goal": "PPO, TTC-goal",
+    "ttc_goal_scs": "PPO, TTC-goal + SCS",
+}
 TASK_TIMESTEPS = {"simple": 300_000, "hard": 500_000}
 PLOT_METRICS = {"arrivals": "arrivals", "collisions": "collisions", "mean_speed": "velocity (m/s)"}
 #: Final evaluations are seeded apart from training (``seed + k``) and from the periodic
@@ -107,9 +125,21 @@ def run_training(spec: RunSpec) -> dict:
     return result
 
 
-def ablation_specs(task: str, seeds: int, root: Path, timesteps: int | None = None, **overrides) -> list[RunSpec]:
+def ablation_specs(
+    task: str,
+    seeds: int,
+    root: Path,
+    timesteps: int | None = None,
+    methods: tuple[str, ...] | list[str] = PAPER_METHODS,
+    **overrides,
+) -> list[RunSpec]:
+    """The runs of ``methods`` (names of :data:`METHODS`) x ``seeds`` on ``task``."""
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown method(s) {', '.join(unknown)}; choose from {', '.join(METHODS)}")
     specs = []
-    for method, env in METHODS.items():
+    for method in methods:
+        env = METHODS[method]
         for seed in range(seeds):
             cfg = TrainConfig(
                 scenario=task,
@@ -278,15 +308,31 @@ def plot_thresholds(specs: list[RunSpec], path: Path) -> Path:
 
 
 def run_ablation(task: str, seeds: int, root: Path, results: Path, executor: Executor, **kw) -> dict[str, Path]:
+    """Train what is missing of the requested methods and seeds, then rebuild the tables and
+    plots from every run of every method found under ``root/task`` (so that a run of some
+    methods adds their rows to the tables instead of replacing the others')."""
     specs = ablation_specs(task, seeds, root, **kw)
     todo = [s for s in specs if not is_done(s)]
     log.info("ablation %s: %d runs, %d to do", task, len(specs), len(todo))
     executor.map(run_training, todo)
+    found = discover_ablation_runs(root, task)
     group = lambda s: s.out.parent.name  # noqa: E731  (the method)
-    curves = write_csv(tidy_curves(specs, group), results / f"ablation_{task}.csv")
-    final = write_csv(final_table(specs, group), results / f"ablation_{task}_final.csv")
-    plots = plot_curves(tidy_curves(specs, group), results, f"ablation_{task}")
+    curves = write_csv(tidy_curves(found, group), results / f"ablation_{task}.csv")
+    final = write_csv(final_table(found, group), results / f"ablation_{task}_final.csv")
+    plots = plot_curves(tidy_curves(found, group), results, f"ablation_{task}")
     return {"curves": curves, "final": final, **{p.stem: p for p in plots}}
+
+
+def discover_ablation_runs(root: Path, task: str) -> list[RunSpec]:
+    """Every run of a known method under ``root/task/<method>/seed_<k>`` (with its config as
+    saved), in :data:`METHODS` order, then by seed."""
+    specs = []
+    for method in METHODS:
+        seeds = (root / task / method).glob("seed_*/config.json")
+        for cfg_path in sorted(seeds, key=lambda p: int(p.parent.name.removeprefix("seed_"))):
+            cfg = TrainConfig.model_validate(json.loads(cfg_path.read_text())["train"])
+            specs.append(RunSpec(f"{task}/{method}/{cfg_path.parent.name}", cfg, cfg_path.parent))
+    return specs
 
 
 def run_thresholds(thresholds: list[float], root: Path, results: Path, executor: Executor, **kw) -> dict[str, Path]:

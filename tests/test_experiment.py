@@ -7,11 +7,13 @@ import json
 import pytest
 
 from agents import experiment as ex
-from agents.train import EVAL_FIELDS
+from ttc_sumo.metrics import EVAL_FIELDS
 
 
 def _fake_run(spec: ex.RunSpec, arrivals: float) -> None:
+    """The files a finished run leaves: its config, evaluation curve and final evaluation."""
     spec.out.mkdir(parents=True, exist_ok=True)
+    (spec.out / "config.json").write_text(json.dumps({"train": spec.config.model_dump()}))
     header = ["timesteps", "episodes", *EVAL_FIELDS]
     jitter = spec.config.seed * 3  # evaluations land a few transitions past the mark
     rows = [header] + [

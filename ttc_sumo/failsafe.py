@@ -1,30 +1,34 @@
 """Fail-safe braking math of the shield (:mod:`ttc_sumo.shield`), at SUMO-step resolution.
 
 Pure and compiled (numba), no SUMO calls. Time advances in SUMO steps of ``dt`` seconds
-with SUMO's default Euler update, which is what the AVs (speed mode 6) and the background
-vehicles follow:
+with SUMO's default Euler update, which the AVs (speed mode 6) and the background
+vehicles follow exactly (checked against libsumo):
 
 * speed: ``v[j] = clamp(v_cmd, v[j-1] - decel * dt, v[j-1] + accel * dt)``, never below 0;
 * position: ``x[j] = x[j-1] + v[j] * dt`` (the new speed moves the vehicle).
 
 A **fail-safe** of an ego vehicle is braking in its lane at its own ``decel`` to a
 standstill. It *exists* toward a vehicle ahead if, with that vehicle braking at its own
-``decel`` from now on (the worst it can do; a static obstacle or a wall never moves),
-the bumper-to-bumper gap stays above ``margin`` at every step until the ego stands.
-Full braking from now is the worst case of the leader at every future step (its position
-is then the lowest it can be at every time), so checking it covers every leader
-behaviour within its ``decel``.
+``decel`` from the same moment on (a static obstacle or a wall never moves), the
+bumper-to-bumper gap stays above ``margin`` until both stand (:func:`braking_min_gap`).
+Full braking is the worst a leader can do within its ``decel``: its position is then the
+lowest possible at every later time.
 
-An ego trajectory is a *prefix* of commanded speeds (its action over the decision
-period) followed by the fail-safe. Because braking is the slowest thing an AV can do,
-"prefix of m steps, then brake" reaches at least as far at every time as "prefix of
-k < m steps, then brake": checking the whole prefix checks that the fail-safe exists at
-every step of the period.
+* **The invariant** (:func:`max_safe_speed`, between decisions): the next speed must keep
+  the fail-safe toward the leader braking *from now*. Full braking always keeps it when
+  it held a step before, so the invariant is kept by induction whatever the leader does
+  within its ``decel``.
+* **A plan** (:func:`plan_min_gap`, at a decision): the ego drives its action's speeds over
+  the period while the others drive their predicted speeds (planned AVs their plans,
+  background vehicles their current speed); at every step the fail-safe from that step
+  must exist, and after the first step even toward the leader braking from now (the
+  plan cannot react before it). Deviations of the traffic from the prediction are what
+  the invariant catches between decisions.
 
 SUMO-driven followers need a gap that their own car-following model accepts:
 :func:`secure_gap` is SUMO's ``MSCFModel::getSecureGap`` (Krauss and every model that does
-not override it) with ``brakeGap`` for Euler updates; see the README for why it is the
-follower's criterion.
+not override it) with ``brakeGap`` for Euler updates, :func:`idm_secure_gap` IDM's
+override; both match libsumo's ``vehicle.getSecureGap`` exactly (tested).
 """
 
 from __future__ import annotations
@@ -73,72 +77,75 @@ def secure_gap(speed: float, leader_speed: float, leader_decel: float, decel: fl
 
 
 @njit(cache=True)
+def idm_secure_gap(speed: float, leader_speed: float, accel: float, decel: float, headway: float) -> float:
+    """SUMO's ``MSCFModel_IDM::getSecureGap``: IDM's dynamic desired gap without ``s0``."""
+    return max(0.0, speed * headway + speed * (speed - leader_speed) / (2.0 * np.sqrt(accel * decel)))
+
+
+@njit(cache=True)
 def braking_min_gap(
     ego_front: float,
     ego_speed: float,
-    prefix: np.ndarray,
-    n_prefix: int,
     ego_decel: float,
     lead_rear: float,
     lead_speed: float,
     lead_decel: float,
     lead_static: bool,
     dt: float,
-    steps: int,
 ) -> float:
-    """Smallest gap (m) between the ego and a leader over steps ``1..steps`` (``steps <= 0``:
-    until the ego stands). The ego drives ``prefix[:n_prefix]`` then brakes at ``ego_decel``;
-    the leader brakes at ``lead_decel`` from now (a static one stays)."""
-    xe, ve = ego_front, ego_speed
-    xl, vl = lead_rear, 0.0 if lead_static else lead_speed
-    best = np.inf
-    j = 0
-    while j < _MAX_STEPS:
-        j += 1
-        ve = prefix[j - 1] if j <= n_prefix else max(ve - ego_decel * dt, 0.0)
+    """Smallest gap (m), now included, while the ego brakes at ``ego_decel`` and the leader
+    at ``lead_decel`` (a static one stays) until both stand.
+
+    Closed form when the leader brakes at least as hard as the ego (the gap then shrinks
+    monotonically, or first grows and then shrinks: the minimum is now or at the end);
+    otherwise stepped (their paths may come closest mid-way)."""
+    ego_stop = ego_front + brake_gap(ego_speed, ego_decel, dt, 0.0)
+    if lead_static:
+        return min(lead_rear - ego_front, lead_rear - ego_stop)
+    if lead_decel >= ego_decel:
+        return min(lead_rear - ego_front, lead_rear + brake_gap(lead_speed, lead_decel, dt, 0.0) - ego_stop)
+    xe, ve, xl, vl = ego_front, ego_speed, lead_rear, lead_speed
+    best = xl - xe
+    for _ in range(_MAX_STEPS):
+        ve = max(ve - ego_decel * dt, 0.0)
+        vl = max(vl - lead_decel * dt, 0.0)
         xe += ve * dt
-        if not lead_static:
-            vl = max(vl - lead_decel * dt, 0.0)
-            xl += vl * dt
-        gap = xl - xe
-        if gap < best:
-            best = gap
-        if (steps > 0 and j >= steps) or (steps <= 0 and j >= n_prefix and ve <= 0.0):
+        xl += vl * dt
+        best = min(best, xl - xe)
+        if ve <= 0.0:
             break  # a standing ego behind a leader that never moves backward: the gap only grows
     return best
 
 
 @njit(cache=True)
-def follower_min_gap(
-    fol_front: float,
-    fol_speed: float,
-    fol_prefix: np.ndarray,
-    n_prefix: int,
-    fol_decel: float,
-    ego_rear: float,
+def plan_min_gap(
+    ego_front: float,
     ego_speed: float,
-    ego_first: float,
+    ego_prefix: np.ndarray,
     ego_decel: float,
+    lead_rear: float,
+    lead_speed: float,
+    lead_prefix: np.ndarray,
+    lead_planned: bool,
+    lead_decel: float,
+    lead_static: bool,
     dt: float,
 ) -> float:
-    """Smallest gap (m) between a planned follower (``fol_prefix``, then braking) and the ego
-    ahead that drives ``ego_first`` for one step and then brakes at ``ego_decel`` (the worst
-    the ego may do after changing in front of it)."""
-    xf, vf = fol_front, fol_speed
-    xe, ve = ego_rear, ego_speed
-    best = np.inf
-    j = 0
-    while j < _MAX_STEPS:
-        j += 1
-        vf = fol_prefix[j - 1] if j <= n_prefix else max(vf - fol_decel * dt, 0.0)
-        ve = ego_first if j == 1 else max(ve - ego_decel * dt, 0.0)
-        xf += vf * dt
+    """Smallest gap (m) over the fail-safes of a plan (see the module docstring): the ego
+    drives ``ego_prefix`` (one speed per step); the leader its ``lead_prefix`` if
+    ``lead_planned``, else its current speed (static: stands). From every step on both may
+    brake; after the first step also toward the leader braking from now."""
+    v1 = ego_prefix[0]
+    l1 = 0.0 if lead_static else max(lead_speed - lead_decel * dt, 0.0)
+    best = braking_min_gap(ego_front + v1 * dt, v1, ego_decel, lead_rear + l1 * dt, l1, lead_decel, lead_static, dt)
+    xe, xl, vl = ego_front, lead_rear, 0.0 if lead_static else lead_speed
+    for j in range(ego_prefix.size):
+        ve = ego_prefix[j]
         xe += ve * dt
-        gap = xe - xf
-        if gap < best:
-            best = gap
-        if j >= n_prefix and vf <= 0.0:
-            break
+        if not lead_static:
+            vl = lead_prefix[j] if lead_planned else vl
+            xl += vl * dt
+        best = min(best, braking_min_gap(xe, ve, ego_decel, xl, vl, lead_decel, lead_static, dt))
     return best
 
 
@@ -158,27 +165,21 @@ def max_safe_speed(
     tol: float,
 ) -> float:
     """The highest next speed in ``[v - decel * dt, v_desired]`` after which the fail-safe
-    toward every leader still exists (the least braking that keeps or restores the
-    invariant; ``tol`` m/s resolution); full braking ``v - decel * dt`` if none does."""
+    toward every leader braking from now still exists (the least braking that keeps or
+    restores the invariant; ``tol`` m/s resolution); full braking if none does."""
     lowest = max(ego_speed - ego_decel * dt, 0.0)
     v_desired = max(min(v_desired, ego_speed + ego_accel * dt), lowest)
-    one = np.empty(1)
+    n = lead_rear.size
+    rear1 = np.empty(n)
+    speed1 = np.empty(n)
+    for k in range(n):
+        speed1[k] = 0.0 if lead_static[k] else max(lead_speed[k] - lead_decel[k] * dt, 0.0)
+        rear1[k] = lead_rear[k] + speed1[k] * dt
 
     def ok(v1: float) -> bool:
-        one[0] = v1
-        for k in range(lead_rear.size):
+        for k in range(n):
             g = braking_min_gap(
-                ego_front,
-                ego_speed,
-                one,
-                1,
-                ego_decel,
-                lead_rear[k],
-                lead_speed[k],
-                lead_decel[k],
-                lead_static[k],
-                dt,
-                0,
+                ego_front + v1 * dt, v1, ego_decel, rear1[k], speed1[k], lead_decel[k], lead_static[k], dt
             )
             if g <= margin:
                 return False
@@ -196,22 +197,6 @@ def max_safe_speed(
         else:
             hi = mid
     return lo
-
-
-def stopping_distance(speed: float, decel: float, dt: float) -> float:
-    """Distance (m) braking at ``decel`` from ``speed`` to a standstill under Euler updates."""
-    return float(brake_gap(float(speed), float(decel), float(dt), 0.0))
-
-
-def kinematic_stopping_distance(speed: float, decel: float) -> float:
-    """The continuous ``v^2 / (2 decel)`` (for comparison: Euler stops ``~v dt / 2`` sooner)."""
-    return speed * speed / (2.0 * decel) if speed > 0 else 0.0
-
-
-@njit(cache=True)
-def idm_secure_gap(speed: float, leader_speed: float, accel: float, decel: float, headway: float) -> float:
-    """SUMO's ``MSCFModel_IDM::getSecureGap``: IDM's dynamic desired gap without ``s0``."""
-    return max(0.0, speed * headway + speed * (speed - leader_speed) / (2.0 * np.sqrt(accel * decel)))
 
 
 @njit(cache=True)
@@ -232,7 +217,7 @@ def _sumo_follower_ok(
 ) -> bool:
     """A SUMO-driven new follower after the ego's lane change, one step on (the follower at
     its most, accelerating): the net gap (bumper gap minus its ``minGap``) covers its own
-    model's secure gap, and braking at its ``decel`` it stops behind the ego braking at ``ego_decel``."""
+    model's secure gap, and it keeps a fail-safe of its own (one step late) toward the ego."""
     vf = min(fol_speed + fol_accel * dt, fol_max_speed)
     front = fol_front + vf * dt
     rear = ego_rear + ego_first * dt
@@ -243,9 +228,8 @@ def _sumo_follower_ok(
         need = secure_gap(vf, ego_first, ego_decel, fol_decel, headway, dt)
     if gap - fol_min_gap < need:
         return False
-    # the follower's own fail-safe: it reacts one step late, then brakes at its decel
-    ahead = brake_gap(ego_first, ego_decel, dt, 0.0)
-    return gap + ahead - brake_gap(vf, fol_decel, dt, dt) > margin
+    late = front + vf * dt  # it reacts one step late
+    return braking_min_gap(late, vf, fol_decel, rear, ego_first, ego_decel, False, dt) > margin
 
 
 @njit(cache=True)
@@ -275,67 +259,58 @@ def candidate_admissible(
 ) -> bool:
     """Whether ego ``e`` may drive ``prefix`` (its speeds over the decision period) moving
     from road-frame ``lane_from`` to ``lane_to`` at the end of the first step (SUMO moves,
-    then changes lanes), with the fail-safe existing at every step.
+    then changes lanes): :func:`plan_min_gap` toward every vehicle ahead in ``lane_to`` and
+    its walls, the first step behind everything in ``lane_from``, and after a lane change
+    no overlap and the new followers' gaps (planned: their own plan's fail-safes toward
+    the ego; SUMO-driven: :func:`_sumo_follower_ok`).
 
     The world: ``lane0`` every vehicle's lane now, ``lane1`` after the first step under the
     broadcast plans; a ``planned`` vehicle drives its ``plan_prefix`` row, final if
-    ``resolved``, else proposed: an unresolved one may still keep its lane, so it counts in
-    both. Every leader is taken to brake at its ``decel`` from now (``is_static`` ones and
-    ``walls``, lane-0 positions, never move). Checked: the first step in ``lane_from``
-    behind everything in it; the whole prefix and the fail-safe toward every vehicle ahead
-    in ``lane_to`` and its walls; after a lane change no overlap and the new followers
-    (planned: their own fail-safe toward the ego; SUMO-driven: :func:`_sumo_follower_ok`).
+    ``resolved``, else proposed (an unresolved AV counts in its current lane: its change
+    is checked against this plan when its turn comes); ``is_static`` vehicles and the
+    ``walls`` (lane-0 positions) never move.
     """
-    n_prefix = prefix.size
     front, rear, ve, be = s[e], s[e] - length[e], speed[e], decel[e]
     change = lane_to != lane_from
+    first = prefix[:1]
     for j in range(s.size):
         if j == e:
             continue
         j_rear = s[j] - length[j]
         ahead = j_rear - front > 0.0
         behind = rear - s[j] > 0.0
-        if lane0[j] == lane_from and ahead:
-            # the first step is driven in lane_from, whatever the leader does next
-            g = braking_min_gap(front, ve, prefix, 1, be, j_rear, speed[j], decel[j], is_static[j], dt, 1)
+        jp = plan_prefix[j]
+        if lane0[j] == lane_from and ahead and change:
+            # the first step is driven in lane_from, behind whatever is ahead there
+            g = plan_min_gap(front, ve, first, be, j_rear, speed[j], jp[:1], planned[j], decel[j], is_static[j], dt)
             if g <= margin:
                 return False
-        in_target = lane1[j] == lane_to or (not resolved[j] and lane0[j] == lane_to)
-        if not in_target:
+        # where j drives after the first step: its final lane once resolved; an unresolved AV
+        # may still be refused its change, so it counts where it is
+        if (lane1[j] if resolved[j] or not planned[j] else lane0[j]) != lane_to:
             continue
         if ahead:
-            g = braking_min_gap(front, ve, prefix, n_prefix, be, j_rear, speed[j], decel[j], is_static[j], dt, 0)
+            g = plan_min_gap(front, ve, prefix, be, j_rear, speed[j], jp, planned[j], decel[j], is_static[j], dt)
             if g <= margin:
                 return False
         elif behind:
             if not change or is_static[j]:
                 continue  # a follower in its own lane keeps its own distance
             if planned[j]:
-                g = follower_min_gap(s[j], speed[j], plan_prefix[j], n_prefix, decel[j], rear, ve, prefix[0], be, dt)
+                g = plan_min_gap(s[j], speed[j], jp, decel[j], rear, ve, prefix, True, be, False, dt)
                 if g <= margin:
                     return False
             elif not _sumo_follower_ok(
-                s[j],
-                speed[j],
-                accel[j],
-                decel[j],
-                max_speed[j],
-                min_gap[j],
-                idm[j],
-                rear,
-                prefix[0],
-                be,
-                headway,
-                dt,
+                s[j], speed[j], accel[j], decel[j], max_speed[j], min_gap[j], idm[j], rear, prefix[0], be, headway, dt,
                 margin,
-            ):
+            ):  # fmt: skip
                 return False
-        elif change or lane1[j] == lane_to:
+        else:
             return False  # overlapping it in that lane
     if lane_to == 0:
         for w in walls:
             if w + margin >= front:
-                g = braking_min_gap(front, ve, prefix, n_prefix, be, w, 0.0, 0.0, True, dt, 0)
+                g = plan_min_gap(front, ve, prefix, be, w, 0.0, prefix, False, 0.0, True, dt)
                 if g <= margin:
                     return False
     return True

@@ -96,8 +96,19 @@ def _policy_obs(policy_spec: str) -> str | None:
     return cfg.obs if cfg else None
 
 
-def _flag_config(args: argparse.Namespace, obs: str) -> EnvConfig:
-    return env_config(obs=obs, scs=args.scs, scs_brake=args.scs_brake, ttc_threshold=args.ttc_threshold)
+def _flag_config(args: argparse.Namespace, obs: str, default: EnvConfig = ENV_DEFAULTS) -> EnvConfig:
+    """The env options of ``--safety`` (or its spellings ``--scs``, ``--no-scs``, ``--scs-brake``)
+    and ``--ttc-threshold`` on top of ``default`` (eval: the model's; the model's SCS brake
+    only comes with its SCS)."""
+    spelled = args.scs is not None or args.scs_brake is not None
+    if args.safety is not None and spelled:
+        raise ValueError("--safety and --scs/--no-scs/--scs-brake choose the same thing: give only one of them")
+    threshold = args.ttc_threshold if args.ttc_threshold is not None else default.ttc_threshold
+    if not spelled:
+        return env_config(obs=obs, safety=args.safety or default.safety, ttc_threshold=threshold)
+    scs = default.scs if args.scs is None else args.scs
+    brake = (scs and default.scs_brake) if args.scs_brake is None else args.scs_brake
+    return env_config(obs=obs, scs=scs, scs_brake=brake, ttc_threshold=threshold)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -113,24 +124,17 @@ def cmd_eval(args: argparse.Namespace) -> int:
     model = resolve_model_path(args.model)
     # a model without its config.json: TTC observations, no safety layer unless asked
     cfg = _model_train_config(f"ppo:{model}") or TrainConfig(scenario="simple", env=EnvConfig(obs="ttc"))
-    scs = cfg.scs if args.scs is None else args.scs
-    config = env_config(
-        obs=args.obs or cfg.obs,
-        scs=scs,
-        ttc_threshold=args.ttc_threshold if args.ttc_threshold is not None else cfg.ttc_threshold,
-        # the model's brake only comes with its SCS
-        scs_brake=(scs and cfg.scs_brake) if args.scs_brake is None else args.scs_brake,
-    )
+    config = _flag_config(args, args.obs or cfg.obs, default=cfg.env)
     _evaluate(args, args.scenario or cfg.scenario, f"ppo:{model}", config)
     return 0
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from agents.train import TrainConfig, train
+    from agents.train import DEFAULT_TRAIN_ENV, TrainConfig, train
 
     cfg = TrainConfig(
         scenario=args.scenario,
-        env=_flag_config(args, args.obs),
+        env=_flag_config(args, args.obs, default=DEFAULT_TRAIN_ENV),
         timesteps=args.timesteps,
         seed=args.seed,
         n_workers=args.workers,
@@ -155,9 +159,20 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     overrides = {"eval_every": args.eval_every, "eval_episodes": args.eval_episodes}
     if args.which == "ablation":
         out = run_ablation(
-            args.task, args.seeds, args.runs, args.results, executor, timesteps=args.timesteps, **overrides
+            args.task,
+            args.seeds,
+            args.runs,
+            args.results,
+            executor,
+            timesteps=args.timesteps,
+            methods=_experiment_methods(args),
+            **overrides,
         )
     else:
+        if args.methods:
+            raise ValueError("--methods picks ablation methods; the threshold sweep trains TTC + SCS")
+        if args.safety not in (None, "scs"):
+            raise ValueError(f"--safety {args.safety}: the threshold sweep is of the SCS threshold (--safety scs)")
         out = run_thresholds(
             args.thresholds,
             args.runs,
@@ -172,6 +187,22 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     for k, v in out.items():
         print(f"{k}: {v}")
     return 0
+
+
+def _experiment_methods(args: argparse.Namespace) -> tuple[str, ...]:
+    """``--methods`` as given, or the methods with the ``--safety`` layer, or the paper's three."""
+    from agents.experiment import METHODS, PAPER_METHODS
+
+    if args.methods and args.safety:
+        raise ValueError("give --methods or --safety, not both")
+    if args.safety:
+        picked = tuple(m for m, env in METHODS.items() if env.safety == args.safety)
+        if not picked:
+            raise ValueError(
+                f"--safety {args.safety}: no ablation method uses it; choose from --methods {' '.join(METHODS)}"
+            )
+        return picked
+    return tuple(args.methods) if args.methods else PAPER_METHODS
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -194,7 +225,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
         config = _flag_config(args, args.obs or _policy_obs(args.policy) or "kinematic")
         seed, expected = args.seed, None
         if config.safety != "none" and policy.av_driver == "sumo":
-            raise ValueError("--scs wraps a policy's actions; the 'sumo' policy lets SUMO drive (use --no-scs)")
+            raise ValueError(
+                f"--safety {config.safety} wraps a policy's actions; "
+                "the 'sumo' policy lets SUMO drive (use --safety none)"
+            )
     try:
         res = replay_episode(
             scenario,
@@ -236,26 +270,36 @@ def cmd_netgen(args: argparse.Namespace) -> int:
     return 0
 
 
-def _safety_args(p: argparse.ArgumentParser, default: bool | None = False) -> None:
+SAFETY_CHOICES = ("none", "scs", "scs-brake", "sumo", "shield")
+OBS_CHOICES = ("kinematic", "ttc", "ttc_goal")
+
+
+def _safety_args(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument(
+        "--safety",
+        choices=SAFETY_CHOICES,
+        default=None,
+        help=f"safety layer: none, the paper's scs, scs-brake (SCS that may brake to a standstill), "
+        f"sumo (SUMO's own safety for the AVs) or shield (fail-safe shield); default: {default}",
+    )
     p.add_argument(
         "--scs",
         action=argparse.BooleanOptionalAction,
-        default=default,
-        help=f"safety check system (default: {default})",
+        default=None,
+        help="the same as --safety scs (--no-scs: --safety none)",
     )
     p.add_argument(
         "--ttc-threshold",
         type=float,
-        default=ENV_DEFAULTS.ttc_threshold if default is not None else None,
+        default=None,
         help=f"SCS TTC threshold, s (default: {ENV_DEFAULTS.ttc_threshold}"
-        + (", eval: the model's)" if default is None else ")"),
+        + (", eval: the model's)" if default == "the model's" else ")"),
     )
     p.add_argument(
         "--scs-brake",
         action=argparse.BooleanOptionalAction,
-        default=False if default is not None else None,
-        help="the SCS may also BRAKE to a standstill (not in the paper; default: off"
-        + (", eval: the model's)" if default is None else ")"),
+        default=None,
+        help="the same as --safety scs-brake (not in the paper)",
     )
 
 
@@ -282,23 +326,23 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a policy and print episode metrics")
     run.add_argument("--scenario", default="simple", help="simple | hard | single | path/to/scenario.yaml")
     run.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
-    run.add_argument("--obs", choices=("kinematic", "ttc"), default=None, help="default: the model's, else kinematic")
-    _safety_args(run)
+    run.add_argument("--obs", choices=OBS_CHOICES, default=None, help="default: the model's, else kinematic")
+    _safety_args(run, "none")
     _episodes_args(run, 5)
     run.set_defaults(func=cmd_run)
 
     ev = sub.add_parser("eval", help="evaluate a trained model")
     ev.add_argument("--model", required=True, help="model zip or training output directory")
     ev.add_argument("--scenario", default=None, help="default: the training scenario")
-    ev.add_argument("--obs", choices=("kinematic", "ttc"), default=None, help="default: the model's")
-    _safety_args(ev, default=None)
+    ev.add_argument("--obs", choices=OBS_CHOICES, default=None, help="default: the model's")
+    _safety_args(ev, "the model's")
     _episodes_args(ev, 50)
     ev.set_defaults(func=cmd_eval)
 
     tr = sub.add_parser("train", help="train the shared PPO policy")
     tr.add_argument("--scenario", default="simple")
-    tr.add_argument("--obs", choices=("kinematic", "ttc"), default="ttc")
-    _safety_args(tr, default=True)
+    tr.add_argument("--obs", choices=OBS_CHOICES, default="ttc")
+    _safety_args(tr, "scs")
     tr.add_argument("--timesteps", type=int, default=300_000)
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", type=Path, required=True)
@@ -322,6 +366,17 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("which", choices=("ablation", "thresholds"))
     ex.add_argument("--task", default=None, help="simple | hard (ablation: required; thresholds: hard)")
     ex.add_argument("--seeds", type=int, default=None, help="seeds per method/threshold (ablation 10, sweep 1)")
+    ex.add_argument(
+        "--methods",
+        nargs="+",
+        default=None,
+        metavar="METHOD",
+        help="ablation methods to train (default: the paper's kinematic ttc ttc_scs; also ttc_shield "
+        "ttc_goal_shield ttc_sumo ttc_goal ttc_goal_scs); the tables show every method that has runs",
+    )
+    ex.add_argument(
+        "--safety", choices=SAFETY_CHOICES, default=None, help="ablation: the methods with this safety layer"
+    )
     ex.add_argument("--thresholds", type=float, nargs="+", default=[1, 3, 5, 7, 9])
     ex.add_argument("--timesteps", type=int, default=None, help="default: 3e5 simple, 5e5 hard")
     ex.add_argument("--eval-every", type=int, default=15_360)
@@ -337,8 +392,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--scenario", default="simple")
     rp.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
     rp.add_argument("--seed", type=int, default=0)
-    rp.add_argument("--obs", choices=("kinematic", "ttc"), default=None)
-    _safety_args(rp)
+    rp.add_argument("--obs", choices=OBS_CHOICES, default=None)
+    _safety_args(rp, "none")
     _output_args(rp)
     rp.add_argument("--record", metavar="DIR", help="save a PNG per decision and replay.gif")
     rp.add_argument("--trace", metavar="FILE", help="re-run a recorded episode and check it step by step")
