@@ -4,9 +4,12 @@
 
 (a) ``raw``: after the same reset, only ``simulation.step()`` for as many decisions as
     the env episode with that seed took (the same traffic, no reads, no control);
-(b) the env with random actions: kinematic observation, TTC observation, and TTC
-    observation + safety check system.
-Prints decisions/s per variant and its time per decision relative to (a).
+(b) the env with random actions: kinematic observation, TTC observation, TTC observation
+    + the paper's safety check system, + SUMO's own safety, + the fail-safe shield.
+Prints decisions/s per variant and its time per decision relative to (a), then the time
+the TTC observation + SCS, and the shield, take inside their own episodes (instrumented).
+Episodes under a safety layer are longer and keep more vehicles alive (fewer crashes), so
+compare whole-step rates with care; the shares are the layers' own cost.
 """
 
 from __future__ import annotations
@@ -40,13 +43,7 @@ def _raw(env: RampMergeEnv, seed: int, decisions: int) -> float:
     return time.perf_counter() - t
 
 
-def _overhead_share(scenario: str, seeds: list[int]) -> dict[str, float]:
-    """Time the TTC/SCS parts inside the very same ttc + scs episodes (instrumented)."""
-    import ttc_sumo.env as env_mod
-
-    env = RampMergeEnv(scenario, obs="ttc", scs=True)
-    spent = [0.0]
-
+def _timer(spent: list[float]):
     def timed(fn):
         def wrapper(*a, **k):
             t = time.perf_counter()
@@ -57,19 +54,49 @@ def _overhead_share(scenario: str, seeds: list[int]) -> dict[str, float]:
 
         return wrapper
 
+    return timed
+
+
+def _overhead_share(scenario: str, seeds: list[int]) -> dict[str, float]:
+    """Time the TTC/SCS parts inside the very same ttc + scs episodes (instrumented)."""
+    import ttc_sumo.ttc_observation as obs_mod
+
+    env = RampMergeEnv(scenario, obs="ttc", scs=True)
+    spent = [0.0]
+    timed = _timer(spent)
     env.safety.check = timed(env.safety.check)
-    orig_obs, orig_snap = env_mod.ttc_observations, env.snapshot
-    env_mod.ttc_observations = timed(orig_obs)
+    orig_obs, orig_snap = obs_mod.ttc_observations, env.snapshot
+    obs_mod.ttc_observations = timed(orig_obs)
     env.snapshot = timed(orig_snap)  # nested calls inside check are counted once: snapshot is cached
     try:
         runs = [_episode(env, s) for s in seeds]
     finally:
-        env_mod.ttc_observations = orig_obs
+        obs_mod.ttc_observations = orig_obs
         env.close()
     n = sum(k for k, _ in runs)
     total = sum(t for _, t in runs)
     ttc = spent[0]
     return {"ttc_ms": 1000 * ttc / n, "step_ms": 1000 * total / n, "added": ttc / (total - ttc)}
+
+
+def _shield_share(scenario: str, seeds: list[int]) -> dict[str, float]:
+    """Time the shield inside its own ttc + shield episodes: its decision check and its work
+    between decisions (the env's per-step reads for it included)."""
+    env = RampMergeEnv(scenario, obs="ttc", safety="shield")
+    check, between = [0.0], [0.0]
+    env.safety.check = _timer(check)(env.safety.check)
+    env._supervise = _timer(between)(env._supervise)
+    try:
+        runs = [_episode(env, s) for s in seeds]
+    finally:
+        env.close()
+    n = sum(k for k, _ in runs)
+    total = sum(t for _, t in runs)
+    return {
+        "check_ms": 1000 * check[0] / n,
+        "between_ms": 1000 * between[0] / n,
+        "step_ms": 1000 * total / n,
+    }
 
 
 def main() -> None:
@@ -82,7 +109,9 @@ def main() -> None:
     variants: dict[str, dict] = {
         "env kinematic": {"obs": "kinematic"},
         "env ttc": {"obs": "ttc"},
-        "env ttc + scs": {"obs": "ttc", "scs": True},
+        "env ttc + scs": {"obs": "ttc", "safety": "scs"},
+        "env ttc + sumo": {"obs": "ttc", "safety": "sumo"},
+        "env ttc + shield": {"obs": "ttc", "safety": "shield"},
     }
 
     seeds = list(range(args.episodes))
@@ -100,6 +129,7 @@ def main() -> None:
         best = min(runs, key=lambda r: sum(t for _, t in r))
         rows.append((name, sum(n for n, _ in best), sum(t for _, t in best)))
     share = _overhead_share(args.scenario, seeds)
+    shield = _shield_share(args.scenario, seeds)
     print(f"scenario={args.scenario} episodes={args.episodes} decisions={total} (best of {args.repeats})")
     print(f"{'variant':<16} {'decisions/s':>12} {'ms/decision':>12} {'x raw':>7}")
     for name, n, secs in rows:
@@ -108,6 +138,11 @@ def main() -> None:
     print(
         f"in the ttc + scs episodes, snapshot + TTC observation + SCS take {share['ttc_ms']:.3f} ms of a "
         f"{share['step_ms']:.3f} ms step: they add {100 * share['added']:.0f}% to the rest of the step"
+    )
+    print(
+        f"in the ttc + shield episodes, the shield takes {shield['check_ms'] + shield['between_ms']:.3f} ms per "
+        f"decision ({shield['check_ms']:.3f} at the decision, {shield['between_ms']:.3f} between decisions) "
+        f"of a {shield['step_ms']:.3f} ms step"
     )
 
 

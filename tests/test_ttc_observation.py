@@ -171,3 +171,55 @@ def test_encode_ttc():
     np.testing.assert_array_equal(hot_bins(g), [0, 0, 1, 9, -1, -1, 4])
     g2 = encode_ttc(t, horizon=10.0, bin_width=2.0)
     np.testing.assert_array_equal(hot_bins(g2), [0, 0, 0, 4, -1, -1, 2])
+
+
+def test_route_features_by_hand():
+    from ttc_sumo.route_features import ROUTE_FEATURES, route_features
+
+    # accel lane [300, 450] ends in a barrier at 450; deceleration lane [750, 900]
+    road = Road(
+        np.array([[100.0, 450.0], [750.0, 1000.0]]),
+        np.array([450.0]),
+        np.array([20.0, 25.0, 30.0]),
+        adjacent=np.array([[300.0, 450.0], [750.0, 900.0]]),
+    )
+    s = np.array([350.0, 350.0, 800.0, 950.0])
+    lane = np.array([0, 2, 0, 1])
+    f = route_features(s, lane, road, scale=1000.0)
+    assert f.shape == (4, len(ROUTE_FEATURES)) and f.dtype == np.float32
+    # ramp AV in the acceleration lane: 400 m to the diverge, 550 m to the exit's end, 100 m to the barrier
+    np.testing.assert_allclose(f[0], [0.4, 0.55, 1, 0, 0, 1, 0.1])
+    # main left lane beside it: not in the acceleration lane
+    np.testing.assert_allclose(f[1], [0.4, 0.55, 0, 0, 1, 0, 0])
+    # in the deceleration lane: past the diverge, 100 m to its end
+    np.testing.assert_allclose(f[2], [0.0, 0.1, 1, 0, 0, 0, 0])
+    # past the exit in a main lane
+    np.testing.assert_allclose(f[3], [0.0, 0.0, 0, 1, 0, 0, 0])
+
+
+@pytest.mark.sumo
+def test_ttc_goal_observation_is_the_ttc_grid_plus_route_features(make_env):
+    from gymnasium.utils.env_checker import check_env
+
+    from ttc_sumo.gym_env import RampMergeGymEnv
+
+    env = make_env("simple", obs="ttc_goal")
+    obs, _ = env.reset(seed=4)
+    assert env.observation_space("av_0").shape == (97,)
+    env_ttc = None
+    for a, o in obs.items():
+        assert env.observation_space(a).contains(o)
+        grid = o[:90].reshape(3, 3, 10)
+        assert np.all(grid.sum(axis=-1) <= 1)  # one-hot rows, as the ttc observation
+        assert o[90 + 2 : 90 + 5].sum() == 1  # one road lane
+    env.close()
+    env_ttc = make_env("simple", obs="ttc")
+    obs_ttc, _ = env_ttc.reset(seed=4)
+    for a in obs:
+        np.testing.assert_array_equal(obs[a][:90], obs_ttc[a].reshape(-1))
+    env_ttc.close()
+    gym_env = RampMergeGymEnv("single", obs="ttc_goal")
+    try:
+        check_env(gym_env, skip_render_check=True)
+    finally:
+        gym_env.close()

@@ -406,8 +406,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         # under SUMO's safety a requested change may not happen: only the lane it is in counts
         self._reroute_missed({} if self._sumo_safety else planned_lane, outcome)
         agents = set(self.agents)
-        for k in range(self.scenario.steps_per_decision):
-            if k and self._supervisor is not None:
+        for _ in range(self.scenario.steps_per_decision):
+            if self._supervisor is not None:
                 self._supervise(outcome)
             for pair in self.sim.step():
                 for vid in pair:
@@ -485,10 +485,10 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         barrier_gap = np.full(len(agents), np.inf)
         for k, a in enumerate(agents):
             if a in self._barrier_watch:
-                lane, pos = sim.read_lanes((a,))[:2]
-                info = self.frame.lanes[lane[0]]
+                lane, pos = sim.lane_position(a)
+                info = self.frame.lanes[lane]
                 if info.road_lane == 0 and info.edge in ("onramp", "accel"):
-                    barrier_gap[k] = self.frame.road.barriers[0] - (info.offset + float(pos[0]))
+                    barrier_gap[k] = self.frame.road.barriers[0] - (info.offset + pos)
         m = len(agents)
         safe = self._supervisor.supervise(
             Following(

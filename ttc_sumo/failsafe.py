@@ -272,7 +272,6 @@ def candidate_admissible(
     """
     front, rear, ve, be = s[e], s[e] - length[e], speed[e], decel[e]
     change = lane_to != lane_from
-    first = prefix[:1]
     for j in range(s.size):
         if j == e:
             continue
@@ -281,9 +280,10 @@ def candidate_admissible(
         behind = rear - s[j] > 0.0
         jp = plan_prefix[j]
         if lane0[j] == lane_from and ahead and change:
-            # the first step is driven in lane_from, behind whatever is ahead there
-            g = plan_min_gap(front, ve, first, be, j_rear, speed[j], jp[:1], planned[j], decel[j], is_static[j], dt)
-            if g <= margin:
+            # the first step is still driven in lane_from: no contact with anything ahead there
+            # (braking, the worst case), though the ego leaves before it would need to stop
+            v1 = 0.0 if is_static[j] else max(speed[j] - decel[j] * dt, 0.0)
+            if j_rear + v1 * dt - (front + prefix[0] * dt) <= margin:
                 return False
         # where j drives after the first step: its final lane once resolved; an unresolved AV
         # may still be refused its change, so it counts where it is

@@ -274,6 +274,15 @@ class SumoSimulation:
                 leaders[k], gap[k], lead_speed[k] = lead[0], lead[1], get_speed(lead[0])
         return speed, leaders, gap, lead_speed
 
+    def lane_position(self, vid: str) -> tuple[str, float]:
+        """Lane id and lane position (front bumper, m) of one vehicle."""
+        return libsumo.vehicle.getLaneID(vid), libsumo.vehicle.getLanePosition(vid)
+
+    def secure_gap(self, vid: str, speed: float, leader_speed: float, leader_decel: float) -> float:
+        """The gap (bumper to bumper minus ``vid``'s ``minGap``) that ``vid``'s own car-following
+        model needs behind a leader (SUMO's ``getSecureGap``)."""
+        return libsumo.vehicle.getSecureGap(vid, speed, leader_speed, leader_decel)
+
     def read_xy(self, ids: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """Cartesian front-bumper position ``(n, 2)`` and heading (rad, 0 = +x, ccw) of ``ids``."""
         v = libsumo.vehicle
