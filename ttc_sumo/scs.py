@@ -41,7 +41,7 @@ import numpy as np
 
 from ttc_sumo.actions import BRAKE, N_ACTIONS, Action
 from ttc_sumo.snapshot import Road, TrafficSnapshot
-from ttc_sumo.ttc import _choose1, plans_ttc_kernel, safety_check_kernel
+from ttc_sumo.ttc_kernels import choose_action, plans_ttc_kernel, safety_check_kernel
 from ttc_sumo.ttc_observation import snapshot_columns
 
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = (int(a) for a in Action)
@@ -274,13 +274,13 @@ class SafetyCheck:
     @staticmethod
     def _choose(ttcs: np.ndarray, proposed: int) -> int:
         """Highest TTC; ties keep ``proposed``, then IDLE, then the lowest index (the
-        kernel's own rule, :func:`ttc_sumo.ttc._choose1`)."""
-        return int(_choose1(np.asarray(ttcs, dtype=float), int(proposed), IDLE, _TIE_RTOL))
+        kernel's own rule, :func:`ttc_sumo.ttc_kernels.choose_action`)."""
+        return int(choose_action(np.asarray(ttcs, dtype=float), int(proposed), IDLE, _TIE_RTOL))
 
     def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SCSResult:
         """Run Algorithms 1-2 on ``proposed`` (AV snapshot index -> action).
 
-        The whole algorithm runs in one compiled call (:func:`ttc_sumo.ttc.safety_check_kernel`):
+        The whole algorithm runs in one compiled call (:func:`ttc_sumo.ttc_kernels.safety_check_kernel`):
         the five plans of every AV are built once, lane existence is looked up once for all
         AVs, and only the pairs that matter are evaluated (vehicles in the plan's lane; one
         evaluation instead of three for vehicles whose circumstances coincide, e.g. planned

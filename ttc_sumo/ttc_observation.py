@@ -41,7 +41,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ttc_sumo.snapshot import Road, TrafficSnapshot
-from ttc_sumo.ttc import observation_kernel, observation_ttc_kernel, pair_ttc
+from ttc_sumo.ttc import pair_ttc
+from ttc_sumo.ttc_kernels import observation_kernel, observation_ttc_kernel
 
 DEFAULT_HORIZON = 10.0
 DEFAULT_BIN_WIDTH = 1.0
@@ -220,7 +221,7 @@ def ttc_values_many(
 ) -> np.ndarray:
     """Raw TTCs ``(k, 3, 3)`` in seconds (``inf`` = none within horizon) for many AVs.
 
-    Runs on a compiled kernel (:func:`ttc_sumo.ttc.observation_ttc_kernel`) that gives
+    Runs on a compiled kernel (:func:`ttc_sumo.ttc_kernels.observation_ttc_kernel`) that gives
     bit-for-bit the result of the vectorised numpy formulation (:func:`pairwise_ttc` of
     the AVs' circumstance profiles against every vehicle, masked by lane).
     """

@@ -1,0 +1,449 @@
+"""Compiled TTC kernels of the observation and of the safety check.
+
+They compute bit-for-bit what the numpy math of :mod:`ttc_sumo.ttc` computes: the very same
+floating-point operations in the same order (no fastmath), on one vehicle pair at a time,
+because numpy's per-call overhead dominates on a few dozen pairs. They only skip the pairs
+the numpy code masks out afterwards (vehicles in another lane). The first call of a kernel
+compiles it (``cache=True``: later processes load it from ``__pycache__``). All kernels live
+in this one file on purpose: numba's on-disk cache notices a change of the file a kernel is
+defined in, not of the files its callees come from; for the same reason nothing here reads
+module globals of other modules (numba would freeze them into the cached code).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _profile1(v, a, vt):
+    """Scalar :func:`ttc_sumo.ttc.speed_profile`: ``(v0, a_eff, t_end, v_end)``."""
+    v0 = max(v, 0.0)
+    if a < 0:
+        vt = max(vt, 0.0)
+    if (a > 0 and vt > v0) or (a < 0 and vt < v0):
+        return v0, a, (vt - v0) / a, vt
+    return v0, 0.0, 0.0, v0
+
+
+@njit(cache=True)
+def _relative_ttc1(g0, sign, ve, ae, te, vee, vo, ao, to, veo, horizon):
+    """Scalar ``ttc_sumo.ttc._relative_ttc`` (same operations, same order)."""
+    if g0 <= 0:
+        return 0.0
+    t1 = min(te, to)
+    t2 = max(te, to)
+    best = np.inf
+    for interval in range(3):
+        if interval == 0:
+            start, length = 0.0, t1
+        elif interval == 1:
+            start, length = t1, t2 - t1
+        else:
+            start, length = t2, np.inf
+        tte = min(start, te)
+        tto = min(start, to)
+        dx = (vo * tto + 0.5 * ao * tto * tto + veo * (start - tto)) - (
+            ve * tte + 0.5 * ae * tte * tte + vee * (start - tte)
+        )
+        dv = (vo + ao * tto) - (ve + ae * tte)
+        da = ao * (1.0 if start < to else 0.0) - ae * (1.0 if start < te else 0.0)
+        g = g0 + sign * dx
+        d = sign * dv
+        dd = sign * da
+        disc = d * d - 2.0 * dd * g
+        denom = math.sqrt(max(disc, 0.0)) - d
+        if disc >= 0 and denom > 0 and g > 0:
+            tau = 2.0 * g / denom
+            if tau <= length and start + tau < best:
+                best = start + tau
+    return best if best <= horizon else np.inf
+
+
+@njit(cache=True)
+def _pair_ttc1(ego_s, ego_len, ve, ae, te, vee, oth_s, oth_len, vo, ao, to, veo, horizon):
+    """Scalar :func:`ttc_sumo.ttc.pair_ttc` on normalised profiles (``ego_*`` then ``oth_*``)."""
+    gap_ahead = oth_s - oth_len - ego_s
+    if gap_ahead > 0:
+        return _relative_ttc1(gap_ahead, 1.0, ve, ae, te, vee, vo, ao, to, veo, horizon)
+    gap_behind = ego_s - ego_len - oth_s
+    return _relative_ttc1(max(gap_behind, 0.0), -1.0, ve, ae, te, vee, vo, ao, to, veo, horizon)
+
+
+@njit(cache=True)
+def _wrap_index(i, n):
+    """Numpy's index semantics for one index: negatives count from the end."""
+    j = i + n if i < 0 else i
+    if j < 0 or j >= n:
+        raise IndexError("vehicle index out of range")
+    return j
+
+
+@njit(cache=True)
+def observation_ttc_kernel(
+    s,
+    length,
+    lane,
+    speed,
+    accel,
+    decel,
+    max_speed,
+    is_static,
+    target_index,
+    target_speeds,
+    barriers,
+    idx,
+    exists,
+    horizon,
+):
+    """Raw TTCs ``(K, 3 circumstances, 3 relative lanes)`` of :func:`ttc_sumo.ttc_observation.ttc_values_many`.
+
+    ``exists`` ``(K, 3)`` is the lane existence of the relative lanes (column 1, the
+    current lane, is ignored: it always exists); a side lane that does not exist is TTC 0.
+    """
+    n = s.size
+    k_n = idx.size
+    last = target_speeds.size - 1
+    if last < 0:
+        raise IndexError("Road.target_speeds is empty")
+    out = np.full((k_n, 3, 3), np.inf)
+    pe = np.empty((3, 4))
+    for k in range(k_n):
+        e = _wrap_index(idx[k], n)
+        ti = min(max(target_index[e], 0), last)
+        v = speed[e]
+        pe[0, 0], pe[0, 1], pe[0, 2], pe[0, 3] = _profile1(v, 0.0, v)
+        pe[1, 0], pe[1, 1], pe[1, 2], pe[1, 3] = _profile1(v, -decel[e], target_speeds[max(ti - 1, 0)])
+        pe[2, 0], pe[2, 1], pe[2, 2], pe[2, 3] = _profile1(
+            v, accel[e], min(target_speeds[min(ti + 1, last)], max_speed[e])
+        )
+        es, el, le = s[e], length[e], lane[e]
+        for j in range(n):
+            col = le + 1 - lane[j]  # 0 = left (lane + 1), 1 = current, 2 = right (lane - 1)
+            if j == e or col < 0 or col > 2:
+                continue
+            vj = 0.0 if is_static[j] else speed[j]
+            vo, ao, to, veo = _profile1(vj, 0.0, vj)
+            for c in range(3):
+                t = _pair_ttc1(
+                    es, el, pe[c, 0], pe[c, 1], pe[c, 2], pe[c, 3], s[j], length[j], vo, ao, to, veo, horizon
+                )
+                if t < out[k, c, col]:
+                    out[k, c, col] = t
+        col = le + 1  # barriers: zero-length static obstacles in lane 0
+        if 0 <= col <= 2:
+            for b in range(barriers.size):
+                if es <= barriers[b]:
+                    for c in range(3):
+                        t = _pair_ttc1(
+                            es,
+                            el,
+                            pe[c, 0],
+                            pe[c, 1],
+                            pe[c, 2],
+                            pe[c, 3],
+                            barriers[b],
+                            0.0,
+                            0.0,
+                            0.0,
+                            0.0,
+                            0.0,
+                            horizon,
+                        )
+                        if t < out[k, c, col]:
+                            out[k, c, col] = t
+        for col in (0, 2):
+            if not exists[k, col]:
+                for c in range(3):
+                    out[k, c, col] = 0.0
+    return out
+
+
+@njit(cache=True)
+def observation_kernel(
+    s,
+    length,
+    lane,
+    speed,
+    accel,
+    decel,
+    max_speed,
+    is_static,
+    target_index,
+    target_speeds,
+    barriers,
+    idx,
+    exists,
+    horizon,
+    bin_width,
+    nb,
+):
+    """:func:`observation_ttc_kernel` one-hot encoded like ``encode_ttc`` into ``(K, 3, 3, nb)``
+    float32 (callers make sure ``horizon / bin_width`` is a sane positive bin count)."""
+    values = observation_ttc_kernel(
+        s,
+        length,
+        lane,
+        speed,
+        accel,
+        decel,
+        max_speed,
+        is_static,
+        target_index,
+        target_speeds,
+        barriers,
+        idx,
+        exists,
+        horizon,
+    )
+    k_n = idx.size
+    out = np.zeros((k_n, 3, 3, max(nb, 0)), dtype=np.float32)
+    for k in range(k_n):
+        for c in range(3):
+            for r in range(3):
+                t = values[k, c, r]
+                if t < horizon and nb > 0:
+                    b = min(max(np.int64(math.floor(t / bin_width)), 0), nb - 1)
+                    out[k, c, r, b] = 1.0
+    return out
+
+
+@njit(cache=True)
+def _normalised_world(v, a, vt, wv, wa, wt, wve, same):
+    """Normalise ``(3, n)`` world profiles into ``w*``; ``same[j]``: all three identical."""
+    for j in range(v.shape[1]):
+        for c in range(3):
+            wv[c, j], wa[c, j], wt[c, j], wve[c, j] = _profile1(v[c, j], a[c, j], vt[c, j])
+        same[j] = True
+        for c in range(1, 3):
+            if wv[c, j] != wv[0, j] or wa[c, j] != wa[0, j] or wt[c, j] != wt[0, j] or wve[c, j] != wve[0, j]:
+                same[j] = False
+
+
+@njit(cache=True)
+def _candidate_ttc1(e, c_lane, ve, ae, te, vee, s, length, wlane, wv, wa, wt, wve, same, barriers, horizon):
+    """Minimum TTC of ego ``e`` with normalised profile ``(ve, ae, te, vee)`` in lane ``c_lane``
+    against every other vehicle of that lane (minimum over its three world circumstances,
+    one evaluation if they are identical) and the barriers at or ahead of it in lane 0."""
+    es, el = s[e], length[e]
+    best = np.inf
+    for j in range(s.size):
+        if j == e or wlane[j] != c_lane:
+            continue
+        for c in range(1 if same[j] else 3):
+            t = _pair_ttc1(es, el, ve, ae, te, vee, s[j], length[j], wv[c, j], wa[c, j], wt[c, j], wve[c, j], horizon)
+            if t < best:
+                best = t
+        if best == 0.0:  # TTCs are >= 0
+            return 0.0
+    if c_lane == 0:
+        for b in range(barriers.size):
+            if es <= barriers[b]:
+                t = _pair_ttc1(es, el, ve, ae, te, vee, barriers[b], 0.0, 0.0, 0.0, 0.0, 0.0, horizon)
+                if t < best:
+                    best = t
+    return best
+
+
+@njit(cache=True)
+def plans_ttc_kernel(s, length, barriers, egos, c_lane, c_v, c_a, c_vt, c_ok, wlane, pv, pa, pvt, horizon):
+    """TTC ``(K, m)`` of candidate plans ``c_*`` ``(K, m)`` of ``egos`` in the world
+    ``(wlane (n,), pv / pa / pvt (3, n))``; 0 where ``c_ok`` is False (``scs._plans_ttc``)."""
+    n = s.size
+    wv, wa, wt, wve = np.empty((3, n)), np.empty((3, n)), np.empty((3, n)), np.empty((3, n))
+    same = np.empty(n, dtype=np.bool_)
+    _normalised_world(pv, pa, pvt, wv, wa, wt, wve, same)
+    k_n, m = c_lane.shape
+    out = np.zeros((k_n, m))
+    for k in range(k_n):
+        e = _wrap_index(egos[k], n)
+        for q in range(m):
+            if c_ok[k, q]:
+                ve, ae, te, vee = _profile1(c_v[k, q], c_a[k, q], c_vt[k, q])
+                out[k, q] = _candidate_ttc1(
+                    e, c_lane[k, q], ve, ae, te, vee, s, length, wlane, wv, wa, wt, wve, same, barriers, horizon
+                )
+    return out
+
+
+@njit(cache=True)
+def choose_action(ttcs, proposed, idle, tie_rtol):
+    """The safety check's choice among actions of TTCs ``ttcs``: the highest TTC; ties (within
+    ``tie_rtol`` relative, exact for ``inf``) keep ``proposed``, then ``idle``, then the lowest index."""
+    best = ttcs[0]
+    for a in range(1, ttcs.size):
+        if ttcs[a] > best:
+            best = ttcs[a]
+    tie = np.empty(ttcs.size, dtype=np.bool_)
+    for a in range(ttcs.size):
+        tie[a] = ttcs[a] == best if math.isinf(best) else ttcs[a] >= best - tie_rtol * max(1.0, abs(best))
+    if tie[proposed]:
+        return proposed
+    if tie[idle]:
+        return idle
+    for a in range(ttcs.size):
+        if tie[a]:
+            return a
+    return proposed  # unreachable: the maximum ties with itself
+
+
+@njit(cache=True)
+def safety_check_kernel(
+    s,
+    length,
+    lane,
+    speed,
+    accel,
+    decel,
+    max_speed,
+    is_static,
+    target_index,
+    target_speeds,
+    barriers,
+    avs,
+    prop,
+    exist_left,
+    exist_right,
+    threshold,
+    horizon,
+    circumstance_dv,
+    tie_rtol,
+    brake=False,
+):
+    """``SafetyCheck.check`` (Algorithms 1-2) on arrays, for AVs ``avs`` (sorted snapshot
+    indices, already wrapped into ``0..n-1``) proposing ``prop``; ``exist_left`` /
+    ``exist_right`` ``(K,)``: whether lane ``+1`` / ``-1`` exists at each AV's ``s``.
+
+    Actions are DiscreteMetaAction indices 0..4 (LANE_LEFT, IDLE, LANE_RIGHT, FASTER,
+    SLOWER); with ``brake`` the safety check may also choose 5 (BRAKE: keep the lane and
+    decelerate at ``decel`` to a standstill). Returns ``(initial, order, executed, n_rec,
+    rec_k, rec_chosen, rec_before, rec_after, final)``: positions ``k`` index ``avs``; the
+    first ``n_rec`` entries of ``rec_*`` are the replacements in priority order.
+    """
+    n = s.size
+    k_n = avs.size
+    last = target_speeds.size - 1
+    if last < 0:
+        raise IndexError("Road.target_speeds is empty")
+    n_act = 6 if brake else 5
+    # Plans of every AV for every action (scs.plan_for_action), with normalised profiles.
+    p_lane = np.empty((k_n, n_act), dtype=np.int64)
+    p_occ = np.empty((k_n, n_act), dtype=np.int64)
+    p_ok = np.empty((k_n, n_act), dtype=np.bool_)
+    pe = np.empty((k_n, n_act, 4))
+    for k in range(k_n):
+        i = avs[k]
+        ln0 = lane[i]
+        ti0 = min(max(target_index[i], 0), last)
+        v = speed[i]
+        for a in range(n_act):
+            ln, ti, ok = ln0, ti0, True
+            if a == 0:
+                ln, ok = ln0 + 1, exist_left[k]
+            elif a == 2:
+                ln, ok = ln0 - 1, exist_right[k]
+            elif a == 3:
+                ti = min(ti0 + 1, last)
+            elif a == 4:
+                ti = max(ti0 - 1, 0)
+            vt = 0.0 if a == 5 else min(target_speeds[ti], max_speed[i])
+            acc = accel[i] if vt > v else (-decel[i] if vt < v else 0.0)
+            p_lane[k, a] = ln
+            p_ok[k, a] = ok
+            p_occ[k, a] = ln if ok else ln0
+            pe[k, a, 0], pe[k, a, 1], pe[k, a, 2], pe[k, a, 3] = _profile1(v, acc, vt)
+    # The world (scs._world): three circumstances of unplanned vehicles, the proposed plans.
+    pv, pa, pvt = np.empty((3, n)), np.empty((3, n)), np.empty((3, n))
+    for j in range(n):
+        moving = not is_static[j]
+        v = speed[j] if moving else 0.0
+        pv[0, j], pv[1, j], pv[2, j] = v, v, v
+        pa[0, j] = 0.0
+        pa[1, j] = accel[j] if moving else 0.0
+        pa[2, j] = -decel[j] if moving else 0.0
+        pvt[0, j], pvt[1, j], pvt[2, j] = v, min(v + circumstance_dv, max_speed[j]), max(v - circumstance_dv, 0.0)
+    wv, wa, wt, wve = np.empty((3, n)), np.empty((3, n)), np.empty((3, n)), np.empty((3, n))
+    same = np.empty(n, dtype=np.bool_)
+    _normalised_world(pv, pa, pvt, wv, wa, wt, wve, same)
+    wlane = lane.copy()
+    for k in range(k_n):
+        j, a = avs[k], prop[k]
+        wlane[j] = p_occ[k, a]
+        for c in range(3):
+            wv[c, j], wa[c, j], wt[c, j], wve[c, j] = pe[k, a, 0], pe[k, a, 1], pe[k, a, 2], pe[k, a, 3]
+        same[j] = True
+
+    def plan_ttc(k, a):
+        if not p_ok[k, a]:
+            return 0.0
+        return _candidate_ttc1(
+            avs[k],
+            p_lane[k, a],
+            pe[k, a, 0],
+            pe[k, a, 1],
+            pe[k, a, 2],
+            pe[k, a, 3],
+            s,
+            length,
+            wlane,
+            wv,
+            wa,
+            wt,
+            wve,
+            same,
+            barriers,
+            horizon,
+        )
+
+    initial = np.empty(k_n)
+    for k in range(k_n):
+        initial[k] = plan_ttc(k, prop[k])
+    # Priority: TTC ascending, ties by snapshot index (avs is sorted; insertion sort is stable).
+    order = np.arange(k_n)
+    for q in range(1, k_n):
+        cur = order[q]
+        p = q
+        while p > 0 and initial[order[p - 1]] > initial[cur]:
+            order[p] = order[p - 1]
+            p -= 1
+        order[p] = cur
+
+    executed = prop.copy()
+    n_rec = 0
+    rec_k = np.empty(k_n, dtype=np.int64)
+    rec_chosen = np.empty(k_n, dtype=np.int64)
+    rec_before = np.empty(k_n)
+    rec_after = np.empty(k_n)
+    ttcs = np.empty(n_act)
+    for q in range(k_n):
+        k = order[q]
+        a0 = prop[k]
+        if n_rec == 0 and initial[k] >= threshold:
+            break  # ascending order and an unchanged world: nobody else is below the threshold
+        # Unchanged world so far: the TTC of the proposed action is still the initial one.
+        before = initial[k] if n_rec == 0 else plan_ttc(k, a0)
+        if before >= threshold:
+            continue
+        for a in range(n_act):
+            ttcs[a] = before if a == a0 else plan_ttc(k, a)
+        chosen = choose_action(ttcs, a0, 1, tie_rtol)
+        if chosen != a0:
+            executed[k] = chosen
+            j = avs[k]
+            wlane[j] = p_occ[k, chosen]
+            for c in range(3):
+                wv[c, j], wa[c, j] = pe[k, chosen, 0], pe[k, chosen, 1]
+                wt[c, j], wve[c, j] = pe[k, chosen, 2], pe[k, chosen, 3]
+            rec_k[n_rec], rec_chosen[n_rec] = k, chosen
+            rec_before[n_rec], rec_after[n_rec] = before, ttcs[chosen]
+            n_rec += 1
+    if n_rec:
+        final = np.empty(k_n)
+        for k in range(k_n):
+            final[k] = plan_ttc(k, executed[k])
+    else:
+        final = initial.copy()
+    return initial, order, executed, n_rec, rec_k, rec_chosen, rec_before, rec_after, final
