@@ -27,6 +27,7 @@ from tests._ttc_reference import scs as ref_scs  # noqa: E402
 from tests._ttc_reference import ttc_observation as ref_obs  # noqa: E402
 from ttc_sumo import scs as new_scs  # noqa: E402
 from ttc_sumo import ttc_observation as new_obs  # noqa: E402
+from ttc_sumo.actions import N_ACTIONS  # noqa: E402
 
 
 def collect(scenario: str, episodes: int, seed0: int = 0) -> list[tuple]:
@@ -40,7 +41,7 @@ def collect(scenario: str, episodes: int, seed0: int = 0) -> list[tuple]:
             rng = np.random.default_rng(seed)
             env.reset(seed=seed)
             while env.agents:
-                actions = {a: int(rng.integers(5)) for a in env.agents}
+                actions = {a: int(rng.integers(N_ACTIONS)) for a in env.agents}
                 # Kept as the env made it (fresh arrays every decision; some are strided columns).
                 snap = env.snapshot()
                 idx = [env._index[a] for a in env.agents]

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tests.snapshots import make_snapshot
+from ttc_sumo.actions import N_ACTIONS, N_ALL_ACTIONS
 from ttc_sumo.scs import (
     BRAKE,
     FASTER,
@@ -44,7 +45,7 @@ def test_plan_for_action():
     brake = plan_for_action(snap, ROAD, 0, BRAKE)  # safety-only: same lane, decelerate to a stop
     assert (brake.lane, brake.accel, brake.target_speed, brake.target_index) == (1, -5.0, 0.0, 1)
     with pytest.raises(ValueError):
-        plan_for_action(snap, ROAD, 0, 6)
+        plan_for_action(snap, ROAD, 0, N_ALL_ACTIONS)
 
 
 def test_brake_is_chosen_only_when_enabled_and_strictly_safer():
@@ -216,7 +217,7 @@ def test_deterministic_and_order_independent():
     snap = _dense_snapshot(7)
     avs = [int(i) for i in np.flatnonzero(snap.is_av)]
     rng = np.random.default_rng(0)
-    proposed = {i: int(rng.integers(0, 5)) for i in avs}
+    proposed = {i: int(rng.integers(0, N_ACTIONS)) for i in avs}
     sc = SafetyCheck()
     a = sc.check(snap, ROAD, proposed)
     b = sc.check(snap, ROAD, dict(reversed(list(proposed.items()))))

@@ -19,6 +19,7 @@ from tests._ttc_reference import scs as ref_scs
 from tests._ttc_reference import ttc_observation as ref_obs
 from ttc_sumo import scs as new_scs
 from ttc_sumo import ttc_observation as new_obs
+from ttc_sumo.actions import N_ACTIONS
 from ttc_sumo.snapshot import Road, TrafficSnapshot
 
 N_SCENES = 300
@@ -86,7 +87,7 @@ def scenes():
         who = rng.permutation(avs)
         if rng.random() < 0.2 and who.size > 1:
             who = who[: rng.integers(1, who.size)]
-        proposed = {int(i): int(rng.integers(5)) for i in who}
+        proposed = {int(i): int(rng.integers(N_ACTIONS)) for i in who}
         out.append((snap, road, ego, proposed))
     return out
 
@@ -178,7 +179,7 @@ def test_plan_helpers_identical():
         i = next(iter(proposed))
         others_new = {j: p for j, p in new_plans.items() if j != i}
         others_ref = {j: p for j, p in ref_plans.items() if j != i}
-        for a in range(5):
+        for a in range(N_ACTIONS):
             assert close(
                 new_scs.action_ttc(snap, road, i, a, others_new), ref_scs.action_ttc(snap, road, i, a, others_ref)
             )

@@ -7,6 +7,12 @@
 * ``FASTER`` (3) / ``SLOWER`` (4): step the target speed up/down one entry of the
   scenario's ``target_speeds`` (default 20/25/30 m/s, as highway-env), clamped at the
   ends. The AV then accelerates/decelerates toward it within its accel/decel limits.
+* ``BRAKE`` (5, safety-only, not in :class:`Action`): keep the lane and the target index,
+  decelerate to a standstill.
+
+The tables :data:`LANE_DELTA`, :data:`SPEED_DELTA` and :data:`STOPS` (indexed by action,
+BRAKE included) are the one definition of what an action does: the env, the safety
+check's plans (:func:`ttc_sumo.scs.plan_for_action`) and its compiled kernel all read them.
 """
 
 from __future__ import annotations
@@ -25,14 +31,30 @@ class Action(IntEnum):
 
 
 N_ACTIONS = len(Action)
+"""Size of the policies' action space ``Discrete(N_ACTIONS)``."""
 BRAKE = 5
 """Safety-only action: keep the lane and decelerate at ``decel`` to a standstill (held
 until another action is executed). Never proposed by a policy (the action space is
 ``Discrete(N_ACTIONS)``); the safety check chooses it when built with ``brake=True``."""
-LANE_DELTA = np.array([1, 0, -1, 0, 0])
-"""Lane-index change of each action (SUMO lane 0 is the rightmost)."""
-SPEED_DELTA = np.array([0, 0, 0, 1, -1])
-"""Target-speed-index change of each action."""
+N_ALL_ACTIONS = BRAKE + 1
+"""Number of actions including BRAKE: the length of the action tables below."""
+
+
+def _table(values: list, dtype: type) -> np.ndarray:
+    """A read-only action table (shared by every importer, so nobody may modify it)."""
+    table = np.array(values, dtype=dtype)
+    table.setflags(write=False)
+    return table
+
+
+LANE_DELTA = _table([1, 0, -1, 0, 0, 0], np.int64)
+"""Lane-index change of each action: +1 is one lane to the left, both in SUMO's lane index
+(0 is the rightmost) and in the road frame."""
+SPEED_DELTA = _table([0, 0, 0, 1, -1, 0], np.int64)
+"""Target-speed-index change of each action (clamped to the speed set, see
+:func:`next_target_index`)."""
+STOPS = _table([False, False, False, False, False, True], np.bool_)
+"""Whether the action aims at speed 0 instead of its target speed (BRAKE)."""
 
 
 def next_target_index(index: int, action: int, n_speeds: int) -> int:

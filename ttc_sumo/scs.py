@@ -39,17 +39,27 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ttc_sumo.actions import BRAKE, N_ACTIONS, Action
+from ttc_sumo.actions import BRAKE as BRAKE  # re-exported, like the int action values below
+from ttc_sumo.actions import (
+    LANE_DELTA,
+    N_ACTIONS,
+    N_ALL_ACTIONS,
+    SPEED_DELTA,
+    STOPS,
+    Action,
+    next_target_index,
+)
 from ttc_sumo.snapshot import Road, TrafficSnapshot
 from ttc_sumo.ttc_kernels import choose_action, plans_ttc_kernel, safety_check_kernel
 from ttc_sumo.ttc_observation import snapshot_columns
 
+#: The actions as plain ints, for callers of the safety check (defined in ttc_sumo.actions).
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = (int(a) for a in Action)
 ACTION_NAMES = (*(a.name for a in Action), "BRAKE")
 #: Speed change (m/s) of the accelerating / decelerating circumstances of non-planned vehicles.
 CIRCUMSTANCE_DV = 5.0
 _TIE_RTOL = 1e-9
-#: Road-frame lane offsets of LANE_LEFT / LANE_RIGHT.
+#: Road-frame lane offsets of the lane changes (LANE_DELTA +1 / -1), i.e. exist_left / exist_right.
 _SIDE_OFFSETS = np.array([[1, -1]])
 
 
@@ -92,24 +102,17 @@ def plan_for_action(snap: TrafficSnapshot, road: Road, av_index: int, action: in
     """
     i = int(av_index)
     action = int(action)
-    if not 0 <= action <= BRAKE:
+    if not 0 <= action < N_ALL_ACTIONS:
         raise ValueError(f"unknown action {action}")
     ts = np.asarray(road.target_speeds, dtype=float)
-    lane = int(snap.lane[i])
-    ti = min(max(int(snap.target_index[i]), 0), ts.size - 1)
-    if action == LANE_LEFT:
-        lane += 1
-    elif action == LANE_RIGHT:
-        lane -= 1
-    elif action == FASTER:
-        ti = min(ti + 1, ts.size - 1)
-    elif action == SLOWER:
-        ti = max(ti - 1, 0)
+    from_lane = int(snap.lane[i])
+    lane = from_lane + int(LANE_DELTA[action])
+    ti = next_target_index(min(max(int(snap.target_index[i]), 0), ts.size - 1), action, ts.size)
     v = float(snap.speed[i])
-    vt = 0.0 if action == BRAKE else min(float(ts[ti]), float(snap.max_speed[i]))
+    vt = 0.0 if STOPS[action] else min(float(ts[ti]), float(snap.max_speed[i]))
     accel = float(snap.accel[i]) if vt > v else (-float(snap.decel[i]) if vt < v else 0.0)
-    lane_ok = lane == int(snap.lane[i]) or bool(road.lane_exists(lane, snap.s[i]))
-    return Plan(lane, v, accel, vt, ti, lane_ok, int(snap.lane[i]))
+    lane_ok = lane == from_lane or bool(road.lane_exists(lane, snap.s[i]))
+    return Plan(lane, v, accel, vt, ti, lane_ok, from_lane)
 
 
 def _world(snap: TrafficSnapshot, plans: Mapping[int, Plan]):
@@ -308,11 +311,15 @@ class SafetyCheck:
             np.array([prop[i] for i in avs], dtype=np.int64),
             np.ascontiguousarray(exists[:, 0], dtype=bool),
             np.ascontiguousarray(exists[:, 1], dtype=bool),
+            LANE_DELTA,
+            SPEED_DELTA,
+            STOPS,
+            N_ALL_ACTIONS if self.brake else N_ACTIONS,
+            IDLE,
             self.threshold,
             self.horizon,
             CIRCUMSTANCE_DV,
             _TIE_RTOL,
-            self.brake,
         )
         initial = dict(zip(avs, initial_a.tolist(), strict=True))
         order = tuple(avs[k] for k in order_a.tolist())

@@ -307,19 +307,25 @@ def safety_check_kernel(
     prop,
     exist_left,
     exist_right,
+    lane_delta,
+    speed_delta,
+    stops,
+    n_actions,
+    idle,
     threshold,
     horizon,
     circumstance_dv,
     tie_rtol,
-    brake=False,
 ):
     """``SafetyCheck.check`` (Algorithms 1-2) on arrays, for AVs ``avs`` (sorted snapshot
     indices, already wrapped into ``0..n-1``) proposing ``prop``; ``exist_left`` /
     ``exist_right`` ``(K,)``: whether lane ``+1`` / ``-1`` exists at each AV's ``s``.
 
-    Actions are DiscreteMetaAction indices 0..4 (LANE_LEFT, IDLE, LANE_RIGHT, FASTER,
-    SLOWER); with ``brake`` the safety check may also choose 5 (BRAKE: keep the lane and
-    decelerate at ``decel`` to a standstill). Returns ``(initial, order, executed, n_rec,
+    Actions are ``0..n_actions - 1``, defined by the tables of :mod:`ttc_sumo.actions`
+    (passed in, never read as globals): ``lane_delta`` (lane change, +1 = left, whose
+    existence is ``exist_left``), ``speed_delta`` (target-index step, clamped), ``stops``
+    (aim at speed 0, decelerating at ``decel``); ties prefer the proposed action, then
+    ``idle``. Returns ``(initial, order, executed, n_rec,
     rec_k, rec_chosen, rec_before, rec_after, final)``: positions ``k`` index ``avs``; the
     first ``n_rec`` entries of ``rec_*`` are the replacements in priority order.
     """
@@ -328,7 +334,9 @@ def safety_check_kernel(
     last = target_speeds.size - 1
     if last < 0:
         raise IndexError("Road.target_speeds is empty")
-    n_act = 6 if brake else 5
+    if lane_delta.size < n_actions or speed_delta.size < n_actions or stops.size < n_actions:
+        raise IndexError("action tables shorter than n_actions")
+    n_act = n_actions
     # Plans of every AV for every action (scs.plan_for_action), with normalised profiles.
     p_lane = np.empty((k_n, n_act), dtype=np.int64)
     p_occ = np.empty((k_n, n_act), dtype=np.int64)
@@ -340,16 +348,11 @@ def safety_check_kernel(
         ti0 = min(max(target_index[i], 0), last)
         v = speed[i]
         for a in range(n_act):
-            ln, ti, ok = ln0, ti0, True
-            if a == 0:
-                ln, ok = ln0 + 1, exist_left[k]
-            elif a == 2:
-                ln, ok = ln0 - 1, exist_right[k]
-            elif a == 3:
-                ti = min(ti0 + 1, last)
-            elif a == 4:
-                ti = max(ti0 - 1, 0)
-            vt = 0.0 if a == 5 else min(target_speeds[ti], max_speed[i])
+            d = lane_delta[a]
+            ln = ln0 + d
+            ok = True if d == 0 else (exist_left[k] if d > 0 else exist_right[k])
+            ti = min(max(ti0 + speed_delta[a], 0), last)
+            vt = 0.0 if stops[a] else min(target_speeds[ti], max_speed[i])
             acc = accel[i] if vt > v else (-decel[i] if vt < v else 0.0)
             p_lane[k, a] = ln
             p_ok[k, a] = ok
@@ -429,7 +432,7 @@ def safety_check_kernel(
             continue
         for a in range(n_act):
             ttcs[a] = before if a == a0 else plan_ttc(k, a)
-        chosen = choose_action(ttcs, a0, 1, tie_rtol)
+        chosen = choose_action(ttcs, a0, idle, tie_rtol)
         if chosen != a0:
             executed[k] = chosen
             j = avs[k]
