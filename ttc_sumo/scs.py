@@ -55,7 +55,6 @@ from ttc_sumo.ttc_observation import snapshot_columns
 
 #: The actions as plain ints, for callers of the safety check (defined in ttc_sumo.actions).
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = (int(a) for a in Action)
-ACTION_NAMES = (*(a.name for a in Action), "BRAKE")
 #: Speed change (m/s) of the accelerating / decelerating circumstances of non-planned vehicles.
 CIRCUMSTANCE_DV = 5.0
 _TIE_RTOL = 1e-9
@@ -146,7 +145,7 @@ def _plans_ttc(snap, road, egos: list[int], cands: list[list[Plan]], world, hori
     vt_c = np.array([[p.target_speed for p in row] for row in cands], dtype=float)
     ok = np.array([[p.lane_ok for p in row] for row in cands], dtype=bool)
     lane, pv, pa, pvt = world
-    # Compiled equivalent of ttc_observation.candidate_ttc followed by np.where(ok, ttc, 0).
+    # Compiled equivalent of the numpy candidate_ttc (frozen in tests/_ttc_reference) and np.where(ok, ttc, 0).
     return plans_ttc_kernel(
         np.ascontiguousarray(snap.s, dtype=float),
         np.ascontiguousarray(snap.length, dtype=float),

@@ -41,7 +41,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from ttc_sumo.snapshot import Road, TrafficSnapshot
-from ttc_sumo.ttc import pair_ttc
 from ttc_sumo.ttc_kernels import observation_kernel, observation_ttc_kernel
 
 DEFAULT_HORIZON = 10.0
@@ -68,121 +67,6 @@ def encode_ttc(ttc_values: np.ndarray, horizon: float = 10.0, bin_width: float =
     b = np.floor(np.where(hit, t, 0.0) / bin_width).astype(np.int64)
     b = np.minimum(np.maximum(b, 0), nb - 1)
     return ((np.arange(nb) == b[..., None]) & hit[..., None]).astype(np.float32)
-
-
-def pairwise_ttc(
-    snap: TrafficSnapshot,
-    road: Road,
-    ego_idx: np.ndarray,
-    cand_v: np.ndarray,
-    cand_a: np.ndarray,
-    cand_vt: np.ndarray,
-    oth_v: np.ndarray,
-    oth_a: np.ndarray,
-    oth_vt: np.ndarray,
-    horizon: float = 10.0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """TTC of each ego speed profile against every vehicle and lane-0 barrier.
-
-    Args:
-        ego_idx: ``(K,)`` snapshot indices of the egos.
-        cand_v, cand_a, cand_vt: ``(K, m)`` candidate ego speed profiles (start speed,
-            signed acceleration, target speed).
-        oth_v, oth_a, oth_vt: ``(C, n)`` speed profiles of every snapshot vehicle under
-            ``C`` circumstances; the minimum over circumstances is taken.
-        horizon: TTCs beyond it are ``inf``.
-
-    Returns:
-        ``(ttc, relevant)``: ``ttc`` is ``(K, m, n + n_barriers)``, the TTC as if the ego
-        shared a lane with each vehicle (columns ``n:`` are the barriers, zero-length
-        static obstacles); ``relevant`` ``(K, n + n_barriers)`` is False for the ego
-        itself and for barriers behind the ego's front. Lanes are not looked at here.
-    """
-    ego_idx = np.asarray(ego_idx, dtype=np.int64)
-    k = ego_idx.size
-    n = len(snap)
-    barriers = np.asarray(road.barriers, dtype=float).reshape(-1)
-    nb = barriers.size
-    if nb:
-        zeros_b = np.zeros((oth_v.shape[0], nb))
-        s_all = np.concatenate([snap.s, barriers])
-        len_all = np.concatenate([snap.length, np.zeros(nb)])
-        oth_v = np.concatenate([oth_v, zeros_b], axis=1)
-        oth_a = np.concatenate([oth_a, zeros_b], axis=1)
-        oth_vt = np.concatenate([oth_vt, zeros_b], axis=1)
-    else:
-        s_all, len_all = snap.s, snap.length
-    ego_s = snap.s[ego_idx]
-    # Axes (C, K, m, N); the circumstance axis leads so its reduction is cheap.
-    ttc = pair_ttc(
-        ego_s[:, None, None],
-        snap.length[ego_idx][:, None, None],
-        cand_v[:, :, None],
-        cand_a[:, :, None],
-        cand_vt[:, :, None],
-        s_all,
-        len_all,
-        oth_v[:, None, None, :],
-        oth_a[:, None, None, :],
-        oth_vt[:, None, None, :],
-        horizon,
-    ).min(axis=0)
-    relevant = np.ones((k, n + nb), dtype=bool)
-    relevant[np.arange(k), ego_idx] = False
-    if nb:
-        relevant[:, n:] = ego_s[:, None] <= barriers[None, :]
-    return ttc, relevant
-
-
-def with_barrier_lanes(road: Road, lanes: np.ndarray) -> np.ndarray:
-    """Append the barriers' lane (0) to an ``(n,)`` lane array."""
-    nb = np.asarray(road.barriers).size
-    return np.concatenate([np.asarray(lanes), np.zeros(nb, dtype=np.asarray(lanes).dtype)])
-
-
-def candidate_ttc(
-    snap: TrafficSnapshot,
-    road: Road,
-    ego_idx: np.ndarray,
-    cand_lane: np.ndarray,
-    cand_v: np.ndarray,
-    cand_a: np.ndarray,
-    cand_vt: np.ndarray,
-    oth_lane: np.ndarray,
-    oth_v: np.ndarray,
-    oth_a: np.ndarray,
-    oth_vt: np.ndarray,
-    horizon: float = 10.0,
-) -> np.ndarray:
-    """Minimum TTC ``(K, m)`` of candidate (lane, speed profile) plans of egos.
-
-    ``cand_*`` are ``(K, m)``; ``oth_lane`` ``(n,)`` is the lane of every snapshot vehicle
-    during the evaluation and ``oth_*`` ``(C, n)`` their profiles (see
-    :func:`pairwise_ttc`). The minimum runs over the vehicles in the candidate lane (the
-    ego excluded) and the barriers at or ahead of the ego in lane 0. Lane existence is
-    *not* checked here. Shared core of the observation and of the safety check.
-    """
-    ttc, relevant = pairwise_ttc(snap, road, ego_idx, cand_v, cand_a, cand_vt, oth_v, oth_a, oth_vt, horizon)
-    lane_all = with_barrier_lanes(road, oth_lane)
-    valid = relevant[:, None, :] & (lane_all[None, None, :] == np.asarray(cand_lane)[:, :, None])
-    return np.where(valid, ttc, np.inf).min(axis=-1, initial=np.inf)
-
-
-def _observation_profiles(snap: TrafficSnapshot, road: Road, idx: np.ndarray):
-    """Speed profiles ``(K, 3)`` of the AVs under the three circumstances."""
-    ts = np.asarray(road.target_speeds, dtype=float)
-    last = ts.size - 1
-    ti = np.minimum(np.maximum(snap.target_index[idx], 0), last)
-    v = snap.speed[idx].astype(float)
-    circ_v = np.empty((idx.size, 3))
-    circ_v[:] = v[:, None]
-    circ_a = np.zeros((idx.size, 3))
-    circ_a[:, SLOW_DOWN] = -snap.decel[idx]
-    circ_a[:, SPEED_UP] = snap.accel[idx]
-    circ_vt = circ_v.copy()
-    circ_vt[:, SLOW_DOWN] = ts[np.maximum(ti - 1, 0)]
-    circ_vt[:, SPEED_UP] = np.minimum(ts[np.minimum(ti + 1, last)], snap.max_speed[idx])
-    return circ_v, circ_a, circ_vt
 
 
 def _kernel_args(snap: TrafficSnapshot, road: Road, idx: np.ndarray) -> tuple:
@@ -222,8 +106,9 @@ def ttc_values_many(
     """Raw TTCs ``(k, 3, 3)`` in seconds (``inf`` = none within horizon) for many AVs.
 
     Runs on a compiled kernel (:func:`ttc_sumo.ttc_kernels.observation_ttc_kernel`) that gives
-    bit-for-bit the result of the vectorised numpy formulation (:func:`pairwise_ttc` of
-    the AVs' circumstance profiles against every vehicle, masked by lane).
+    bit-for-bit the result of the vectorised numpy formulation (:func:`ttc_sumo.ttc.pair_ttc`
+    of the AVs' circumstance profiles against every vehicle, masked by lane; frozen in
+    ``tests/_ttc_reference``).
     """
     idx = np.ascontiguousarray(av_indices, dtype=np.int64).reshape(-1)
     if idx.size == 0:
