@@ -10,9 +10,10 @@
 * ``BRAKE`` (5, safety-only, not in :class:`Action`): keep the lane and the target index,
   decelerate to a standstill.
 
-The tables :data:`LANE_DELTA`, :data:`SPEED_DELTA` and :data:`STOPS` (indexed by action,
-BRAKE included) are the one definition of what an action does: the env, the safety
-check's plans (:func:`ttc_sumo.scs.plan_for_action`) and its compiled kernel all read them.
+:data:`ACTION_TABLE` is the one definition of what each action does; :data:`LANE_DELTA`,
+:data:`SPEED_DELTA` and :data:`STOPS` are its rows. The env, the safety check's plans
+(:func:`ttc_sumo.scs.plan_for_action`) and its compiled kernel (which gets the table as an
+argument) all read it. It is shared: never modify it.
 """
 
 from __future__ import annotations
@@ -37,29 +38,34 @@ BRAKE = 5
 until another action is executed). Never proposed by a policy (the action space is
 ``Discrete(N_ACTIONS)``); the safety check chooses it when built with ``brake=True``."""
 N_ALL_ACTIONS = BRAKE + 1
-"""Number of actions including BRAKE: the length of the action tables below."""
+"""Number of actions including BRAKE: the columns of :data:`ACTION_TABLE`."""
 
-
-def _table(values: list, dtype: type) -> np.ndarray:
-    """A read-only action table (shared by every importer, so nobody may modify it)."""
-    table = np.array(values, dtype=dtype)
-    table.setflags(write=False)
-    return table
-
-
-LANE_DELTA = _table([1, 0, -1, 0, 0, 0], np.int64)
+ACTION_TABLE = np.array(
+    [
+        # LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER, BRAKE
+        [1, 0, -1, 0, 0, 0],  # lane-index change
+        [0, 0, 0, 1, -1, 0],  # target-speed-index change
+        [0, 0, 0, 0, 0, 1],  # 1: aim at speed 0 instead of the target speed
+    ],
+    dtype=np.int64,
+)
+"""What each action (column) does: rows :data:`LANE_DELTA`, :data:`SPEED_DELTA`, :data:`STOPS`."""
+LANE_DELTA = ACTION_TABLE[0]
 """Lane-index change of each action: +1 is one lane to the left, both in SUMO's lane index
 (0 is the rightmost) and in the road frame."""
-SPEED_DELTA = _table([0, 0, 0, 1, -1, 0], np.int64)
+SPEED_DELTA = ACTION_TABLE[1]
 """Target-speed-index change of each action (clamped to the speed set, see
 :func:`next_target_index`)."""
-STOPS = _table([False, False, False, False, False, True], np.bool_)
+STOPS = ACTION_TABLE[2] != 0
 """Whether the action aims at speed 0 instead of its target speed (BRAKE)."""
+ACTION_STEPS = tuple(zip(LANE_DELTA.tolist(), SPEED_DELTA.tolist(), STOPS.tolist(), strict=True))
+"""The columns of :data:`ACTION_TABLE` as Python ``(lane change, speed-index change, stops)``
+tuples: for scalar code, where indexing numpy arrays costs more than the rest."""
 
 
 def next_target_index(index: int, action: int, n_speeds: int) -> int:
     """Target-speed index after ``action`` (clamped to the speed set)."""
-    return int(min(max(index + SPEED_DELTA[action], 0), n_speeds - 1))
+    return int(min(max(index + ACTION_STEPS[action][1], 0), n_speeds - 1))
 
 
 def closest_target_index(speed: float, target_speeds: np.ndarray) -> int:

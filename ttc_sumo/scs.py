@@ -39,16 +39,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ttc_sumo.actions import ACTION_STEPS, ACTION_TABLE, N_ACTIONS, N_ALL_ACTIONS, Action
 from ttc_sumo.actions import BRAKE as BRAKE  # re-exported, like the int action values below
-from ttc_sumo.actions import (
-    LANE_DELTA,
-    N_ACTIONS,
-    N_ALL_ACTIONS,
-    SPEED_DELTA,
-    STOPS,
-    Action,
-    next_target_index,
-)
 from ttc_sumo.snapshot import Road, TrafficSnapshot
 from ttc_sumo.ttc_kernels import choose_action, plans_ttc_kernel, safety_check_kernel
 from ttc_sumo.ttc_observation import snapshot_columns
@@ -58,7 +50,7 @@ LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = (int(a) for a in Action)
 #: Speed change (m/s) of the accelerating / decelerating circumstances of non-planned vehicles.
 CIRCUMSTANCE_DV = 5.0
 _TIE_RTOL = 1e-9
-#: Road-frame lane offsets of the lane changes (LANE_DELTA +1 / -1), i.e. exist_left / exist_right.
+#: Road-frame lane offsets of the lane changes (LANE_DELTA +1 / -1): exist_left / exist_right.
 _SIDE_OFFSETS = np.array([[1, -1]])
 
 
@@ -104,11 +96,13 @@ def plan_for_action(snap: TrafficSnapshot, road: Road, av_index: int, action: in
     if not 0 <= action < N_ALL_ACTIONS:
         raise ValueError(f"unknown action {action}")
     ts = np.asarray(road.target_speeds, dtype=float)
+    lane_step, speed_step, stops = ACTION_STEPS[action]
     from_lane = int(snap.lane[i])
-    lane = from_lane + int(LANE_DELTA[action])
-    ti = next_target_index(min(max(int(snap.target_index[i]), 0), ts.size - 1), action, ts.size)
+    lane = from_lane + lane_step
+    last = ts.size - 1
+    ti = min(max(min(max(int(snap.target_index[i]), 0), last) + speed_step, 0), last)  # as next_target_index
     v = float(snap.speed[i])
-    vt = 0.0 if STOPS[action] else min(float(ts[ti]), float(snap.max_speed[i]))
+    vt = 0.0 if stops else min(float(ts[ti]), float(snap.max_speed[i]))
     accel = float(snap.accel[i]) if vt > v else (-float(snap.decel[i]) if vt < v else 0.0)
     lane_ok = lane == from_lane or bool(road.lane_exists(lane, snap.s[i]))
     return Plan(lane, v, accel, vt, ti, lane_ok, from_lane)
@@ -310,9 +304,7 @@ class SafetyCheck:
             np.array([prop[i] for i in avs], dtype=np.int64),
             np.ascontiguousarray(exists[:, 0], dtype=bool),
             np.ascontiguousarray(exists[:, 1], dtype=bool),
-            LANE_DELTA,
-            SPEED_DELTA,
-            STOPS,
+            ACTION_TABLE,
             N_ALL_ACTIONS if self.brake else N_ACTIONS,
             IDLE,
             self.threshold,

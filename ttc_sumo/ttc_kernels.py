@@ -307,9 +307,7 @@ def safety_check_kernel(
     prop,
     exist_left,
     exist_right,
-    lane_delta,
-    speed_delta,
-    stops,
+    actions,
     n_actions,
     idle,
     threshold,
@@ -321,11 +319,11 @@ def safety_check_kernel(
     indices, already wrapped into ``0..n-1``) proposing ``prop``; ``exist_left`` /
     ``exist_right`` ``(K,)``: whether lane ``+1`` / ``-1`` exists at each AV's ``s``.
 
-    Actions are ``0..n_actions - 1``, defined by the tables of :mod:`ttc_sumo.actions`
-    (passed in, never read as globals): ``lane_delta`` (lane change, +1 = left, whose
-    existence is ``exist_left``), ``speed_delta`` (target-index step, clamped), ``stops``
-    (aim at speed 0, decelerating at ``decel``); ties prefer the proposed action, then
-    ``idle``. Returns ``(initial, order, executed, n_rec,
+    Actions are ``0..n_actions - 1``, defined by the columns of ``actions``, the
+    ``(3, n)`` :data:`ttc_sumo.actions.ACTION_TABLE` (passed in, never read as a global):
+    lane change (+1 = left, whose existence is ``exist_left``), target-index step (clamped),
+    whether to aim at speed 0 (decelerating at ``decel``); ties prefer the proposed action,
+    then ``idle``. Returns ``(initial, order, executed, n_rec,
     rec_k, rec_chosen, rec_before, rec_after, final)``: positions ``k`` index ``avs``; the
     first ``n_rec`` entries of ``rec_*`` are the replacements in priority order.
     """
@@ -334,8 +332,8 @@ def safety_check_kernel(
     last = target_speeds.size - 1
     if last < 0:
         raise IndexError("Road.target_speeds is empty")
-    if lane_delta.size < n_actions or speed_delta.size < n_actions or stops.size < n_actions:
-        raise IndexError("action tables shorter than n_actions")
+    if actions.shape[0] != 3 or actions.shape[1] < n_actions:
+        raise IndexError("the action table has no column for every action")
     n_act = n_actions
     # Plans of every AV for every action (scs.plan_for_action), with normalised profiles.
     p_lane = np.empty((k_n, n_act), dtype=np.int64)
@@ -348,11 +346,11 @@ def safety_check_kernel(
         ti0 = min(max(target_index[i], 0), last)
         v = speed[i]
         for a in range(n_act):
-            d = lane_delta[a]
+            d = actions[0, a]
             ln = ln0 + d
             ok = True if d == 0 else (exist_left[k] if d > 0 else exist_right[k])
-            ti = min(max(ti0 + speed_delta[a], 0), last)
-            vt = 0.0 if stops[a] else min(target_speeds[ti], max_speed[i])
+            ti = min(max(ti0 + actions[1, a], 0), last)
+            vt = 0.0 if actions[2, a] != 0 else min(target_speeds[ti], max_speed[i])
             acc = accel[i] if vt > v else (-decel[i] if vt < v else 0.0)
             p_lane[k, a] = ln
             p_ok[k, a] = ok
