@@ -8,6 +8,10 @@ compiles it (``cache=True``: later processes load it from ``__pycache__``). All 
 in this one file on purpose: numba's on-disk cache notices a change of the file a kernel is
 defined in, not of the files its callees come from; for the same reason nothing here reads
 module globals of other modules (numba would freeze them into the cached code).
+
+The kernels are split into named helpers. Helpers run once per kernel call are inlined
+(``inline="always"``) and the safety check's per-plan TTC is a closure: both measured faster
+than the alternatives (real calls, or helpers taking the arrays as arguments per plan).
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+# -- one vehicle pair: ttc.speed_profile, ttc._relative_ttc, ttc.pair_ttc --------------------------
 
 
 @njit(cache=True)
@@ -82,6 +88,76 @@ def _wrap_index(i, n):
     return j
 
 
+# -- the TTC observation (ttc_observation.ttc_values_many) ------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def _circumstance_profiles(egos, speed, accel, decel, max_speed, target_index, target_speeds):
+    """Normalised profiles ``(K, 3, 4)`` of the egos under the observation's circumstances:
+    uniform, slowing down toward the previous target speed, speeding up toward the next
+    one (capped at ``max_speed``)."""
+    last = target_speeds.size - 1
+    pe = np.empty((egos.size, 3, 4))
+    for k in range(egos.size):
+        e = _wrap_index(egos[k], speed.size)
+        ti = min(max(target_index[e], 0), last)
+        v = speed[e]
+        pe[k, 0, 0], pe[k, 0, 1], pe[k, 0, 2], pe[k, 0, 3] = _profile1(v, 0.0, v)
+        pe[k, 1, 0], pe[k, 1, 1], pe[k, 1, 2], pe[k, 1, 3] = _profile1(v, -decel[e], target_speeds[max(ti - 1, 0)])
+        pe[k, 2, 0], pe[k, 2, 1], pe[k, 2, 2], pe[k, 2, 3] = _profile1(
+            v, accel[e], min(target_speeds[min(ti + 1, last)], max_speed[e])
+        )
+    return pe
+
+
+@njit(cache=True, inline="always")
+def _observe_vehicles(out, egos, pe, s, length, lane, speed, is_static, horizon):
+    """Lower the cells ``out[k]`` of each ego to its TTCs against every other vehicle in its
+    relative lanes (at their current speed; static obstacles stand still)."""
+    for k in range(egos.size):
+        e = _wrap_index(egos[k], s.size)
+        es, el, le = s[e], length[e], lane[e]
+        for j in range(s.size):
+            col = le + 1 - lane[j]  # 0 = left (lane + 1), 1 = current, 2 = right (lane - 1)
+            if j == e or col < 0 or col > 2:
+                continue
+            vj = 0.0 if is_static[j] else speed[j]
+            vo, ao, to, veo = _profile1(vj, 0.0, vj)
+            for c in range(3):
+                ve, ae, te, vee = pe[k, c, 0], pe[k, c, 1], pe[k, c, 2], pe[k, c, 3]
+                t = _pair_ttc1(es, el, ve, ae, te, vee, s[j], length[j], vo, ao, to, veo, horizon)
+                if t < out[k, c, col]:
+                    out[k, c, col] = t
+
+
+@njit(cache=True, inline="always")
+def _observe_barriers(out, egos, pe, s, length, lane, barriers, horizon):
+    """Lower the cells ``out[k]`` of each ego to its TTCs against the barriers at or ahead of
+    it: zero-length static obstacles in lane 0."""
+    for k in range(egos.size):
+        e = _wrap_index(egos[k], s.size)
+        es, el, col = s[e], length[e], lane[e] + 1
+        if col < 0 or col > 2:
+            continue
+        for b in range(barriers.size):
+            if es <= barriers[b]:
+                for c in range(3):
+                    ve, ae, te, vee = pe[k, c, 0], pe[k, c, 1], pe[k, c, 2], pe[k, c, 3]
+                    t = _pair_ttc1(es, el, ve, ae, te, vee, barriers[b], 0.0, 0.0, 0.0, 0.0, 0.0, horizon)
+                    if t < out[k, c, col]:
+                        out[k, c, col] = t
+
+
+@njit(cache=True, inline="always")
+def _zero_absent_lanes(out, exists):
+    """Side lanes that do not exist (``exists[k, col]`` False) are TTC 0."""
+    for k in range(out.shape[0]):
+        for col in (0, 2):
+            if not exists[k, col]:
+                for c in range(3):
+                    out[k, c, col] = 0.0
+
+
 @njit(cache=True)
 def observation_ttc_kernel(
     s,
@@ -104,61 +180,13 @@ def observation_ttc_kernel(
     ``exists`` ``(K, 3)`` is the lane existence of the relative lanes (column 1, the
     current lane, is ignored: it always exists); a side lane that does not exist is TTC 0.
     """
-    n = s.size
-    k_n = idx.size
-    last = target_speeds.size - 1
-    if last < 0:
+    if target_speeds.size == 0:
         raise IndexError("Road.target_speeds is empty")
-    out = np.full((k_n, 3, 3), np.inf)
-    pe = np.empty((3, 4))
-    for k in range(k_n):
-        e = _wrap_index(idx[k], n)
-        ti = min(max(target_index[e], 0), last)
-        v = speed[e]
-        pe[0, 0], pe[0, 1], pe[0, 2], pe[0, 3] = _profile1(v, 0.0, v)
-        pe[1, 0], pe[1, 1], pe[1, 2], pe[1, 3] = _profile1(v, -decel[e], target_speeds[max(ti - 1, 0)])
-        pe[2, 0], pe[2, 1], pe[2, 2], pe[2, 3] = _profile1(
-            v, accel[e], min(target_speeds[min(ti + 1, last)], max_speed[e])
-        )
-        es, el, le = s[e], length[e], lane[e]
-        for j in range(n):
-            col = le + 1 - lane[j]  # 0 = left (lane + 1), 1 = current, 2 = right (lane - 1)
-            if j == e or col < 0 or col > 2:
-                continue
-            vj = 0.0 if is_static[j] else speed[j]
-            vo, ao, to, veo = _profile1(vj, 0.0, vj)
-            for c in range(3):
-                t = _pair_ttc1(
-                    es, el, pe[c, 0], pe[c, 1], pe[c, 2], pe[c, 3], s[j], length[j], vo, ao, to, veo, horizon
-                )
-                if t < out[k, c, col]:
-                    out[k, c, col] = t
-        col = le + 1  # barriers: zero-length static obstacles in lane 0
-        if 0 <= col <= 2:
-            for b in range(barriers.size):
-                if es <= barriers[b]:
-                    for c in range(3):
-                        t = _pair_ttc1(
-                            es,
-                            el,
-                            pe[c, 0],
-                            pe[c, 1],
-                            pe[c, 2],
-                            pe[c, 3],
-                            barriers[b],
-                            0.0,
-                            0.0,
-                            0.0,
-                            0.0,
-                            0.0,
-                            horizon,
-                        )
-                        if t < out[k, c, col]:
-                            out[k, c, col] = t
-        for col in (0, 2):
-            if not exists[k, col]:
-                for c in range(3):
-                    out[k, c, col] = 0.0
+    pe = _circumstance_profiles(idx, speed, accel, decel, max_speed, target_index, target_speeds)
+    out = np.full((idx.size, 3, 3), np.inf)
+    _observe_vehicles(out, idx, pe, s, length, lane, speed, is_static, horizon)
+    _observe_barriers(out, idx, pe, s, length, lane, barriers, horizon)
+    _zero_absent_lanes(out, exists)
     return out
 
 
@@ -209,6 +237,9 @@ def observation_kernel(
                     b = min(max(np.int64(math.floor(t / bin_width)), 0), nb - 1)
                     out[k, c, r, b] = 1.0
     return out
+
+
+# -- candidate plans in a world of circumstances (scs._plans_ttc, scs.SafetyCheck) -----------------
 
 
 @njit(cache=True)
@@ -290,6 +321,166 @@ def choose_action(ttcs, proposed, idle, tie_rtol):
     return proposed  # unreachable: the maximum ties with itself
 
 
+# -- the safety check (scs.SafetyCheck.check) ------------------------------------------------------
+# Plans: (p_lane, p_occ, p_ok, pe) of every AV k and action a (_action_plans); the world: wlane and the
+# normalised profiles wv / wa / wt / wve (3, n) plus `same` (_circumstance_world, _normalised_world).
+
+
+@njit(cache=True, inline="always")
+def _action_plans(
+    lane, speed, accel, decel, max_speed, target_index, target_speeds, avs, exist_left, exist_right, actions, n_act
+):
+    """Plans of every AV ``avs[k]`` for every action ``a < n_act`` (:func:`ttc_sumo.scs.plan_for_action`):
+    ``(p_lane, p_occ, p_ok, pe)``, the ``(K, n_act)`` target lane, lane broadcast to the others
+    (the current one if the target lane does not exist) and whether the target lane exists, and
+    the ``(K, n_act, 4)`` normalised speed profile. ``actions`` is ``actions.ACTION_TABLE``."""
+    k_n = avs.size
+    last = target_speeds.size - 1
+    p_lane = np.empty((k_n, n_act), dtype=np.int64)
+    p_occ = np.empty((k_n, n_act), dtype=np.int64)
+    p_ok = np.empty((k_n, n_act), dtype=np.bool_)
+    pe = np.empty((k_n, n_act, 4))
+    for k in range(k_n):
+        i = avs[k]
+        ln0 = lane[i]
+        ti0 = min(max(target_index[i], 0), last)
+        v = speed[i]
+        for a in range(n_act):
+            d = actions[0, a]
+            ok = True if d == 0 else (exist_left[k] if d > 0 else exist_right[k])
+            ti = min(max(ti0 + actions[1, a], 0), last)
+            vt = 0.0 if actions[2, a] != 0 else min(target_speeds[ti], max_speed[i])
+            acc = accel[i] if vt > v else (-decel[i] if vt < v else 0.0)
+            p_lane[k, a] = ln0 + d
+            p_ok[k, a] = ok
+            p_occ[k, a] = ln0 + d if ok else ln0
+            pe[k, a, 0], pe[k, a, 1], pe[k, a, 2], pe[k, a, 3] = _profile1(v, acc, vt)
+    return p_lane, p_occ, p_ok, pe
+
+
+@njit(cache=True, inline="always")
+def _circumstance_world(lane, speed, accel, decel, max_speed, is_static, circumstance_dv):
+    """The world without plans (``scs._world``), normalised: ``(wlane, wv, wa, wt, wve, same)``.
+
+    Every vehicle stays in its lane under the three circumstances: uniform, accelerating
+    toward ``+circumstance_dv`` (capped at ``max_speed``), decelerating toward
+    ``-circumstance_dv`` (at least 0); static obstacles stand still.
+    """
+    n = speed.size
+    pv, pa, pvt = np.empty((3, n)), np.empty((3, n)), np.empty((3, n))
+    for j in range(n):
+        moving = not is_static[j]
+        v = speed[j] if moving else 0.0
+        pv[0, j], pv[1, j], pv[2, j] = v, v, v
+        pa[0, j] = 0.0
+        pa[1, j] = accel[j] if moving else 0.0
+        pa[2, j] = -decel[j] if moving else 0.0
+        pvt[0, j], pvt[1, j], pvt[2, j] = v, min(v + circumstance_dv, max_speed[j]), max(v - circumstance_dv, 0.0)
+    wv, wa, wt, wve = np.empty((3, n)), np.empty((3, n)), np.empty((3, n)), np.empty((3, n))
+    same = np.empty(n, dtype=np.bool_)
+    _normalised_world(pv, pa, pvt, wv, wa, wt, wve, same)
+    return lane.copy(), wv, wa, wt, wve, same
+
+
+@njit(cache=True)
+def _broadcast(k, a, avs, p_occ, pe, wlane, wv, wa, wt, wve, same):
+    """AV ``avs[k]`` broadcasts its plan for action ``a``: the others see it in that plan's lane
+    with that plan's speed profile (in every circumstance)."""
+    j = avs[k]
+    wlane[j] = p_occ[k, a]
+    for c in range(3):
+        wv[c, j], wa[c, j], wt[c, j], wve[c, j] = pe[k, a, 0], pe[k, a, 1], pe[k, a, 2], pe[k, a, 3]
+    same[j] = True
+
+
+@njit(cache=True, inline="always")
+def _priority_order(ttc):
+    """Positions sorted by ``ttc`` ascending, ties in position order (stable insertion sort)."""
+    order = np.arange(ttc.size)
+    for q in range(1, ttc.size):
+        cur = order[q]
+        p = q
+        while p > 0 and ttc[order[p - 1]] > ttc[cur]:
+            order[p] = order[p - 1]
+            p -= 1
+        order[p] = cur
+    return order
+
+
+@njit(cache=True, inline="always")
+def _resolve(
+    prop,
+    n_act,
+    idle,
+    threshold,
+    tie_rtol,
+    avs,
+    p_lane,
+    p_occ,
+    p_ok,
+    pe,
+    s,
+    length,
+    wlane,
+    wv,
+    wa,
+    wt,
+    wve,
+    same,
+    barriers,
+    horizon,
+):
+    """Algorithm 2 once everyone's proposed plan is broadcast: the initial TTC of every AV, the
+    priority order (TTC ascending, ties by position), then in that order an AV whose plan's TTC
+    given the plans broadcast so far is below ``threshold`` takes the action of highest TTC
+    (:func:`choose_action`) and broadcasts it; the final TTCs. Returns the tuple of
+    :func:`safety_check_kernel`."""
+
+    # A closure over the arrays: measurably faster than a top-level helper taking them as arguments.
+    def plan_ttc(k, a):
+        if not p_ok[k, a]:
+            return 0.0
+        ve, ae, te, vee = pe[k, a, 0], pe[k, a, 1], pe[k, a, 2], pe[k, a, 3]
+        return _candidate_ttc1(
+            avs[k], p_lane[k, a], ve, ae, te, vee, s, length, wlane, wv, wa, wt, wve, same, barriers, horizon
+        )
+
+    k_n = avs.size
+    initial = np.empty(k_n)
+    for k in range(k_n):
+        initial[k] = plan_ttc(k, prop[k])
+    order = _priority_order(initial)
+    executed = prop.copy()
+    n_rec = 0
+    rec_k = np.empty(k_n, dtype=np.int64)
+    rec_chosen = np.empty(k_n, dtype=np.int64)
+    rec_before = np.empty(k_n)
+    rec_after = np.empty(k_n)
+    ttcs = np.empty(n_act)
+    for q in range(k_n):
+        k = order[q]
+        a0 = prop[k]
+        if n_rec == 0 and initial[k] >= threshold:
+            break  # ascending order and an unchanged world: nobody else is below the threshold
+        # Unchanged world so far: the TTC of the proposed action is still the initial one.
+        before = initial[k] if n_rec == 0 else plan_ttc(k, a0)
+        if before >= threshold:
+            continue
+        for a in range(n_act):
+            ttcs[a] = before if a == a0 else plan_ttc(k, a)
+        chosen = choose_action(ttcs, a0, idle, tie_rtol)
+        if chosen != a0:
+            executed[k] = chosen
+            _broadcast(k, chosen, avs, p_occ, pe, wlane, wv, wa, wt, wve, same)
+            rec_k[n_rec], rec_chosen[n_rec] = k, chosen
+            rec_before[n_rec], rec_after[n_rec] = before, ttcs[chosen]
+            n_rec += 1
+    final = initial.copy()
+    for k in range(k_n if n_rec else 0):  # without replacements the world is unchanged
+        final[k] = plan_ttc(k, executed[k])
+    return initial, order, executed, n_rec, rec_k, rec_chosen, rec_before, rec_after, final
+
+
 @njit(cache=True)
 def safety_check_kernel(
     s,
@@ -323,128 +514,51 @@ def safety_check_kernel(
     ``(3, n)`` :data:`ttc_sumo.actions.ACTION_TABLE` (passed in, never read as a global):
     lane change (+1 = left, whose existence is ``exist_left``), target-index step (clamped),
     whether to aim at speed 0 (decelerating at ``decel``); ties prefer the proposed action,
-    then ``idle``. Returns ``(initial, order, executed, n_rec,
-    rec_k, rec_chosen, rec_before, rec_after, final)``: positions ``k`` index ``avs``; the
-    first ``n_rec`` entries of ``rec_*`` are the replacements in priority order.
+    then ``idle``. Returns ``(initial, order, executed, n_rec, rec_k, rec_chosen, rec_before,
+    rec_after, final)``: positions ``k`` index ``avs``; the first ``n_rec`` entries of
+    ``rec_*`` are the replacements in priority order.
     """
-    n = s.size
-    k_n = avs.size
-    last = target_speeds.size - 1
-    if last < 0:
+    if target_speeds.size == 0:
         raise IndexError("Road.target_speeds is empty")
     if actions.shape[0] != 3 or actions.shape[1] < n_actions:
         raise IndexError("the action table has no column for every action")
-    n_act = n_actions
-    # Plans of every AV for every action (scs.plan_for_action), with normalised profiles.
-    p_lane = np.empty((k_n, n_act), dtype=np.int64)
-    p_occ = np.empty((k_n, n_act), dtype=np.int64)
-    p_ok = np.empty((k_n, n_act), dtype=np.bool_)
-    pe = np.empty((k_n, n_act, 4))
-    for k in range(k_n):
-        i = avs[k]
-        ln0 = lane[i]
-        ti0 = min(max(target_index[i], 0), last)
-        v = speed[i]
-        for a in range(n_act):
-            d = actions[0, a]
-            ln = ln0 + d
-            ok = True if d == 0 else (exist_left[k] if d > 0 else exist_right[k])
-            ti = min(max(ti0 + actions[1, a], 0), last)
-            vt = 0.0 if actions[2, a] != 0 else min(target_speeds[ti], max_speed[i])
-            acc = accel[i] if vt > v else (-decel[i] if vt < v else 0.0)
-            p_lane[k, a] = ln
-            p_ok[k, a] = ok
-            p_occ[k, a] = ln if ok else ln0
-            pe[k, a, 0], pe[k, a, 1], pe[k, a, 2], pe[k, a, 3] = _profile1(v, acc, vt)
-    # The world (scs._world): three circumstances of unplanned vehicles, the proposed plans.
-    pv, pa, pvt = np.empty((3, n)), np.empty((3, n)), np.empty((3, n))
-    for j in range(n):
-        moving = not is_static[j]
-        v = speed[j] if moving else 0.0
-        pv[0, j], pv[1, j], pv[2, j] = v, v, v
-        pa[0, j] = 0.0
-        pa[1, j] = accel[j] if moving else 0.0
-        pa[2, j] = -decel[j] if moving else 0.0
-        pvt[0, j], pvt[1, j], pvt[2, j] = v, min(v + circumstance_dv, max_speed[j]), max(v - circumstance_dv, 0.0)
-    wv, wa, wt, wve = np.empty((3, n)), np.empty((3, n)), np.empty((3, n)), np.empty((3, n))
-    same = np.empty(n, dtype=np.bool_)
-    _normalised_world(pv, pa, pvt, wv, wa, wt, wve, same)
-    wlane = lane.copy()
-    for k in range(k_n):
-        j, a = avs[k], prop[k]
-        wlane[j] = p_occ[k, a]
-        for c in range(3):
-            wv[c, j], wa[c, j], wt[c, j], wve[c, j] = pe[k, a, 0], pe[k, a, 1], pe[k, a, 2], pe[k, a, 3]
-        same[j] = True
-
-    def plan_ttc(k, a):
-        if not p_ok[k, a]:
-            return 0.0
-        return _candidate_ttc1(
-            avs[k],
-            p_lane[k, a],
-            pe[k, a, 0],
-            pe[k, a, 1],
-            pe[k, a, 2],
-            pe[k, a, 3],
-            s,
-            length,
-            wlane,
-            wv,
-            wa,
-            wt,
-            wve,
-            same,
-            barriers,
-            horizon,
-        )
-
-    initial = np.empty(k_n)
-    for k in range(k_n):
-        initial[k] = plan_ttc(k, prop[k])
-    # Priority: TTC ascending, ties by snapshot index (avs is sorted; insertion sort is stable).
-    order = np.arange(k_n)
-    for q in range(1, k_n):
-        cur = order[q]
-        p = q
-        while p > 0 and initial[order[p - 1]] > initial[cur]:
-            order[p] = order[p - 1]
-            p -= 1
-        order[p] = cur
-
-    executed = prop.copy()
-    n_rec = 0
-    rec_k = np.empty(k_n, dtype=np.int64)
-    rec_chosen = np.empty(k_n, dtype=np.int64)
-    rec_before = np.empty(k_n)
-    rec_after = np.empty(k_n)
-    ttcs = np.empty(n_act)
-    for q in range(k_n):
-        k = order[q]
-        a0 = prop[k]
-        if n_rec == 0 and initial[k] >= threshold:
-            break  # ascending order and an unchanged world: nobody else is below the threshold
-        # Unchanged world so far: the TTC of the proposed action is still the initial one.
-        before = initial[k] if n_rec == 0 else plan_ttc(k, a0)
-        if before >= threshold:
-            continue
-        for a in range(n_act):
-            ttcs[a] = before if a == a0 else plan_ttc(k, a)
-        chosen = choose_action(ttcs, a0, idle, tie_rtol)
-        if chosen != a0:
-            executed[k] = chosen
-            j = avs[k]
-            wlane[j] = p_occ[k, chosen]
-            for c in range(3):
-                wv[c, j], wa[c, j] = pe[k, chosen, 0], pe[k, chosen, 1]
-                wt[c, j], wve[c, j] = pe[k, chosen, 2], pe[k, chosen, 3]
-            rec_k[n_rec], rec_chosen[n_rec] = k, chosen
-            rec_before[n_rec], rec_after[n_rec] = before, ttcs[chosen]
-            n_rec += 1
-    if n_rec:
-        final = np.empty(k_n)
-        for k in range(k_n):
-            final[k] = plan_ttc(k, executed[k])
-    else:
-        final = initial.copy()
-    return initial, order, executed, n_rec, rec_k, rec_chosen, rec_before, rec_after, final
+    p_lane, p_occ, p_ok, pe = _action_plans(
+        lane,
+        speed,
+        accel,
+        decel,
+        max_speed,
+        target_index,
+        target_speeds,
+        avs,
+        exist_left,
+        exist_right,
+        actions,
+        n_actions,
+    )
+    # Everyone's proposed plan is broadcast; the other vehicles get the three circumstances.
+    wlane, wv, wa, wt, wve, same = _circumstance_world(lane, speed, accel, decel, max_speed, is_static, circumstance_dv)
+    for k in range(avs.size):
+        _broadcast(k, prop[k], avs, p_occ, pe, wlane, wv, wa, wt, wve, same)
+    return _resolve(
+        prop,
+        n_actions,
+        idle,
+        threshold,
+        tie_rtol,
+        avs,
+        p_lane,
+        p_occ,
+        p_ok,
+        pe,
+        s,
+        length,
+        wlane,
+        wv,
+        wa,
+        wt,
+        wve,
+        same,
+        barriers,
+        horizon,
+    )
