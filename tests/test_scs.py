@@ -237,3 +237,22 @@ def test_safety_layers_are_pluggable():
     assert res.ttc == plans_ttc(snap, ROAD, plans)
     assert all(t == 0.0 for i, t in res.ttc.items() if snap.lane[i] == 1)  # lane 0 does not exist
     assert SafetyCheck().check(snap, ROAD, {}).executed == {}
+
+
+def test_compiled_plans_match_plan_for_action_for_every_action():
+    """The compiled check and plan_for_action both follow actions.ACTION_TABLE: for a lone
+    proposing AV, re-examined at any finite TTC, the executed action is the choice among the
+    action_ttc of all six actions (BRAKE included)."""
+    rng = np.random.default_rng(3)
+    checked = 0
+    for seed in range(30):
+        snap = _dense_snapshot(seed)
+        for i in np.flatnonzero(snap.is_av)[:3].tolist():
+            proposed = int(rng.integers(N_ACTIONS))
+            res = SafetyCheck(threshold=INF, brake=True).check(snap, ROAD, {i: proposed})
+            ttcs = np.array([action_ttc(snap, ROAD, i, a, {}) for a in range(N_ALL_ACTIONS)])
+            assert res.initial_ttc[i] == ttcs[proposed]
+            if ttcs[proposed] < INF:
+                assert res.executed[i] == SafetyCheck._choose(ttcs, proposed)
+                checked += 1
+    assert checked > 20
