@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tests.snapshots import make_snapshot
+from ttc_sumo.actions import N_ACTIONS, N_ALL_ACTIONS
 from ttc_sumo.scs import (
     BRAKE,
     FASTER,
@@ -44,7 +45,7 @@ def test_plan_for_action():
     brake = plan_for_action(snap, ROAD, 0, BRAKE)  # safety-only: same lane, decelerate to a stop
     assert (brake.lane, brake.accel, brake.target_speed, brake.target_index) == (1, -5.0, 0.0, 1)
     with pytest.raises(ValueError):
-        plan_for_action(snap, ROAD, 0, 6)
+        plan_for_action(snap, ROAD, 0, N_ALL_ACTIONS)
 
 
 def test_brake_is_chosen_only_when_enabled_and_strictly_safer():
@@ -216,7 +217,7 @@ def test_deterministic_and_order_independent():
     snap = _dense_snapshot(7)
     avs = [int(i) for i in np.flatnonzero(snap.is_av)]
     rng = np.random.default_rng(0)
-    proposed = {i: int(rng.integers(0, 5)) for i in avs}
+    proposed = {i: int(rng.integers(0, N_ACTIONS)) for i in avs}
     sc = SafetyCheck()
     a = sc.check(snap, ROAD, proposed)
     b = sc.check(snap, ROAD, dict(reversed(list(proposed.items()))))
@@ -236,3 +237,22 @@ def test_safety_layers_are_pluggable():
     assert res.ttc == plans_ttc(snap, ROAD, plans)
     assert all(t == 0.0 for i, t in res.ttc.items() if snap.lane[i] == 1)  # lane 0 does not exist
     assert SafetyCheck().check(snap, ROAD, {}).executed == {}
+
+
+def test_compiled_plans_match_plan_for_action_for_every_action():
+    """The compiled check and plan_for_action both follow actions.ACTION_TABLE: for a lone
+    proposing AV, re-examined at any finite TTC, the executed action is the choice among the
+    action_ttc of all six actions (BRAKE included)."""
+    rng = np.random.default_rng(3)
+    checked = 0
+    for seed in range(30):
+        snap = _dense_snapshot(seed)
+        for i in np.flatnonzero(snap.is_av)[:3].tolist():
+            proposed = int(rng.integers(N_ACTIONS))
+            res = SafetyCheck(threshold=INF, brake=True).check(snap, ROAD, {i: proposed})
+            ttcs = np.array([action_ttc(snap, ROAD, i, a, {}) for a in range(N_ALL_ACTIONS)])
+            assert res.initial_ttc[i] == ttcs[proposed]
+            if ttcs[proposed] < INF:
+                assert res.executed[i] == SafetyCheck._choose(ttcs, proposed)
+                checked += 1
+    assert checked > 20

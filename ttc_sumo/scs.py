@@ -39,17 +39,18 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ttc_sumo.actions import BRAKE, N_ACTIONS, Action
+from ttc_sumo.actions import ACTION_STEPS, ACTION_TABLE, N_ACTIONS, N_ALL_ACTIONS, Action
+from ttc_sumo.actions import BRAKE as BRAKE  # re-exported, like the int action values below
 from ttc_sumo.snapshot import Road, TrafficSnapshot
-from ttc_sumo.ttc import _choose1, plans_ttc_kernel, safety_check_kernel
+from ttc_sumo.ttc_kernels import choose_action, plans_ttc_kernel, safety_check_kernel
 from ttc_sumo.ttc_observation import snapshot_columns
 
+#: The actions as plain ints, for callers of the safety check (defined in ttc_sumo.actions).
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = (int(a) for a in Action)
-ACTION_NAMES = (*(a.name for a in Action), "BRAKE")
 #: Speed change (m/s) of the accelerating / decelerating circumstances of non-planned vehicles.
 CIRCUMSTANCE_DV = 5.0
 _TIE_RTOL = 1e-9
-#: Road-frame lane offsets of LANE_LEFT / LANE_RIGHT.
+#: Road-frame lane offsets of the lane changes (LANE_DELTA +1 / -1): exist_left / exist_right.
 _SIDE_OFFSETS = np.array([[1, -1]])
 
 
@@ -92,24 +93,19 @@ def plan_for_action(snap: TrafficSnapshot, road: Road, av_index: int, action: in
     """
     i = int(av_index)
     action = int(action)
-    if not 0 <= action <= BRAKE:
+    if not 0 <= action < N_ALL_ACTIONS:
         raise ValueError(f"unknown action {action}")
     ts = np.asarray(road.target_speeds, dtype=float)
-    lane = int(snap.lane[i])
-    ti = min(max(int(snap.target_index[i]), 0), ts.size - 1)
-    if action == LANE_LEFT:
-        lane += 1
-    elif action == LANE_RIGHT:
-        lane -= 1
-    elif action == FASTER:
-        ti = min(ti + 1, ts.size - 1)
-    elif action == SLOWER:
-        ti = max(ti - 1, 0)
+    lane_step, speed_step, stops = ACTION_STEPS[action]
+    from_lane = int(snap.lane[i])
+    lane = from_lane + lane_step
+    last = ts.size - 1
+    ti = min(max(min(max(int(snap.target_index[i]), 0), last) + speed_step, 0), last)  # as next_target_index
     v = float(snap.speed[i])
-    vt = 0.0 if action == BRAKE else min(float(ts[ti]), float(snap.max_speed[i]))
+    vt = 0.0 if stops else min(float(ts[ti]), float(snap.max_speed[i]))
     accel = float(snap.accel[i]) if vt > v else (-float(snap.decel[i]) if vt < v else 0.0)
-    lane_ok = lane == int(snap.lane[i]) or bool(road.lane_exists(lane, snap.s[i]))
-    return Plan(lane, v, accel, vt, ti, lane_ok, int(snap.lane[i]))
+    lane_ok = lane == from_lane or bool(road.lane_exists(lane, snap.s[i]))
+    return Plan(lane, v, accel, vt, ti, lane_ok, from_lane)
 
 
 def _world(snap: TrafficSnapshot, plans: Mapping[int, Plan]):
@@ -143,7 +139,7 @@ def _plans_ttc(snap, road, egos: list[int], cands: list[list[Plan]], world, hori
     vt_c = np.array([[p.target_speed for p in row] for row in cands], dtype=float)
     ok = np.array([[p.lane_ok for p in row] for row in cands], dtype=bool)
     lane, pv, pa, pvt = world
-    # Compiled equivalent of ttc_observation.candidate_ttc followed by np.where(ok, ttc, 0).
+    # Compiled equivalent of the numpy candidate_ttc (frozen in tests/_ttc_reference) and np.where(ok, ttc, 0).
     return plans_ttc_kernel(
         np.ascontiguousarray(snap.s, dtype=float),
         np.ascontiguousarray(snap.length, dtype=float),
@@ -274,13 +270,13 @@ class SafetyCheck:
     @staticmethod
     def _choose(ttcs: np.ndarray, proposed: int) -> int:
         """Highest TTC; ties keep ``proposed``, then IDLE, then the lowest index (the
-        kernel's own rule, :func:`ttc_sumo.ttc._choose1`)."""
-        return int(_choose1(np.asarray(ttcs, dtype=float), int(proposed), IDLE, _TIE_RTOL))
+        kernel's own rule, :func:`ttc_sumo.ttc_kernels.choose_action`)."""
+        return int(choose_action(np.asarray(ttcs, dtype=float), int(proposed), IDLE, _TIE_RTOL))
 
     def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SCSResult:
         """Run Algorithms 1-2 on ``proposed`` (AV snapshot index -> action).
 
-        The whole algorithm runs in one compiled call (:func:`ttc_sumo.ttc.safety_check_kernel`):
+        The whole algorithm runs in one compiled call (:func:`ttc_sumo.ttc_kernels.safety_check_kernel`):
         the five plans of every AV are built once, lane existence is looked up once for all
         AVs, and only the pairs that matter are evaluated (vehicles in the plan's lane; one
         evaluation instead of three for vehicles whose circumstances coincide, e.g. planned
@@ -308,11 +304,13 @@ class SafetyCheck:
             np.array([prop[i] for i in avs], dtype=np.int64),
             np.ascontiguousarray(exists[:, 0], dtype=bool),
             np.ascontiguousarray(exists[:, 1], dtype=bool),
+            ACTION_TABLE,
+            N_ALL_ACTIONS if self.brake else N_ACTIONS,
+            IDLE,
             self.threshold,
             self.horizon,
             CIRCUMSTANCE_DV,
             _TIE_RTOL,
-            self.brake,
         )
         initial = dict(zip(avs, initial_a.tolist(), strict=True))
         order = tuple(avs[k] for k in order_a.tolist())
