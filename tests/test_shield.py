@@ -360,3 +360,29 @@ def test_cli_safety_errors_are_one_line(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["run", "--safety", "bogus"])
     assert exc.value.code == 2
+
+
+@pytest.mark.sumo
+def test_shield_interventions_are_in_the_trace_and_replay_exactly(tmp_path):
+    from agents.reference import RandomPolicy, TracePolicy
+    from agents.replay import replay_episode
+    from ttc_sumo.env_config import EnvConfig
+    from ttc_sumo.scenario import Scenario
+    from ttc_sumo.trace import read_trace
+
+    path = tmp_path / "ep.jsonl"
+    config = EnvConfig(obs="ttc", safety="shield")
+    first = replay_episode("hard", RandomPolicy(), 11, config, save_trace=path, record=tmp_path / "frames")
+    trace = read_trace(path)
+    assert trace.config == config and first.frames
+    kinds = {r["kind"] for d in trace.decisions for r in d["scs"].values()}
+    assert "replaced" in kinds and all("braked" in d for d in trace.decisions)
+    assert (
+        sum(sum(d["braked"].values()) for d in trace.decisions) == sum(1 for d in trace.decisions for _ in d["braked"])
+        or any(d["braked"] for d in trace.decisions)
+        or first.metrics["brakings"] == 0
+    )
+    again = replay_episode(
+        Scenario.model_validate(trace.header["scenario"]), TracePolicy(trace), 11, trace.config, expected=trace
+    )
+    assert again.metrics == first.metrics

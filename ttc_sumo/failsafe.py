@@ -233,6 +233,64 @@ def _sumo_follower_ok(
 
 
 @njit(cache=True)
+def _new_follower_ok(
+    j: int,
+    rear: float,
+    ve: float,
+    prefix: np.ndarray,
+    be: float,
+    s: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    max_speed: np.ndarray,
+    min_gap: np.ndarray,
+    idm: np.ndarray,
+    planned: np.ndarray,
+    plan_prefix: np.ndarray,
+    headway: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """Vehicle ``j`` behind the ego in the lane it changes into keeps its gap: a planned AV
+    its own plan's fail-safes toward the ego, a SUMO-driven one :func:`_sumo_follower_ok`."""
+    if planned[j]:
+        return plan_min_gap(s[j], speed[j], plan_prefix[j], decel[j], rear, ve, prefix, True, be, False, dt) > margin
+    return _sumo_follower_ok(
+        s[j], speed[j], accel[j], decel[j], max_speed[j], min_gap[j], idm[j], rear, prefix[0], be, headway, dt, margin
+    )
+
+
+@njit(cache=True)
+def _walls_ok(front: float, ve: float, prefix: np.ndarray, be: float, walls: np.ndarray, dt: float, margin: float):
+    """The plan's fail-safes toward the lane-0 walls at or ahead of the ego."""
+    for w in walls:
+        if w + margin >= front and plan_min_gap(front, ve, prefix, be, w, 0.0, prefix, False, 0.0, True, dt) <= margin:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _first_step_clear(
+    j: int,
+    front: float,
+    v1: float,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    decel: np.ndarray,
+    is_static: np.ndarray,
+    dt: float,
+    margin: float,
+) -> bool:
+    """A lane change's first step is still driven in the old lane: no contact with vehicle
+    ``j`` ahead there (braking, the worst case), though the ego leaves before it would
+    have to stop behind it."""
+    lead = 0.0 if is_static[j] else max(speed[j] - decel[j] * dt, 0.0)
+    return s[j] - length[j] + lead * dt - (front + v1 * dt) > margin
+
+
+@njit(cache=True)
 def candidate_admissible(
     e: int,
     lane_from: int,
@@ -261,8 +319,7 @@ def candidate_admissible(
     from road-frame ``lane_from`` to ``lane_to`` at the end of the first step (SUMO moves,
     then changes lanes): :func:`plan_min_gap` toward every vehicle ahead in ``lane_to`` and
     its walls, the first step behind everything in ``lane_from``, and after a lane change
-    no overlap and the new followers' gaps (planned: their own plan's fail-safes toward
-    the ego; SUMO-driven: :func:`_sumo_follower_ok`).
+    no overlap and the new followers' gaps (:func:`_new_follower_ok`).
 
     The world: ``lane0`` every vehicle's lane now, ``lane1`` after the first step under the
     broadcast plans; a ``planned`` vehicle drives its ``plan_prefix`` row, final if
@@ -277,43 +334,32 @@ def candidate_admissible(
             continue
         j_rear = s[j] - length[j]
         ahead = j_rear - front > 0.0
-        behind = rear - s[j] > 0.0
-        jp = plan_prefix[j]
-        if lane0[j] == lane_from and ahead and change:
-            # the first step is still driven in lane_from: no contact with anything ahead there
-            # (braking, the worst case), though the ego leaves before it would need to stop
-            v1 = 0.0 if is_static[j] else max(speed[j] - decel[j] * dt, 0.0)
-            if j_rear + v1 * dt - (front + prefix[0] * dt) <= margin:
-                return False
+        if (
+            change
+            and lane0[j] == lane_from
+            and ahead
+            and not _first_step_clear(j, front, prefix[0], s, length, speed, decel, is_static, dt, margin)
+        ):
+            return False
         # where j drives after the first step: its final lane once resolved; an unresolved AV
         # may still be refused its change, so it counts where it is
         if (lane1[j] if resolved[j] or not planned[j] else lane0[j]) != lane_to:
             continue
         if ahead:
-            g = plan_min_gap(front, ve, prefix, be, j_rear, speed[j], jp, planned[j], decel[j], is_static[j], dt)
+            g = plan_min_gap(
+                front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], planned[j], decel[j], is_static[j], dt
+            )
             if g <= margin:
                 return False
-        elif behind:
-            if not change or is_static[j]:
-                continue  # a follower in its own lane keeps its own distance
-            if planned[j]:
-                g = plan_min_gap(s[j], speed[j], jp, decel[j], rear, ve, prefix, True, be, False, dt)
-                if g <= margin:
-                    return False
-            elif not _sumo_follower_ok(
-                s[j], speed[j], accel[j], decel[j], max_speed[j], min_gap[j], idm[j], rear, prefix[0], be, headway, dt,
-                margin,
+        elif rear - s[j] <= 0.0:
+            return False  # overlapping it in that lane
+        elif change and not is_static[j]:  # a follower in its own lane keeps its own distance
+            if not _new_follower_ok(
+                j, rear, ve, prefix, be, s, speed, accel, decel, max_speed, min_gap, idm, planned, plan_prefix,
+                headway, dt, margin,
             ):  # fmt: skip
                 return False
-        else:
-            return False  # overlapping it in that lane
-    if lane_to == 0:
-        for w in walls:
-            if w + margin >= front:
-                g = plan_min_gap(front, ve, prefix, be, w, 0.0, prefix, False, 0.0, True, dt)
-                if g <= margin:
-                    return False
-    return True
+    return lane_to != 0 or _walls_ok(front, ve, prefix, be, walls, dt, margin)
 
 
 @njit(cache=True)

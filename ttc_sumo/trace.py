@@ -6,8 +6,11 @@ Format ``ttc-sumo-trace/2``: JSON Lines, one object per line.
   "policy", "versions"}`` (``env`` is :class:`~ttc_sumo.env_config.EnvConfig` as JSON: obs,
   av_driver, safety, ttc_threshold, ttc_horizon, ttc_bin_width);
 * ``{"decision": k, "time": s, "vehicles": {...}, "proposed": {...}, "executed": {...},
-  "scs": {agent: record}, "rewards": {...}, "outcomes": {...}}`` per decision (an
-  infinite TTC in an SCS record is ``null``), where
+  "scs": {agent: record}, "braked": {agent: steps}, "rewards": {...}, "outcomes": {...}}``
+  per decision, where ``scs`` has the safety layer's record of each AV whose action it
+  replaced at the decision (proposed, chosen, ttc_before, ttc_after, kind: ``replaced`` or
+  ``fallback``; an infinite TTC is ``null``), ``braked`` the SUMO steps in which it braked
+  an AV between decisions (AVs it did not brake are left out), and
   ``vehicles`` is the state *before* the decision: ``ids``, SUMO ``lane``, lane ``pos``
   (m, front bumper), ``speed`` (m/s) and road-frame ``s`` (m), rounded to 1e-6;
 * last line ``{"episode": <metrics>}``.
@@ -68,6 +71,7 @@ class TraceWriter:
                 "proposed": {a: int(x) for a, x in sorted(actions.items())},
                 "executed": {a: infos[a]["executed_action"] for a in sorted(infos)},
                 "scs": scs_records(infos),
+                "braked": braked_steps(infos),
                 "rewards": {a: round(float(r), 9) for a, r in sorted(rewards.items())},
                 "outcomes": {a: infos[a]["outcome"] for a in sorted(infos)},
             }
@@ -88,6 +92,11 @@ def scs_records(infos: dict) -> dict[str, dict]:
         if rec:
             out[a] = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in rec.items()}
     return out
+
+
+def braked_steps(infos: dict) -> dict[str, int]:
+    """SUMO steps each AV of a step's infos was braked between decisions (only those braked)."""
+    return {a: int(infos[a]["braked_steps"]) for a in sorted(infos) if infos[a].get("braked_steps", 0)}
 
 
 def _sumo_version() -> str:
@@ -143,8 +152,13 @@ def compare_decision(recorded: dict, vehicles: dict, infos: dict, rewards: dict)
     if recorded["executed"] != executed:
         return f"decision {k}: executed actions differ: recorded {recorded['executed']} vs {executed}"
     scs = scs_records(infos)
+    if any("kind" not in r for r in recorded["scs"].values()):  # ttc-sumo-trace/1 records had no kind
+        scs = {a: {f: v for f, v in r.items() if f != "kind"} for a, r in scs.items()}
     if recorded["scs"] != scs:
         return f"decision {k}: safety-check records differ: recorded {recorded['scs']} vs {scs}"
+    braked = braked_steps(infos)
+    if recorded.get("braked", braked) != braked:
+        return f"decision {k}: braking between decisions differs: recorded {recorded['braked']} vs {braked}"
     got = {a: round(float(r), 9) for a, r in sorted(rewards.items())}
     if recorded["rewards"] != got:
         return f"decision {k}: rewards differ: recorded {recorded['rewards']} vs {got}"
