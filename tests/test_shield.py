@@ -377,11 +377,8 @@ def test_shield_interventions_are_in_the_trace_and_replay_exactly(tmp_path):
     assert trace.config == config and first.frames
     kinds = {r["kind"] for d in trace.decisions for r in d["scs"].values()}
     assert "replaced" in kinds and all("braked" in d for d in trace.decisions)
-    assert (
-        sum(sum(d["braked"].values()) for d in trace.decisions) == sum(1 for d in trace.decisions for _ in d["braked"])
-        or any(d["braked"] for d in trace.decisions)
-        or first.metrics["brakings"] == 0
-    )
+    # brakings counts the AV decisions with braking between decisions; the trace lists them
+    assert first.metrics["brakings"] == sum(len(d["braked"]) for d in trace.decisions)
     again = replay_episode(
         Scenario.model_validate(trace.header["scenario"]), TracePolicy(trace), 11, trace.config, expected=trace
     )
