@@ -156,6 +156,19 @@ def test_a_ramp_av_at_the_end_of_the_acceleration_lane():
     assert shield().supervise(f)[0] == pytest.approx(19.55)
 
 
+def test_no_lane_change_into_the_acceleration_lane_past_its_wall():
+    # In lane 1 at s 449.6, 0.4 m before the end of the acceleration lane (its wall stands at
+    # 449): changing right there could never stop in time (seed 1091 of the hard reference
+    # runs did so before this check). 80 m before the end at 20 m/s it may: 1 s at 20 m/s, then
+    # 43.45 m of braking, stops 15 m before the wall; 50 m before the end it may not.
+    late = make_snapshot(car(s=449.6, lane=1, speed=2.6, av=True, ti=0))
+    assert shield().check(late, ROAD, {0: RIGHT}).executed != {0: RIGHT}
+    early = make_snapshot(car(s=370.0, lane=1, speed=20.0, av=True, ti=0))
+    assert shield().check(early, ROAD, {0: RIGHT}).executed == {0: RIGHT}
+    closer = make_snapshot(car(s=400.0, lane=1, speed=20.0, av=True, ti=0))
+    assert shield().check(closer, ROAD, {0: RIGHT}).executed != {0: RIGHT}
+
+
 def test_the_obstacle():
     # A stopped car 45 m ahead at 20 m/s: stopping now takes 43.45 m, so IDLE (20 m/s for 1 s)
     # is not admissible; SLOWER keeps 20 (the lowest target) and is not either; a free left

@@ -262,11 +262,23 @@ def _new_follower_ok(
 
 
 @njit(cache=True)
-def _walls_ok(front: float, ve: float, prefix: np.ndarray, be: float, walls: np.ndarray, dt: float, margin: float):
-    """The plan's fail-safes toward the lane-0 walls at or ahead of the ego."""
-    for w in walls:
-        if w + margin >= front and plan_min_gap(front, ve, prefix, be, w, 0.0, prefix, False, 0.0, True, dt) <= margin:
-            return False
+def _walls_ok(
+    front: float,
+    ve: float,
+    prefix: np.ndarray,
+    be: float,
+    barriers: np.ndarray,
+    clearance: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """The plan's fail-safes toward the walls ``clearance`` before every lane-0 barrier the
+    ego has not passed (one it is already beyond the wall of is a failure)."""
+    for b in barriers:
+        if front <= b:
+            g = plan_min_gap(front, ve, prefix, be, b - clearance, 0.0, prefix, False, 0.0, True, dt)
+            if g <= margin:
+                return False
     return True
 
 
@@ -310,7 +322,8 @@ def candidate_admissible(
     planned: np.ndarray,
     resolved: np.ndarray,
     plan_prefix: np.ndarray,
-    walls: np.ndarray,
+    barriers: np.ndarray,
+    clearance: float,
     headway: float,
     dt: float,
     margin: float,
@@ -324,8 +337,8 @@ def candidate_admissible(
     The world: ``lane0`` every vehicle's lane now, ``lane1`` after the first step under the
     broadcast plans; a ``planned`` vehicle drives its ``plan_prefix`` row, final if
     ``resolved``, else proposed (an unresolved AV counts in its current lane: its change
-    is checked against this plan when its turn comes); ``is_static`` vehicles and the
-    ``walls`` (lane-0 positions) never move.
+    is checked against this plan when its turn comes); ``is_static`` vehicles never move,
+    nor do the walls ``clearance`` before the lane-0 ``barriers``.
     """
     front, rear, ve, be = s[e], s[e] - length[e], speed[e], decel[e]
     change = lane_to != lane_from
@@ -359,7 +372,7 @@ def candidate_admissible(
                 headway, dt, margin,
             ):  # fmt: skip
                 return False
-    return lane_to != 0 or _walls_ok(front, ve, prefix, be, walls, dt, margin)
+    return lane_to != 0 or _walls_ok(front, ve, prefix, be, barriers, clearance, dt, margin)
 
 
 @njit(cache=True)
@@ -495,7 +508,8 @@ def shield_resolve(
     min_gap: np.ndarray,
     idm: np.ndarray,
     lane0: np.ndarray,
-    walls: np.ndarray,
+    barriers: np.ndarray,
+    clearance: float,
     headway: float,
     dt: float,
     margin: float,
@@ -522,14 +536,15 @@ def shield_resolve(
         chosen = -1
         if candidate_admissible(
             i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, max_speed, is_static,
-            min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, walls, headway, dt, margin,
+            min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, headway, dt, margin,
         ):  # fmt: skip
             chosen = a0
         else:
             for a in range(n_policy_actions):
                 if a == a0 or not candidate_admissible(
                     i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, max_speed, is_static,
-                    min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, walls, headway, dt, margin,
+                    min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, headway, dt,
+                    margin,
                 ):  # fmt: skip
                     continue
                 if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt) < _rank_key(

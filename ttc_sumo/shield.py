@@ -140,7 +140,8 @@ class Shield:
             cols["min_gap"],
             cols["idm"],
             lane,
-            self._walls(road),
+            np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
+            self.barrier_clearance,
             self.headway,
             self.dt,
             self.margin,
@@ -171,9 +172,6 @@ class Shield:
             self.margin,
             self.speed_tol,
         )
-
-    def _walls(self, road: Road) -> np.ndarray:
-        return np.ascontiguousarray(road.barriers, dtype=float).reshape(-1) - self.barrier_clearance
 
 
 def _validated(proposed: Mapping[int, int], n: int) -> dict[int, int]:
