@@ -478,43 +478,47 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         sim, dt, p = self.sim, self.sim.step_length, self._av_params
         speed, leaders, gap, lead_speed = sim.following(agents, LEADER_LOOKAHEAD)
         lead = [self._params_of(vid) if vid else p for vid in leaders]
-        lead_decel = np.array([q.decel for q in lead])
         lead_static = np.array([q.is_static for q in lead], dtype=bool)
         command = np.array([self._command(a) for a in agents])
         desired = np.minimum(np.maximum(command, np.maximum(speed - p.decel * dt, 0.0)), speed + p.accel * dt)
-        barrier_gap = np.full(len(agents), np.inf)
-        for k, a in enumerate(agents):
-            if a in self._barrier_watch:
-                lane, pos = sim.lane_position(a)
-                info = self.frame.lanes[lane]
-                if info.road_lane == 0 and info.edge in ("onramp", "accel"):
-                    barrier_gap[k] = self.frame.road.barriers[0] - (info.offset + pos)
-        m = len(agents)
+        ones = np.ones(len(agents))
         safe = self._supervisor.supervise(
             Following(
                 gap + p.min_gap,
                 speed,
-                np.full(m, p.accel),
-                np.full(m, p.decel),
+                ones * p.accel,
+                ones * p.decel,
                 desired,
                 np.where(lead_static, 0.0, lead_speed),
-                lead_decel,
+                np.array([q.decel for q in lead]),
                 lead_static,
-                barrier_gap,
+                self._barrier_gaps(agents),
             )
         )
-        for k in np.flatnonzero(safe < desired - 1e-9):
-            a = agents[k]
-            sim.set_speed(a, float(safe[k]))
-            if a not in self._capped and sim.gui:
-                self._color(a, BRAKED_MAGENTA)
-            self._capped.add(a)
-            self._braked[a] = self._braked.get(a, 0) + 1
-        for k in np.flatnonzero(safe >= desired - 1e-9):
-            a = agents[k]
-            if a in self._capped:
+        for k, a in enumerate(agents):
+            if safe[k] < desired[k] - 1e-9:
+                sim.set_speed(a, float(safe[k]))
+                if a not in self._capped and sim.gui:
+                    self._color(a, BRAKED_MAGENTA)
+                self._capped.add(a)
+                self._braked[a] = self._braked.get(a, 0) + 1
+            elif a in self._capped:
                 sim.set_speed(a, float(command[k]))
                 self._capped.discard(a)
+
+    def _barrier_gaps(self, agents: list[str]) -> np.ndarray:
+        """Distance from each AV's front to the end of the acceleration lane if it is on the
+        ramp or in that lane (read for the AVs that may be there this decision), else inf."""
+        gaps = np.full(len(agents), np.inf)
+        if self._barrier_watch:
+            end = float(self.frame.road.barriers[0])
+            for k, a in enumerate(agents):
+                if a in self._barrier_watch:
+                    lane, pos = self.sim.lane_position(a)
+                    info = self.frame.lanes[lane]
+                    if info.road_lane == 0 and info.edge in ("onramp", "accel"):
+                        gaps[k] = end - (info.offset + pos)
+        return gaps
 
     def _command(self, agent: str) -> float:
         """The speed the AV's executed action commands (0 while it brakes)."""

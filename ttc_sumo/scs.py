@@ -290,28 +290,10 @@ class SafetyCheck:
             if not 0 <= a < N_ACTIONS:
                 raise ValueError(f"unknown action {a}")
         avs = sorted(prop)
-        n = len(snap)
-        if avs[0] < -n or avs[-1] >= n:
-            raise IndexError(f"AV index out of range for a snapshot of {n} vehicles")
-        pos = np.array([i + n if i < 0 else i for i in avs] if avs[0] < 0 else avs, dtype=np.int64)
-        cols = snapshot_columns(snap, road)
-        s, lane = cols[0], cols[2]
-        # Whether lane + 1 / lane - 1 exists at each AV's s: one lookup for all AVs.
-        exists = road.lane_exists(lane[pos][:, None] + _SIDE_OFFSETS, s[pos][:, None])
-        initial_a, order_a, executed_a, n_rec, rec_k, rec_chosen, rec_before, rec_after, final_a = safety_check_kernel(
-            *cols,
-            pos,
-            np.array([prop[i] for i in avs], dtype=np.int64),
-            np.ascontiguousarray(exists[:, 0], dtype=bool),
-            np.ascontiguousarray(exists[:, 1], dtype=bool),
-            ACTION_TABLE,
-            N_ALL_ACTIONS if self.brake else N_ACTIONS,
-            IDLE,
-            self.threshold,
-            self.horizon,
-            CIRCUMSTANCE_DV,
-            _TIE_RTOL,
+        out = _run_kernel(
+            snap, road, prop, avs, N_ALL_ACTIONS if self.brake else N_ACTIONS, self.threshold, self.horizon
         )
+        initial_a, order_a, executed_a, n_rec, rec_k, rec_chosen, rec_before, rec_after, final_a = out
         initial = dict(zip(avs, initial_a.tolist(), strict=True))
         order = tuple(avs[k] for k in order_a.tolist())
         executed = dict(prop)
@@ -328,3 +310,50 @@ class SafetyCheck:
             records.append(Replacement(i, prop[i], chosen, before, after))
         ttc = dict(zip(avs, final_a.tolist(), strict=True)) if records else dict(initial)
         return SCSResult(executed=executed, replacements=records, ttc=ttc, initial_ttc=initial, order=order)
+
+
+def _run_kernel(
+    snap: TrafficSnapshot,
+    road: Road,
+    prop: dict[int, int],
+    avs: list[int],
+    n_actions: int,
+    threshold: float,
+    horizon: float,
+) -> tuple:
+    """:func:`ttc_sumo.ttc_kernels.safety_check_kernel` on ``prop`` (AVs ``avs``, sorted)."""
+    n = len(snap)
+    if avs[0] < -n or avs[-1] >= n:
+        raise IndexError(f"AV index out of range for a snapshot of {n} vehicles")
+    pos = np.array([i + n if i < 0 else i for i in avs] if avs[0] < 0 else avs, dtype=np.int64)
+    cols = snapshot_columns(snap, road)
+    s, lane = cols[0], cols[2]
+    # Whether lane + 1 / lane - 1 exists at each AV's s: one lookup for all AVs.
+    exists = road.lane_exists(lane[pos][:, None] + _SIDE_OFFSETS, s[pos][:, None])
+    return safety_check_kernel(
+        *cols,
+        pos,
+        np.array([prop[i] for i in avs], dtype=np.int64),
+        np.ascontiguousarray(exists[:, 0], dtype=bool),
+        np.ascontiguousarray(exists[:, 1], dtype=bool),
+        ACTION_TABLE,
+        n_actions,
+        IDLE,
+        threshold,
+        horizon,
+        CIRCUMSTANCE_DV,
+        _TIE_RTOL,
+    )
+
+
+def risk_order(
+    snap: TrafficSnapshot, road: Road, actions: Mapping[int, int], horizon: float = 10.0
+) -> tuple[dict[int, float], tuple[int, ...]]:
+    """The paper's risk measure: every AV's TTC given everyone's plans for ``actions`` (BRAKE
+    allowed), and the AVs ordered by it, lowest first (ties by index), in one compiled call."""
+    prop = {int(i): int(a) for i, a in actions.items()}
+    if not prop:
+        return {}, ()
+    avs = sorted(prop)
+    initial_a, order_a, *_ = _run_kernel(snap, road, prop, avs, N_ALL_ACTIONS, 0.0, horizon)
+    return dict(zip(avs, initial_a.tolist(), strict=True)), tuple(avs[k] for k in order_a.tolist())

@@ -38,6 +38,7 @@ import numpy as np
 from ttc_sumo.actions import BRAKE, LANE_DELTA, N_ACTIONS, SPEED_DELTA, STOPS
 from ttc_sumo.failsafe import safe_next_speeds, shield_candidates, shield_resolve
 from ttc_sumo.safety import Following, Replacement, SafetyResult
+from ttc_sumo.scs import risk_order
 from ttc_sumo.snapshot import MAIN_RIGHT, Road, TrafficSnapshot
 
 #: Default gap (m) kept above contact in every fail-safe check.
@@ -92,10 +93,8 @@ class Shield:
         prop = _validated(proposed, len(snap))
         if not prop:
             return SafetyResult(executed={})
-        from ttc_sumo.scs import SafetyCheck
-
-        # The paper's priority order: the TTC of the proposed plans (a threshold of 0 replaces nothing).
-        paper = SafetyCheck(threshold=0.0).check(snap, road, prop)
+        # The paper's priority order: the TTC of the proposed plans.
+        initial, order = risk_order(snap, road, prop)
         avs = np.array(sorted(prop), dtype=np.int64)
         position = {int(i): k for k, i in enumerate(avs)}
         cols = _columns(snap)
@@ -120,7 +119,7 @@ class Shield:
         exit_start = road.exit_range[0]
         goal = np.where(np.isfinite(exit_start) & (s[avs] >= exit_start), 0, MAIN_RIGHT).astype(np.int64)
         executed_a, kind = shield_resolve(
-            np.array([position[i] for i in paper.order], dtype=np.int64),
+            np.array([position[i] for i in order], dtype=np.int64),
             avs,
             np.array([prop[int(i)] for i in avs], dtype=np.int64),
             goal,
@@ -148,14 +147,13 @@ class Shield:
         )
         executed = {int(i): int(a) for i, a in zip(avs, executed_a, strict=True)}
         changed = [int(avs[k]) for k in np.flatnonzero(kind)]
-        initial = paper.initial_ttc
-        final = _plans_ttc(snap, road, executed) if changed else dict(initial)
+        final = risk_order(snap, road, executed)[0] if changed else dict(initial)
         records = [
             Replacement(i, prop[i], executed[i], initial[i], final[i], _KINDS[int(kind[position[i]])])
-            for i in paper.order
+            for i in order
             if i in changed
         ]
-        return SafetyResult(executed=executed, replacements=records, ttc=final, initial_ttc=initial, order=paper.order)
+        return SafetyResult(executed=executed, replacements=records, ttc=final, initial_ttc=initial, order=order)
 
     def supervise(self, following: Following) -> np.ndarray:
         """The least braking of each AV that keeps its fail-safe (see the module docstring)."""
@@ -199,11 +197,3 @@ def _columns(snap: TrafficSnapshot) -> dict[str, np.ndarray]:
         "min_gap": np.ascontiguousarray(snap.min_gap if snap.min_gap is not None else np.full(n, 2.5), dtype=float),
         "idm": np.ascontiguousarray(snap.idm if snap.idm is not None else np.zeros(n, dtype=bool), dtype=bool),
     }
-
-
-def _plans_ttc(snap: TrafficSnapshot, road: Road, actions: Mapping[int, int]) -> dict[int, float]:
-    """TTC of every AV's action given everyone's (the paper's risk measure, see :mod:`ttc_sumo.scs`)."""
-    from ttc_sumo.scs import plan_for_action, plans_ttc
-
-    plans = {i: plan_for_action(snap, road, i, a) for i, a in actions.items()}
-    return plans_ttc(snap, road, plans)

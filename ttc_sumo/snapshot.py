@@ -16,6 +16,7 @@ Built once per decision by the SUMO adapter; no SUMO types here.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,13 +52,13 @@ class Road:
     def adjacent_ranges(self) -> np.ndarray:
         return self.aux_segments if self.adjacent is None else self.adjacent
 
-    @property
+    @functools.cached_property
     def merge_range(self) -> np.ndarray:
         """``[start, end]`` of the adjacent range that ends in a barrier (the acceleration
         lane); ``[nan, nan]`` if there is none."""
         return self._range(ends_in_barrier=True)
 
-    @property
+    @functools.cached_property
     def exit_range(self) -> np.ndarray:
         """``[start, end]`` of the adjacent range that does not end in a barrier (the
         deceleration lane toward the off-ramp); ``[nan, nan]`` if there is none."""

@@ -1,4 +1,5 @@
-"""Markdown table of results/safety/*.json (reference policies under each safety layer)."""
+"""Markdown table and figure (layers.png) of results/safety/*.json: the reference policies
+under each safety layer. Usage: python results/safety/table.py [DIR] > DIR/table.md"""
 
 from __future__ import annotations
 
@@ -25,5 +26,38 @@ def main(root: Path) -> None:
                 print(f"| {sc} | {pol} | {safety} | {len(d['episodes'])} | " + " | ".join(cells) + " |")
 
 
+def figure(root: Path, out: Path) -> Path:
+    """Arrivals and crashed AVs per episode of the reference policies under each layer."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    for col, sc in enumerate(("simple", "hard")):
+        for row, metric in enumerate(("collisions", "arrivals")):
+            ax = axes[row, col]
+            for k, pol in enumerate(("random", "idle")):
+                vals = []
+                for safety in ORDER:
+                    path = root / f"{sc}_{pol}_{safety}.json"
+                    vals.append(json.loads(path.read_text())["mean"][metric] if path.exists() else 0.0)
+                x = [i + 0.4 * k - 0.2 for i in range(len(ORDER))]
+                bars = ax.bar(x, vals, 0.4, label=pol)
+                ax.bar_label(bars, fmt="%.2f", fontsize=7)
+            ax.set_xticks(range(len(ORDER)), ORDER)
+            ax.set_title(f"{sc}: {metric} per episode")
+            ax.grid(axis="y", alpha=0.3)
+            if row == 0 and col == 0:
+                ax.legend(fontsize=8)
+    fig.suptitle("reference policies under each safety layer (100 episodes each)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parent)
+    root = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parent
+    main(root)
+    figure(root, root / "layers.png")
