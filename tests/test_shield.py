@@ -169,6 +169,28 @@ def test_no_lane_change_into_the_acceleration_lane_past_its_wall():
     assert shield().check(closer, ROAD, {0: RIGHT}).executed != {0: RIGHT}
 
 
+def test_no_lane_change_beside_a_car_that_may_change_into_the_same_lane():
+    # Ego in lane 2 at 22.6 m/s wants right into lane 1 (s 417), beside a ramp car standing
+    # at the end of the acceleration lane (lane 0, s 450). SUMO decides the ramp car's merge
+    # without the ego in lane 1: both may arrive in lane 1 in the same step (hard seed 41,
+    # t = 14.2 s), and the ego could not stop in 28 m (1 s at ~22.6 m/s, then ~57 m braking).
+    snap = make_snapshot(car(s=417.0, lane=2, speed=22.6, av=True, ti=1), car(s=450.0, lane=0, speed=0.0))
+    assert shield().check(snap, ROAD, {0: RIGHT}).executed != {0: RIGHT}
+    # 150 m back it may: it would stop behind the ramp car if the car did merge
+    far = make_snapshot(car(s=300.0, lane=2, speed=22.6, av=True, ti=1), car(s=450.0, lane=0, speed=0.0))
+    assert shield().check(far, ROAD, {0: RIGHT}).executed == {0: RIGHT}
+
+
+def test_no_change_into_the_exit_lane_that_would_start_past_its_end():
+    # In lane 1 at s 897 at 30 m/s, 3 m before the end of the deceleration lane (900): SUMO
+    # moves the AV first (3 m: to the end, where its route does not go on in lane 1), so a
+    # change right would leave it standing at the end of the exit lane (simple seed 82).
+    late = make_snapshot(car(s=897.0, lane=1, speed=30.0, av=True, ti=2))
+    assert shield().check(late, ROAD, {0: RIGHT}).executed != {0: RIGHT}
+    early = make_snapshot(car(s=880.0, lane=1, speed=30.0, av=True, ti=2))
+    assert shield().check(early, ROAD, {0: RIGHT}).executed == {0: RIGHT}
+
+
 def test_the_obstacle():
     # A stopped car 45 m ahead at 20 m/s: stopping now takes 43.45 m, so IDLE (20 m/s for 1 s)
     # is not admissible; SLOWER keeps 20 (the lowest target) and is not either; a free left

@@ -324,6 +324,7 @@ def candidate_admissible(
     plan_prefix: np.ndarray,
     barriers: np.ndarray,
     clearance: float,
+    exit_end: float,
     headway: float,
     dt: float,
     margin: float,
@@ -332,7 +333,12 @@ def candidate_admissible(
     from road-frame ``lane_from`` to ``lane_to`` at the end of the first step (SUMO moves,
     then changes lanes): :func:`plan_min_gap` toward every vehicle ahead in ``lane_to`` and
     its walls, the first step behind everything in ``lane_from``, and after a lane change
-    no overlap and the new followers' gaps (:func:`_new_follower_ok`).
+    no overlap and the new followers' gaps (:func:`_new_follower_ok`). A SUMO-driven vehicle
+    in the lane beyond ``lane_to`` counts as in ``lane_to`` for a lane change: it may move
+    into it in the same step (e.g. a ramp car waiting at the end of the acceleration lane
+    while the ego moves from the left lane to the right one). A change into the exit lane
+    must start before the first step would carry the ego past ``exit_end``, the end of the
+    deceleration lane: SUMO moves it first, and its route does not go on in a main lane.
 
     The world: ``lane0`` every vehicle's lane now, ``lane1`` after the first step under the
     broadcast plans; a ``planned`` vehicle drives its ``plan_prefix`` row, final if
@@ -342,6 +348,7 @@ def candidate_admissible(
     """
     front, rear, ve, be = s[e], s[e] - length[e], speed[e], decel[e]
     change = lane_to != lane_from
+    beyond = 2 * lane_to - lane_from  # the lane on the far side of the target lane
     for j in range(s.size):
         if j == e:
             continue
@@ -355,8 +362,11 @@ def candidate_admissible(
         ):
             return False
         # where j drives after the first step: its final lane once resolved; an unresolved AV
-        # may still be refused its change, so it counts where it is
-        if (lane1[j] if resolved[j] or not planned[j] else lane0[j]) != lane_to:
+        # may still be refused its change, so it counts where it is; a SUMO-driven vehicle
+        # beyond the target lane may change into it in the same step (SUMO decides its
+        # change without the ego there), so it counts in the target lane too
+        lane_j = lane1[j] if resolved[j] or not planned[j] else lane0[j]
+        if lane_j != lane_to and not (change and not planned[j] and lane_j == beyond and not is_static[j]):
             continue
         if ahead:
             g = plan_min_gap(
@@ -372,7 +382,10 @@ def candidate_admissible(
                 headway, dt, margin,
             ):  # fmt: skip
                 return False
-    return lane_to != 0 or _walls_ok(front, ve, prefix, be, barriers, clearance, dt, margin)
+    return lane_to != 0 or (
+        _walls_ok(front, ve, prefix, be, barriers, clearance, dt, margin)
+        and (not change or front > exit_end or front + prefix[0] * dt < exit_end - margin)
+    )
 
 
 @njit(cache=True)
@@ -510,6 +523,7 @@ def shield_resolve(
     lane0: np.ndarray,
     barriers: np.ndarray,
     clearance: float,
+    exit_end: float,
     headway: float,
     dt: float,
     margin: float,
@@ -536,15 +550,16 @@ def shield_resolve(
         chosen = -1
         if candidate_admissible(
             i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, max_speed, is_static,
-            min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, headway, dt, margin,
+            min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end, headway, dt,
+            margin,
         ):  # fmt: skip
             chosen = a0
         else:
             for a in range(n_policy_actions):
                 if a == a0 or not candidate_admissible(
                     i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, max_speed, is_static,
-                    min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, headway, dt,
-                    margin,
+                    min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end,
+                    headway, dt, margin,
                 ):  # fmt: skip
                     continue
                 if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt) < _rank_key(

@@ -236,6 +236,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ScenarioError(
                 f"scenario '{key}' is neither a shipped scenario ({', '.join(shipped)}) nor an existing file"
             )
+        if path.is_dir():
+            raise ScenarioError(f"scenario '{key}' is a directory; give a scenario YAML file")
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:

@@ -141,6 +141,7 @@ class Shield:
             lane,
             np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
             self.barrier_clearance,
+            float(road.exit_range[1]) if np.isfinite(road.exit_range[1]) else -np.inf,
             self.headway,
             self.dt,
             self.margin,

@@ -51,33 +51,93 @@ def env_config(**fields: Any) -> EnvConfig:
         raise ValueError(format_validation_error(exc)) from None
 
 
-def _evaluate(args: argparse.Namespace, scenario: str, policy: str, config: EnvConfig) -> None:
-    """Run the episodes, print the table, write the JSON (``ttc-sumo run`` and ``eval``)."""
-    from agents.evaluate import evaluate
+def check_output_file(flag: str, path: str | Path | None) -> None:
+    """Refuse, before any work, an output file that could not be written: a directory, or
+    below an existing file."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"{flag} {path}: is a directory; give a file name")
+    for parent in p.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{flag} {path}: {parent} is a file, not a directory")
+            break
 
+
+def check_output_dir(flag: str, path: str | Path | None) -> None:
+    """Refuse, before any work, an output directory that is a file (or below one)."""
+    if path is None:
+        return
+    for p in (Path(path), *Path(path).parents):
+        if p.exists():
+            if not p.is_dir():
+                raise ValueError(f"{flag} {path}: {p} is a file, not a directory")
+            break
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    check_output_file("--json", getattr(args, "json", None))
+    check_output_dir("--save-trace", getattr(args, "save_trace", None))
+    check_output_dir("--sumo-output", getattr(args, "sumo_output", None))
+    check_output_dir("--record", getattr(args, "record", None))
+
+
+def _evaluate(args: argparse.Namespace, scenario: str, policy: str, config: EnvConfig) -> None:
+    """Run the episodes, print the table, write the JSON (``ttc-sumo run`` and ``eval``).
+    Interrupted (Ctrl-C), the finished episodes are still printed and written (the JSON then
+    says ``"interrupted": true``) before the interruption goes on."""
+    from agents.evaluate import Evaluation, evaluate, mean_metrics
+    from agents.reference import make_policy
+    from ttc_sumo.scenario import load_scenario as load
+
+    _check_outputs(args)
+    sc, pol = load(scenario), make_policy(policy)
     rows: list[tuple[str, dict[str, float]]] = []
 
     def show(k: int, m: dict[str, float]) -> None:
         rows.append((str(k), m))
         log.debug("episode %d: %s", k, m)
 
-    ev = evaluate(
-        scenario,
-        policy,
-        config,
-        args.episodes,
-        args.seed,
-        gui=args.gui,
-        save_trace=args.save_trace,
-        sumo_output=args.sumo_output,
-        on_episode=show,
-    )
-    print(f"scenario={ev.scenario} policy={ev.policy} obs={config.obs} {config.describe_safety()} seed={ev.seed}")
+    try:
+        ev = evaluate(
+            sc,
+            pol,
+            config,
+            args.episodes,
+            args.seed,
+            gui=args.gui,
+            save_trace=args.save_trace,
+            sumo_output=args.sumo_output,
+            on_episode=show,
+        )
+    except KeyboardInterrupt:
+        if rows:
+            done = [m for _, m in rows]
+            cfg = config.model_copy(update={"av_driver": pol.av_driver})
+            _report(args, Evaluation(sc.name, pol.name, cfg, args.seed, done, mean_metrics(done)), interrupted=True)
+        raise
+    _report(args, ev)
+
+
+def _report(args: argparse.Namespace, ev, interrupted: bool = False) -> None:
+    c = ev.config
+    print(f"scenario={ev.scenario} policy={ev.policy} obs={c.obs} {c.describe_safety()} seed={ev.seed}")
+    rows = [(str(k), m) for k, m in enumerate(ev.episodes)]
     print(_table([*rows, ("mean", ev.mean)]))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(ev.as_json(), indent=2) + "\n")
-        log.info("wrote %s", args.json)
+        out = ev.as_json() | ({"interrupted": True} if interrupted else {})
+        write_json_atomically(Path(args.json), out)
+        log.info("wrote %s%s", args.json, f" ({len(ev.episodes)} finished episodes)" if interrupted else "")
+
+
+def write_json_atomically(path: Path, data: dict[str, Any]) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename (never half a file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    tmp.replace(path)
 
 
 def _model_train_config(policy_spec: str):
@@ -132,6 +192,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     from agents.train import DEFAULT_TRAIN_ENV, TrainConfig, train
 
+    check_output_dir("--out", args.out)
     cfg = TrainConfig(
         scenario=args.scenario,
         env=_flag_config(args, args.obs, default=DEFAULT_TRAIN_ENV),
@@ -155,6 +216,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_experiment(args: argparse.Namespace) -> int:
     from agents.experiment import LocalExecutor, ReportOnly, run_ablation, run_thresholds
 
+    check_output_dir("--runs", args.runs)
+    check_output_dir("--results", args.results)
     executor = ReportOnly() if args.report_only else LocalExecutor(args.parallel)
     overrides = {"eval_every": args.eval_every, "eval_episodes": args.eval_episodes}
     if args.which == "ablation":
@@ -211,6 +274,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from ttc_sumo.scenario import Scenario
     from ttc_sumo.trace import Trace, read_trace
 
+    _check_outputs(args)
     policy: Policy
     expected: Trace | None
     if args.trace:
@@ -256,6 +320,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from ttc_sumo.report import build_report
 
+    check_output_dir("--out", args.out)
     for path in build_report(args.dirs, args.out):
         print(path)
     return 0
@@ -264,6 +329,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def cmd_netgen(args: argparse.Namespace) -> int:
     from ttc_sumo.network import build_ramp_net
 
+    check_output_dir("--out", args.out)
     scenario = load_scenario(args.scenario)
     files = build_ramp_net(scenario.network, args.out)
     print(f"wrote {files.net} and {files.sumocfg} (open with: sumo-gui -c {files.sumocfg})")
@@ -431,7 +497,11 @@ def main(argv: list[str] | None = None) -> int:
     except ValidationError as exc:
         print(f"ttc-sumo: error: {format_validation_error(exc)}", file=sys.stderr)
         return 2
-    except (ScenarioError, SimulationError, NetworkError, ValueError, FileNotFoundError, FileExistsError) as exc:
+    except KeyboardInterrupt:
+        hint = " (ttc-sumo train --resume continues from the last checkpoint)" if args.command == "train" else ""
+        print(f"ttc-sumo: interrupted{hint}", file=sys.stderr)
+        return 130
+    except (ScenarioError, SimulationError, NetworkError, ValueError, OSError) as exc:
         print(f"ttc-sumo: error: {exc}", file=sys.stderr)
         return 2
 
