@@ -34,13 +34,14 @@ A lane change into a lane that does not exist at the AV's ``s`` is certain colli
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from dataclasses import dataclass
 
 import numpy as np
 
 from ttc_sumo.actions import ACTION_STEPS, ACTION_TABLE, N_ACTIONS, N_ALL_ACTIONS, Action
 from ttc_sumo.actions import BRAKE as BRAKE  # re-exported, like the int action values below
+from ttc_sumo.safety import Replacement, SafetyResult
+from ttc_sumo.safety import SafetyLayer as SafetyLayer  # re-exported: it lived here before ttc_sumo.safety
 from ttc_sumo.snapshot import Road, TrafficSnapshot
 from ttc_sumo.ttc_kernels import choose_action, plans_ttc_kernel, safety_check_kernel
 from ttc_sumo.ttc_observation import snapshot_columns
@@ -185,48 +186,8 @@ def plans_ttc(snap: TrafficSnapshot, road: Road, plans: Mapping[int, Plan], hori
     return {i: float(t) for i, t in zip(egos, ttc[:, 0], strict=True)}
 
 
-@dataclass(frozen=True)
-class Replacement:
-    """One action replaced by the safety check (TTCs at the moment of the decision)."""
-
-    av_index: int
-    proposed: int
-    chosen: int
-    ttc_before: float
-    ttc_after: float
-
-
-@dataclass(frozen=True)
-class SCSResult:
-    """Outcome of a safety check.
-
-    Attributes:
-        executed: AV index -> action to execute.
-        replacements: records of the replaced actions, in priority order.
-        ttc: AV index -> TTC of its executed action given every AV's final plan.
-        initial_ttc: AV index -> TTC of its proposed action given all proposed plans.
-        order: AV indices in priority order (riskiest first).
-    """
-
-    executed: dict[int, int]
-    replacements: list[Replacement] = field(default_factory=list)
-    ttc: dict[int, float] = field(default_factory=dict)
-    initial_ttc: dict[int, float] = field(default_factory=dict)
-    order: tuple[int, ...] = ()
-
-    @property
-    def replaced(self) -> dict[int, Replacement]:
-        """Replacement records keyed by AV index."""
-        return {r.av_index: r for r in self.replacements}
-
-
-@runtime_checkable
-class SafetyLayer(Protocol):
-    """Anything that can veto/replace proposed actions of the AVs of a snapshot."""
-
-    def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SCSResult:
-        """Return the actions to execute for ``proposed`` (AV snapshot index -> action)."""
-        ...
+SCSResult = SafetyResult
+"""The safety check's result (the name the SCS had before :mod:`ttc_sumo.safety`)."""
 
 
 class NoSafety:
