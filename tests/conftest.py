@@ -38,6 +38,22 @@ def tiny_scenario_dict(**overrides: Any) -> dict[str, Any]:
     return data
 
 
+def blocked_obstacle_case() -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """av_0 at 20 m/s (the lowest target speed) in the right main lane toward a stopped car at
+    main + 80 m; av_1 alongside in the left lane blocks the only way around. Returns the
+    scenario mapping and the ``reset`` placements."""
+    sc = tiny_scenario_dict(
+        autonomous={"main": 2, "ramp": 0},
+        environmental={"main": 0, "ramp": 0},
+        obstacles=[{"lane": 0, "position": 80.0}],
+    )
+    placements = [
+        {"kind": "av", "origin": "main", "lane": 0, "pos": 100.0, "speed": 20.0},
+        {"kind": "av", "origin": "main", "lane": 1, "pos": 100.0, "speed": 20.0},
+    ]
+    return sc, placements
+
+
 @pytest.fixture
 def write_scenario(tmp_path: Path):
     """Write a scenario mapping (or raw text) to a YAML file and return its path."""

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from tests.conftest import tiny_scenario_dict
+from tests.conftest import blocked_obstacle_case, tiny_scenario_dict
 from ttc_sumo.actions import BRAKE, Action
 from ttc_sumo.simulation import SimulationError
 
@@ -212,18 +212,9 @@ def test_scs_records_replacements_in_infos_and_metrics(make_env):
 
 
 def test_scs_brake_stops_an_av_that_the_paper_scs_cannot_save(make_env):
-    # av_0 at 20 m/s (the lowest target speed) in the right main lane toward a stopped car at
-    # main + 80 m; av_1 alongside in the left lane blocks the only way around. The paper's
+    # blocked_obstacle_case: av_0 at 20 m/s toward a stopped car, av_1 beside it. The paper's
     # SCS has nothing slower than 20 m/s: av_0 crashes. With scs_brake it stops short.
-    sc = tiny_scenario_dict(
-        autonomous={"main": 2, "ramp": 0},
-        environmental={"main": 0, "ramp": 0},
-        obstacles=[{"lane": 0, "position": 80.0}],
-    )
-    placements = [
-        {"kind": "av", "origin": "main", "lane": 0, "pos": 100.0, "speed": 20.0},
-        {"kind": "av", "origin": "main", "lane": 1, "pos": 100.0, "speed": 20.0},
-    ]
+    sc, placements = blocked_obstacle_case()
     outcomes = {}
     for brake in (False, True):
         env = make_env(sc, obs="ttc", scs=True, ttc_threshold=5.0, scs_brake=brake)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import tiny_scenario_dict
+from tests.conftest import blocked_obstacle_case, tiny_scenario_dict
 from tests.snapshots import make_snapshot
 from ttc_sumo.actions import BRAKE, Action
 from ttc_sumo.failsafe import (
@@ -343,17 +343,8 @@ def test_idle_ramp_av_merges_instead_of_hitting_the_barrier(make_env):
 
 @pytest.mark.sumo
 def test_the_shield_stops_an_av_that_the_paper_scs_cannot_save(make_env):
-    # The setting of test_env's scs-brake case: av_0 at 20 m/s toward a stopped car, av_1
-    # beside it in the left lane, both IDLE.
-    sc = tiny_scenario_dict(
-        autonomous={"main": 2, "ramp": 0},
-        environmental={"main": 0, "ramp": 0},
-        obstacles=[{"lane": 0, "position": 80.0}],
-    )
-    placements = [
-        {"kind": "av", "origin": "main", "lane": 0, "pos": 100.0, "speed": 20.0},
-        {"kind": "av", "origin": "main", "lane": 1, "pos": 100.0, "speed": 20.0},
-    ]
+    # The setting of test_env's scs-brake case (blocked_obstacle_case), both AVs IDLE.
+    sc, placements = blocked_obstacle_case()
     env = make_env(sc, obs="ttc", safety="shield")
     env.reset(seed=0, options={"placements": placements})
     while env.agents:
