@@ -76,7 +76,56 @@ def thresholds() -> None:
     print()
 
 
+SAFETY_LABEL = {
+    "ttc": "PPO, TTC (no layer)",
+    "ttc_scs": "PPO, TTC + SCS (paper)",
+    "ttc_sumo": "PPO, TTC + SUMO safety",
+    "ttc_shield": "PPO, TTC + shield",
+    "ttc_goal": "PPO, TTC-goal (no layer)",
+    "ttc_goal_scs": "PPO, TTC-goal + SCS",
+    "ttc_goal_shield": "PPO, TTC-goal + shield",
+}
+
+
+def safety_layers(task: str) -> None:
+    """The safety-layer study: every TTC method's final evaluation, with the layer's counts."""
+    rows = {r["group"]: r for r in _rows(here / f"ablation_{task}_final.csv")}
+    if not any(m in rows for m in SAFETY_LABEL if m not in ("ttc", "ttc_scs")):
+        print(f"_{task} safety layers: no results yet_\n")
+        return
+    print(
+        f"**{task}: safety layers** ({AVS[task]} AVs; final greedy evaluation, 20 episodes per seed, "
+        "mean ± std over seeds)\n"
+    )
+    print("| method | seeds | arrivals | crashed AVs | missed | velocity m/s | interventions | fallbacks | brakings |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for m, label in SAFETY_LABEL.items():
+        if m not in rows:
+            continue
+        r = rows[m]
+
+        def f(k: str, digits: int = 2, r: dict = r) -> str:
+            if k not in r or r[k] == "":
+                return "–"
+            return f"{float(r[k]):.{digits}f} ± {float(r[k + '_std']):.{digits}f}"
+
+        print(
+            f"| {label} | {r['seeds']} | {f('arrivals')} | {f('collisions', 3)} | {f('missed')} | {f('mean_speed', 1)} "
+            f"| {f('interventions', 1)} | {f('fallbacks', 1)} | {f('brakings', 1)} |"
+        )
+    ref = here / "safety" / f"{task}_sumo_none.json"
+    if ref.exists():
+        m = json.loads(ref.read_text())["mean"]
+        print(
+            f"| `sumo` rule-based (reference, 100 episodes) | – | {m['arrivals']:.2f} | {m['collisions']:.3f} "
+            f"| {m['missed']:.2f} | {m['mean_speed']:.1f} | – | – | – |"
+        )
+    print()
+
+
 if __name__ == "__main__":
     ablation("simple")
     ablation("hard")
     thresholds()
+    safety_layers("simple")
+    safety_layers("hard")
