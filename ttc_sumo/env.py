@@ -723,11 +723,13 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         # fmt: on
 
     def _show_interventions(self, replaced: set[str]) -> None:
+        """sumo-gui colours at a decision: orange if the layer replaced the action now, magenta
+        if it braked the AV during the last decision period, else green again."""
         from ttc_sumo.render import AV_GREEN, SCS_ORANGE
 
         for vid in replaced | self._replaced | set(self._braked):
             if vid in self.agents and vid in self._frame.index:  # not crashed or gone since
-                self._color(vid, SCS_ORANGE if vid in replaced else AV_GREEN)
+                self._color(vid, SCS_ORANGE if vid in replaced else BRAKED_MAGENTA if vid in self._braked else AV_GREEN)
 
     def _color(self, vid: str, rgb: tuple[int, int, int]) -> None:
         self.sim.set_color(vid, (*(int(c) for c in rgb), 255))
