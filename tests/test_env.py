@@ -227,3 +227,10 @@ def test_scs_brake_stops_an_av_that_the_paper_scs_cannot_save(make_env):
     outcome, executed, metrics = outcomes[True]
     assert outcome != "crashed" and metrics["collisions"] == 0
     assert BRAKE in executed and metrics["interventions"] >= executed.count(BRAKE)
+
+
+def test_before_reset_the_env_has_an_empty_snapshot_and_fixed_spaces(make_env):
+    env = make_env("simple", obs="ttc")
+    assert len(env.snapshot()) == 0 and env.vehicle_states()["ids"] == []
+    assert env.observation_space("av_0") is env.observation_space("av_1")  # built once
+    assert env.config.obs == "ttc" and env.config.safety == "none"
