@@ -439,7 +439,9 @@ def safe_next_speeds(
 
 @njit(cache=True)
 def _can_change(lane: int, target: int, s: float, adjacent: np.ndarray) -> bool:
-    """:meth:`ttc_sumo.snapshot.Road.can_change` (``adjacent``: its adjacent ranges)."""
+    """Whether a vehicle at ``s`` in road-frame ``lane`` can change to the next lane ``target``:
+    the main lanes always; lane 0 and 1 only where they run side by side (``adjacent``:
+    :attr:`ttc_sumo.snapshot.Road.adjacent_ranges`)."""
     if abs(target - lane) != 1 or min(lane, target) < 0 or max(lane, target) > 2:
         return False
     if min(lane, target) == 1:

@@ -71,15 +71,6 @@ class Road:
                 return np.array([start, end], dtype=float)
         return np.array([np.nan, np.nan])
 
-    def can_change(self, lane: int, target: int, s: float) -> bool:
-        """Whether a vehicle at ``s`` in road-frame ``lane`` can change to ``target`` (next to
-        it): the main lanes always; lane 0 and 1 only where they run side by side."""
-        if abs(target - lane) != 1 or not (0 <= target < N_ROAD_LANES and 0 <= lane < N_ROAD_LANES):
-            return False
-        if min(lane, target) == MAIN_RIGHT:
-            return True
-        return bool(np.any((self.adjacent_ranges[:, 0] <= s) & (s <= self.adjacent_ranges[:, 1])))
-
     def lane_exists(self, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Whether road-frame ``lane`` exists at position ``s`` (broadcasting)."""
         lane = np.asarray(lane)
