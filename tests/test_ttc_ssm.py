@@ -16,7 +16,6 @@ lengths would fail for any other reference point (e.g. the centre).
 from __future__ import annotations
 
 import math
-import shutil
 import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -24,12 +23,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ttc_sumo.network import sumo_binary
 from ttc_sumo.ttc import gap_ttc
 
 pytestmark = pytest.mark.sumo
 
-SUMO = shutil.which("sumo")
-NETGENERATE = shutil.which("netgenerate")
+# SUMO is a hard dependency: the wheel's binaries, never a skip (sumo_binary raises with the fix).
+SUMO = sumo_binary("sumo")
+NETGENERATE = sumo_binary("netgenerate")
 
 LENGTHS = {"slow": 5.0, "fast": 4.0, "escaping": 4.5, "steady": 3.0}
 ROUTES = """<routes>
@@ -56,8 +57,6 @@ def _run(cmd: list[str]) -> None:
 
 @pytest.fixture(scope="module")
 def sumo_outputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    if SUMO is None or NETGENERATE is None:
-        pytest.skip("SUMO binaries 'sumo'/'netgenerate' not found on PATH")
     d = tmp_path_factory.mktemp("ssm")
     net = d / "line.net.xml"
     _run(
