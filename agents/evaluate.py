@@ -17,7 +17,7 @@ import numpy as np
 
 from agents.reference import Policy, make_policy
 from ttc_sumo.env_config import EnvConfig
-from ttc_sumo.metrics import METRIC_FIELDS
+from ttc_sumo.metrics import EPISODE_METRICS, METRIC_FIELDS
 from ttc_sumo.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
@@ -54,10 +54,10 @@ def run_episode(
                 writer.decision(env, before, actions, rewards, infos)
             if on_decision is not None:
                 on_decision(env, before, actions, rewards, infos)
-        metrics = next(iter(infos.values()))["episode"]
+        metrics = next(iter(infos.values()))[EPISODE_METRICS]
     finally:
         if writer is not None:
-            writer.close(next(iter(infos.values())).get("episode") if infos else None)
+            writer.close(next(iter(infos.values())).get(EPISODE_METRICS) if infos else None)
     return metrics
 
 

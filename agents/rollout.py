@@ -34,6 +34,7 @@ from stable_baselines3.common.utils import obs_as_tensor
 
 from agents.workers import EnvPool, StepResult
 from ttc_sumo.actions import BRAKE, Action
+from ttc_sumo.metrics import EPISODE_METRICS
 
 LearnFrom = Literal["executed", "proposed"]
 AgentKey = tuple[int, str]  # (worker, agent id)
@@ -286,7 +287,7 @@ class SharedPolicyCollector:
         for w, (nobs, _, term, trunc, infos) in results.items():
             self._obs[w] = {a: nobs[a] for a in nobs if not (term[a] or trunc[a])}
             if not self._obs[w]:
-                self.finished.append(next(iter(infos.values()))["episode"])
+                self.finished.append(next(iter(infos.values()))[EPISODE_METRICS])
                 finished.append(w)
         if finished:
             self._reset(finished)

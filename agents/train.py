@@ -34,7 +34,7 @@ from agents.ppo import SharedPPO, build_model
 from agents.rollout import SharedPolicyCollector
 from agents.workers import EnvPool
 from ttc_sumo.env_config import EnvConfig
-from ttc_sumo.metrics import EVAL_FIELDS
+from ttc_sumo.metrics import EPISODE_METRICS, EVAL_FIELDS
 from ttc_sumo.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -165,7 +165,7 @@ def evaluate_pool(model: SharedPPO, pool: EnvPool, episodes: int, seed: int) -> 
         for w, (nobs, _, term, trunc, infos) in pool.step(actions).items():
             running[w] = {a: nobs[a] for a in nobs if not (term[a] or trunc[a])}
             if not running[w]:
-                results.append(next(iter(infos.values()))["episode"])
+                results.append(next(iter(infos.values()))[EPISODE_METRICS])
                 ended.append(w)
         for w in ended:
             del running[w]

@@ -29,7 +29,7 @@ def run(env, choose, seed=0, options=None, max_steps=200):
         history.append((actions, rewards, step_infos))
         last.update(step_infos)
         infos = {a: step_infos[a] for a in env.agents}
-    return history, next(iter(history[-1][2].values()))["episode"], last
+    return history, next(iter(history[-1][2].values()))["episode_metrics"], last
 
 
 def test_forced_faster_into_slow_leader_collides_and_counts_both(make_env):
@@ -124,7 +124,7 @@ def _episode_trace(env, seed):
         actions = {a: int(rng.integers(5)) for a in sorted(env.agents)}
         obs, rewards, terms, truncs, infos = env.step(actions)
         trace.append([sorted(actions.items()), sorted((a, round(r, 6)) for a, r in rewards.items())])
-    return trace, next(iter(infos.values()))["episode"]
+    return trace, next(iter(infos.values()))["episode_metrics"]
 
 
 def test_same_seed_same_episode_and_different_seed_differs(make_env):
@@ -204,11 +204,12 @@ def test_scs_records_replacements_in_infos_and_metrics(make_env):
         _, _, _, _, infos = env.step({a: int(rng.integers(5)) for a in env.agents})
         for info in infos.values():
             rec = info["scs"]
-            if rec is not None:
+            assert isinstance(rec, dict)  # {} when kept: one type in every step
+            if rec:
                 seen += 1
                 assert rec["chosen"] == info["executed_action"] != rec["proposed"] == info["proposed_action"]
                 assert rec["ttc_after"] >= rec["ttc_before"]
-    assert seen > 0 and next(iter(infos.values()))["episode"]["interventions"] == seen
+    assert seen > 0 and next(iter(infos.values()))["episode_metrics"]["interventions"] == seen
 
 
 def test_scs_brake_stops_an_av_that_the_paper_scs_cannot_save(make_env):

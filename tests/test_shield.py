@@ -313,10 +313,11 @@ def test_random_policy_with_the_shield_on_hard_does_not_crash(make_env):
             _, _, _, _, infos = env.step({a: int(rng.integers(5)) for a in env.agents})
             for info in infos.values():
                 assert isinstance(info["braked_steps"], int)
-                if info["scs"] is not None:
+                assert isinstance(info["scs"], dict)
+                if info["scs"]:
                     kinds.add(info["scs"]["kind"])
                     assert info["scs"]["chosen"] == info["executed_action"]
-        m = next(iter(infos.values()))["episode"]
+        m = next(iter(infos.values()))["episode_metrics"]
         for k in totals:
             totals[k] += m[k]
     assert totals["collisions"] == 0, totals
@@ -334,7 +335,7 @@ def test_idle_ramp_av_merges_instead_of_hitting_the_barrier(make_env):
         env.reset(seed=0, options={"placements": placements})
         while env.agents:
             _, _, _, _, infos = env.step({"av_0": IDLE})
-        outcomes[safety] = infos["av_0"]["outcome"], infos["av_0"]["episode"]
+        outcomes[safety] = infos["av_0"]["outcome"], infos["av_0"]["episode_metrics"]
         env.close()
     assert outcomes["none"][0] == "crashed" and outcomes["none"][1]["barrier"] == 1
     outcome, metrics = outcomes["shield"]
@@ -349,7 +350,7 @@ def test_the_shield_stops_an_av_that_the_paper_scs_cannot_save(make_env):
     env.reset(seed=0, options={"placements": placements})
     while env.agents:
         _, _, _, _, infos = env.step({a: IDLE for a in env.agents})
-    m = infos["av_0"]["episode"]
+    m = infos["av_0"]["episode_metrics"]
     assert m["collisions"] == 0 and m["interventions"] >= 1
 
 
@@ -362,7 +363,7 @@ def test_sumo_safety_layer_keeps_random_avs_from_crashing(make_env):
         env.reset(seed=seed)
         while env.agents:
             _, _, _, _, infos = env.step({a: int(rng.integers(5)) for a in env.agents})
-        crashes += next(iter(infos.values()))["episode"]["collisions"]
+        crashes += next(iter(infos.values()))["episode_metrics"]["collisions"]
     assert crashes == 0
 
 

@@ -4,7 +4,8 @@ import gymnasium
 
 from ttc_sumo.scenario import Scenario, ScenarioError, load_scenario
 
-gymnasium.register(id="ttc_sumo/RampMerge-v0", entry_point="ttc_sumo.gym_env:RampMergeGymEnv")
+# 80 decisions: the default ``single`` scenario's time_limit / decision_period (tested).
+gymnasium.register(id="ttc_sumo/RampMerge-v0", entry_point="ttc_sumo.gym_env:RampMergeGymEnv", max_episode_steps=80)
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "RampMergeEnv", "parallel_env"]
 __version__ = "0.1.0"

@@ -14,7 +14,7 @@ from pettingzoo import ParallelEnv
 
 from ttc_sumo.actions import BRAKE, LANE_DELTA, N_ACTIONS, Action, closest_target_index, next_target_index
 from ttc_sumo.env_config import EnvConfig
-from ttc_sumo.metrics import EpisodeMetrics
+from ttc_sumo.metrics import EPISODE_METRICS, EpisodeMetrics
 from ttc_sumo.network import NetworkFiles, ensure_ramp_net
 from ttc_sumo.observations import needs_positions, observe
 from ttc_sumo.road_frame import RoadFrame
@@ -58,8 +58,9 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     Safety:
         With ``safety="scs"`` the proposed actions pass through the paper's safety check
         system before SUMO executes them (``"scs-brake"``: it may also choose the
-        safety-only ``BRAKE``, 5); ``info[agent]["scs"]`` is ``None`` or the record of the
-        replacement (proposed, chosen, ttc_before, ttc_after), ``info[agent]["executed_action"]``
+        safety-only ``BRAKE``, 5); ``info[agent]["scs"]`` is the record of the replacement
+        (proposed, chosen, ttc_before, ttc_after, kind), ``{}`` when the action was kept (one
+        type in every step, so vector envs can merge infos), ``info[agent]["executed_action"]``
         what was executed, and the episode metrics count ``interventions``.
 
     Rewards:
@@ -72,7 +73,9 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         misses the exit (it would pass the end of the deceleration lane in a main lane; it
         is rerouted downstream and driven on by SUMO). All remaining AVs are truncated at the
         scenario's ``time_limit``. When the last AV leaves, every info of that step carries
-        ``info["episode"]``, the :class:`~ttc_sumo.metrics.EpisodeMetrics`.
+        ``info["episode_metrics"]``, the :class:`~ttc_sumo.metrics.EpisodeMetrics` as a dict
+        (not ``info["episode"]``: that key belongs to Gymnasium's ``RecordEpisodeStatistics``
+        and SB3's ``Monitor``).
 
     Reset:
         ``reset(seed=s)`` fixes the episode (start positions and SUMO's own seed).
@@ -303,7 +306,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
                 "reward_terms": parts,
                 "proposed_action": proposed[a],
                 "executed_action": executed[a],
-                "scs": records.get(a),
+                "scs": records.get(a, {}),
                 "braked_steps": self._braked.get(a, 0),
                 "outcome": result or ("timeout" if truncs[a] else "driving"),
                 **self._where(a),
@@ -315,7 +318,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         if not self.agents:
             final = self.metrics.as_dict()
             for a in infos:
-                infos[a]["episode"] = final
+                infos[a][EPISODE_METRICS] = final
         return obs, rewards, terms, truncs, infos
 
     # -- step phases -----------------------------------------------------------------

@@ -3,6 +3,11 @@
 Action, Observation, Reward and Episode End are those of the one AV of
 :class:`ttc_sumo.env.RampMergeEnv` (see its docstring); ``info`` is that AV's info.
 The scenario must have exactly one AV (e.g. the shipped ``single``).
+
+``gymnasium.make("ttc_sumo/RampMerge-v0")`` adds ``TimeLimit(max_episode_steps=80)``, the
+``single`` scenario's ``time_limit`` / ``decision_period`` (the env truncates at its scenario's
+time limit by itself; for a single-AV scenario of your own with a longer limit pass
+``max_episode_steps=`` to ``gymnasium.make``). ``render_fps`` is the decision rate.
 """
 
 from __future__ import annotations
@@ -23,12 +28,12 @@ class RampMergeGymEnv(gym.Env[np.ndarray, int]):
 
     Args:
         scenario: a single-AV :class:`Scenario`, shipped name or YAML path.
-        obs: ``"kinematic"`` or ``"ttc"``.
-        render_mode: ``None`` or ``"human"`` (sumo-gui).
+        obs: ``"kinematic"``, ``"ttc"`` or ``"ttc_goal"``.
+        render_mode: ``None``, ``"human"`` (sumo-gui) or ``"rgb_array"`` (top-down frames).
         **env_kwargs: passed on to :class:`RampMergeEnv`.
     """
 
-    metadata = {"render_modes": ["human"], "render_fps": 10}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 1}
 
     def __init__(
         self,
@@ -45,6 +50,7 @@ class RampMergeGymEnv(gym.Env[np.ndarray, int]):
                 f"scenario '{self.env.scenario.name}' has {n} AVs; the Gymnasium view needs exactly one. "
                 "Use ttc_sumo.env.RampMergeEnv (PettingZoo) for several AVs."
             )
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.env.scenario.decision_period}
         self.agent = self.env.possible_agents[0]
         self.observation_space = self.env.observation_space(self.agent)
         self.action_space = self.env.action_space(self.agent)

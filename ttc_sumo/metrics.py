@@ -1,4 +1,4 @@
-"""Per-episode metrics of the AVs (what the CLI prints and ``info["episode"]`` carries).
+"""Per-episode metrics of the AVs (what the CLI prints and ``info["episode_metrics"]`` carries).
 
 The metric lists every report uses are derived from :class:`EpisodeMetrics` itself: a
 field's ``metadata["reports"]`` names the reports it appears in, so a new metric is one
@@ -15,6 +15,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 
 EPISODE, EVAL, FINAL = "episode", "eval", "final"
+#: The info key of the last step of an episode that carries its metrics (``as_dict()``).
+EPISODE_METRICS = "episode_metrics"
 
 
 def _metric(default: float, *reports: str, doc: str):

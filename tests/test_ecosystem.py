@@ -1,0 +1,101 @@
+"""The ecosystem's own tools on our envs, unmodified: Gymnasium wrappers and vector envs, SB3.
+
+Each of these broke before ``info["episode"]`` became ``info["episode_metrics"]`` (the key the
+standard episode wrappers own) and ``info["scs"]`` kept one type in every step.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.wrappers import FlattenObservation, RecordEpisodeStatistics, TimeLimit
+
+import ttc_sumo  # noqa: F401  (registers ttc_sumo/RampMerge-v0)
+from ttc_sumo.scenario import load_scenario
+
+pytestmark = pytest.mark.sumo
+
+ENV_ID = "ttc_sumo/RampMerge-v0"
+
+
+def _make(obs: str = "ttc", safety: str = "scs", **kw) -> gymnasium.Env:
+    return gymnasium.make(ENV_ID, scenario="single", obs=obs, safety=safety, **kw)
+
+
+def test_registered_time_limit_is_the_single_scenarios():
+    s = load_scenario("single")
+    assert gymnasium.spec(ENV_ID).max_episode_steps == round(s.time_limit / s.decision_period)
+
+
+def test_standard_wrappers_run_whole_episodes():
+    env = RecordEpisodeStatistics(TimeLimit(FlattenObservation(_make(render_mode="rgb_array")), 50))
+    try:
+        assert env.metadata["render_fps"] == 1.0  # one frame per decision
+        for seed in (0, 1):
+            obs, info = env.reset(seed=seed)
+            assert obs.shape == (90,) and env.observation_space.contains(obs)
+            frame = env.render()
+            assert frame.ndim == 3 and frame.dtype == np.uint8
+            done, steps, total = False, 0, 0.0
+            while not done:
+                obs, reward, term, trunc, info = env.step(env.action_space.sample())
+                assert isinstance(info["scs"], dict)
+                steps, total, done = steps + 1, total + reward, term or trunc
+            assert info["episode"]["l"] == steps and np.isclose(info["episode"]["r"], total)
+            assert info["episode_metrics"]["steps"] == steps
+    finally:
+        env.close()
+
+
+def test_async_vector_env_merges_infos():
+    envs = gymnasium.vector.AsyncVectorEnv([lambda: _make(safety="shield")] * 2)
+    try:
+        envs.reset(seed=3)
+        ended = 0
+        for _ in range(60):
+            _, _, term, trunc, infos = envs.step(envs.action_space.sample())
+            ended += int(np.sum(term | trunc))
+        assert ended >= 2  # whole episodes ended and were auto-reset, infos merged meanwhile
+        assert "scs" in infos and "reward_terms" in infos
+    finally:
+        envs.close()
+
+
+@pytest.mark.parametrize("vec", ["dummy", "subproc"])
+def test_vanilla_sb3_ppo_learns(vec: str, tmp_path):
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    torch.set_num_threads(1)
+    if vec == "dummy":
+        venv = make_vec_env(_make, n_envs=1, vec_env_cls=DummyVecEnv, monitor_dir=str(tmp_path))
+    else:
+        venv = make_vec_env(_make, n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs={"start_method": "spawn"})
+    try:
+        model = PPO("MlpPolicy", venv, n_steps=48, batch_size=48, n_epochs=1, seed=0, device="cpu")
+        model.learn(96)
+        assert model.num_timesteps >= 96
+        assert len(model.ep_info_buffer) >= 1  # Monitor's info["episode"] reached SB3
+    finally:
+        venv.close()
+    if vec == "dummy":
+        assert list(tmp_path.glob("*.monitor.csv"))
+
+
+def test_vanilla_sb3_dqn_learns():
+    import torch
+    from stable_baselines3 import DQN
+
+    torch.set_num_threads(1)
+    env = _make(obs="kinematic", safety="none")
+    try:
+        model = DQN("MlpPolicy", env, learning_starts=16, buffer_size=200, train_freq=4, seed=0, device="cpu")
+        model.learn(64)
+        assert model.num_timesteps >= 64
+        action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+        assert env.action_space.contains(int(action))
+    finally:
+        env.close()
