@@ -217,13 +217,61 @@ def _reported(fields: tuple[str, ...], records: list[dict]) -> list[str]:
 
 
 def write_csv(rows: list[dict], path: Path) -> Path:
+    """Write ``rows`` atomically (a temporary file renamed over ``path``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("w", newline="") as f:
         if rows:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            fieldnames = list(dict.fromkeys(k for r in rows for k in r))
+            w = csv.DictWriter(f, fieldnames=fieldnames, restval="")
             w.writeheader()
             w.writerows(rows)
+    tmp.replace(path)
     return path
+
+
+def read_csv(path: Path) -> list[dict]:
+    """The rows of a table written by :func:`write_csv` (none if it does not exist)."""
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+class ShrinkingTableError(ValueError):
+    """A rebuilt table would hold fewer runs of a group than the existing one."""
+
+
+def check_not_shrinking(path: Path, seeds: dict[str, int], force: bool = False) -> None:
+    """Refuse (unless ``force``) to rebuild the final table at ``path`` with fewer runs of a
+    group than it holds now: the committed 10-seed tables must not become 1-seed ones
+    because an experiment ran where the runs directory lacks them."""
+    if force:
+        return
+    shrunk = [
+        f"{r['group']} {int(r['seeds'])} -> {seeds[r['group']]}"
+        for r in read_csv(path)
+        if r["group"] in seeds and seeds[r["group"]] < int(r["seeds"])
+    ]
+    if shrunk:
+        raise ShrinkingTableError(
+            f"{path} would be rebuilt from fewer runs ({', '.join(shrunk)} seeds); put the existing "
+            "runs in --runs (e.g. cp -r results/runs/. runs/), choose another --results, or pass --force"
+        )
+
+
+def merge_rows(old: list[dict], new: list[dict], order: Callable[[str], object] | None = None) -> list[dict]:
+    """``new`` plus the rows of ``old`` whose group ``new`` does not have (a report adds to a
+    table instead of replacing it), groups in ``order``."""
+    groups = {r["group"] for r in new}
+    rows = new + [r for r in old if r["group"] not in groups]
+    if order is not None:
+        rows = sorted(rows, key=lambda r: order(r["group"]))  # stable: keeps each group's row order
+    return rows
+
+
+def _method_order(group: str) -> tuple[int, str]:
+    return (list(METHODS).index(group) if group in METHODS else len(METHODS), group)
 
 
 def plot_curves(rows: list[dict], out_dir: Path, prefix: str, labels: dict[str, str] | None = None) -> list[Path]:
@@ -307,20 +355,41 @@ def plot_thresholds(specs: list[RunSpec], path: Path) -> Path:
     return path
 
 
-def run_ablation(task: str, seeds: int, root: Path, results: Path, executor: Executor, **kw) -> dict[str, Path]:
+def run_ablation(
+    task: str, seeds: int, root: Path, results: Path, executor: Executor, force: bool = False, **kw
+) -> dict[str, Path]:
     """Train what is missing of the requested methods and seeds, then rebuild the tables and
-    plots from every run of every method found under ``root/task`` (so that a run of some
-    methods adds their rows to the tables instead of replacing the others')."""
+    plots from every run of every method found under ``root/task``, merged with the existing
+    tables: a method without runs keeps its rows, and a method's rows are never rebuilt from
+    fewer runs than the table has (checked before training; ``force`` allows it)."""
     specs = ablation_specs(task, seeds, root, **kw)
+    group = lambda s: s.out.parent.name  # noqa: E731  (the method)
+    final_path, curves_path = results / f"ablation_{task}_final.csv", results / f"ablation_{task}.csv"
+    check_not_shrinking(final_path, _run_counts([*discover_ablation_runs(root, task), *specs], group), force)
     todo = [s for s in specs if not is_done(s)]
     log.info("ablation %s: %d runs, %d to do", task, len(specs), len(todo))
     executor.map(run_training, todo)
     found = discover_ablation_runs(root, task)
-    group = lambda s: s.out.parent.name  # noqa: E731  (the method)
-    curves = write_csv(tidy_curves(found, group), results / f"ablation_{task}.csv")
-    final = write_csv(final_table(found, group), results / f"ablation_{task}_final.csv")
-    plots = plot_curves(tidy_curves(found, group), results, f"ablation_{task}")
+    check_not_shrinking(final_path, _run_counts([s for s in found if is_done(s)], group), force)
+    curve_rows = merge_rows(read_csv(curves_path), tidy_curves(found, group), _method_order)
+    final_rows = merge_rows(read_csv(final_path), final_table(found, group), _method_order)
+    curves = write_csv(curve_rows, curves_path)
+    final = write_csv(final_rows, final_path)
+    plots = plot_curves(_numeric(curve_rows), results, f"ablation_{task}")
     return {"curves": curves, "final": final, **{p.stem: p for p in plots}}
+
+
+def _run_counts(specs: Iterable[RunSpec], group: Callable[[RunSpec], str]) -> dict[str, int]:
+    """Runs per group (each run directory once)."""
+    dirs: dict[str, set[Path]] = {}
+    for s in specs:
+        dirs.setdefault(group(s), set()).add(s.out.resolve())
+    return {g: len(d) for g, d in dirs.items()}
+
+
+def _numeric(rows: list[dict]) -> list[dict]:
+    """Curve rows read back from CSV (strings) as numbers, for plotting."""
+    return [{k: (v if k in ("group", "run") else float(v or 0.0)) for k, v in r.items()} for r in rows]
 
 
 def discover_ablation_runs(root: Path, task: str) -> list[RunSpec]:
@@ -335,13 +404,21 @@ def discover_ablation_runs(root: Path, task: str) -> list[RunSpec]:
     return specs
 
 
-def run_thresholds(thresholds: list[float], root: Path, results: Path, executor: Executor, **kw) -> dict[str, Path]:
+def run_thresholds(
+    thresholds: list[float], root: Path, results: Path, executor: Executor, force: bool = False, **kw
+) -> dict[str, Path]:
+    """Train the sweep's missing runs, then rebuild its tables (merged and guarded as in
+    :func:`run_ablation`) and its figure (from the runs of this sweep)."""
     specs = threshold_specs(thresholds, root, **kw)
+    group = lambda s: f"t{s.config.ttc_threshold:g}"  # noqa: E731
+    final_path, curves_path = results / "thresholds_final.csv", results / "thresholds.csv"
+    check_not_shrinking(final_path, _run_counts(specs, group), force)
     todo = [s for s in specs if not is_done(s)]
     log.info("thresholds: %d runs, %d to do", len(specs), len(todo))
     executor.map(run_training, todo)
-    group = lambda s: f"t{s.config.ttc_threshold:g}"  # noqa: E731
-    final = write_csv(final_table(specs, group), results / "thresholds_final.csv")
-    curves = write_csv(tidy_curves(specs, group), results / "thresholds.csv")
+    check_not_shrinking(final_path, _run_counts([s for s in specs if is_done(s)], group), force)
+    by_threshold = lambda g: float(g[1:])  # noqa: E731
+    final = write_csv(merge_rows(read_csv(final_path), final_table(specs, group), by_threshold), final_path)
+    curves = write_csv(merge_rows(read_csv(curves_path), tidy_curves(specs, group), by_threshold), curves_path)
     fig = plot_thresholds(specs, results / "thresholds_collisions.png")
     return {"final": final, "curves": curves, "figure": fig}

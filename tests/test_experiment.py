@@ -47,7 +47,6 @@ def test_ablation_skips_completed_runs_and_writes_csv_and_plots(tmp_path):
     lines = out["curves"].read_text().splitlines()
     assert lines[0].startswith("group,seed,timesteps,timesteps_exact,arrivals") and len(lines) == 1 + 6 * 3
     assert {int(line.split(",")[2]) for line in lines[1:]} == {0, 15360, 30720}  # seeds line up
-    assert {int(line.split(",")[2]) for line in lines[1:]} == {0, 15360, 30720}  # seeds line up
     final = out["final"].read_text().splitlines()
     assert len(final) == 1 + 3
     for metric in ("arrivals", "collisions", "mean_speed"):
@@ -128,3 +127,29 @@ def test_report_only_trains_nothing(tmp_path):
     _fake_run(specs[0], 2.0)
     out = ex.run_ablation("hard", 1, tmp_path / "runs", tmp_path / "res", ex.ReportOnly())
     assert not ex.is_done(specs[1]) and len(out["final"].read_text().splitlines()) == 2
+
+
+def test_a_smaller_experiment_never_replaces_a_bigger_table(tmp_path):
+    ex.run_ablation("simple", 2, tmp_path / "runs", tmp_path / "results", RecordingExecutor())
+    table = tmp_path / "results" / "ablation_simple_final.csv"
+    before = table.read_text()
+    assert all(r["seeds"] == "2" for r in ex.read_csv(table))
+    # a 1-seed smoke run elsewhere, writing to the same results: refused before any training
+    executor = RecordingExecutor()
+    with pytest.raises(ex.ShrinkingTableError, match=r"kinematic 2 -> 1.*--force"):
+        ex.run_ablation("simple", 1, tmp_path / "smoke", tmp_path / "results", executor)
+    assert executor.ran == [] and table.read_text() == before
+    ex.run_ablation("simple", 1, tmp_path / "smoke", tmp_path / "results", RecordingExecutor(), force=True)
+    assert all(r["seeds"] == "1" for r in ex.read_csv(table))
+
+
+def test_a_report_adds_its_methods_to_the_existing_table(tmp_path):
+    ex.run_ablation("hard", 1, tmp_path / "runs", tmp_path / "results", RecordingExecutor())
+    curves = tmp_path / "results" / "ablation_hard.csv"
+    n_curve_rows = len(ex.read_csv(curves))
+    # the new method's runs live in another runs directory: the paper's rows stay
+    ex.run_ablation("hard", 1, tmp_path / "new", tmp_path / "results", RecordingExecutor(), methods=("ttc_shield",))
+    rows = ex.read_csv(tmp_path / "results" / "ablation_hard_final.csv")
+    assert [r["group"] for r in rows] == ["kinematic", "ttc", "ttc_scs", "ttc_shield"]
+    assert len(ex.read_csv(curves)) == n_curve_rows + 3
+    assert not list((tmp_path / "results").glob(".*.tmp"))  # written atomically, nothing left over

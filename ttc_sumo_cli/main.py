@@ -229,6 +229,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             executor,
             timesteps=args.timesteps,
             methods=_experiment_methods(args),
+            force=args.force,
             **overrides,
         )
     else:
@@ -245,6 +246,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             seeds=args.seeds,
             timesteps=args.timesteps,
             final_eval_episodes=args.eval_episodes_final,
+            force=args.force,
             **overrides,
         )
     for k, v in out.items():
@@ -452,6 +454,11 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (resumable)")
     ex.add_argument("--results", type=Path, default=Path("results"), help="CSVs and plots")
     ex.add_argument("--report-only", action="store_true", help="train nothing; rebuild CSVs/plots from the runs")
+    ex.add_argument(
+        "--force",
+        action="store_true",
+        help="rebuild a table's rows from fewer runs than it has (default: refused, before training)",
+    )
     ex.set_defaults(func=cmd_experiment)
 
     rp = sub.add_parser("replay", help="watch, record or re-run one episode")
