@@ -116,6 +116,35 @@ def test_av_staying_in_a_main_lane_is_missed_and_drives_on(make_env):
     assert "av_0" not in sim.vehicle_ids()  # reached the end of downstream and left
 
 
+def test_av_leaving_the_exit_lane_at_its_end_is_missed_and_changes_before_sumo_takes_it(make_env):
+    # av_0 takes the deceleration lane, then leaves it again 20-30 m before its end (80 m) at
+    # 25 m/s: missed. It must be handed to SUMO in the main lane its change reached: given to
+    # SUMO still in the exit lane (its route no longer continuing there), SUMO had to find the
+    # gap itself and stopped it dead at the lane end, where av_1 behind it crashed (hard seed
+    # 20000011 of a trained shield policy).
+    # av_1 follows 30 m behind in the main lane av_0 changes into: SUMO's own (safe) change
+    # waits for a larger gap, av_0's policy change (lane-change mode 0) does not.
+    sc = tiny_scenario_dict(autonomous={"main": 2, "ramp": 0}, environmental={"main": 0, "ramp": 0})
+    env = make_env(sc)
+    placements = [
+        {"kind": "av", "origin": "main", "lane": 0, "pos": 60.0, "speed": 25.0},
+        {"kind": "av", "origin": "main", "lane": 0, "pos": 30.0, "speed": 25.0},
+    ]
+
+    def choose(agent, info):
+        if agent == "av_1":
+            return Action.IDLE
+        if info.get("lane") == "decel_0" and env.sim.read_lanes(["av_0"])[1][0] > 45.0:
+            return Action.LANE_LEFT
+        return _exit_taker(agent, info)
+
+    history, metrics, last = run(env, choose, options={"placements": placements})
+    left = [i for i, (_, _, infos) in enumerate(history) if infos.get("av_0", {}).get("outcome") == "missed"]
+    assert left and history[left[0]][0]["av_0"] == Action.LANE_LEFT
+    assert last["av_0"]["lane"] != "decel_0"  # its change happened before SUMO took it
+    assert metrics["missed"] == 2 and metrics["collisions"] == 0
+
+
 def _episode_trace(env, seed):
     rng = np.random.default_rng(seed)
     obs, infos = env.reset(seed=seed)

@@ -407,9 +407,9 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         (``missed``, ``crashed``, ``arrived``). Reads the new frame."""
         outcome: dict[str, str] = {}
         # under SUMO's safety a requested change may not happen: only the lane it is in counts
-        self._reroute_missed({} if self._sumo_safety else planned_lane, outcome)
+        changing = self._reroute_missed({} if self._sumo_safety else planned_lane, outcome)
         agents = set(self.agents)
-        for _ in range(self.scenario.steps_per_decision):
+        for k in range(self.scenario.steps_per_decision):
             if self._supervisor is not None:
                 self._supervise(outcome)
             for pair in self.sim.step():
@@ -418,13 +418,24 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
                         outcome[vid] = "crashed"
                     if vid not in self._obstacles:
                         self.sim.remove(vid)
+            if k == 0:
+                for vid in changing:
+                    if vid in self.sim.vehicle_ids():
+                        self.sim.set_sumo_driven(vid)
         self._read_frame()
         self._detect_arrivals_and_barrier(outcome)
         return outcome
 
-    def _reroute_missed(self, planned_lane: dict[str, int], outcome: dict[str, str]) -> None:
+    def _reroute_missed(self, planned_lane: dict[str, int], outcome: dict[str, str]) -> list[str]:
         """An AV in a main lane of ``decel`` that may reach the lane's end before the next
-        decision has missed the exit: send it downstream under SUMO's control."""
+        decision has missed the exit: send it downstream under SUMO's control.
+
+        An AV that is leaving the exit lane by its planned change is handed to SUMO only
+        after the first step of the decision, once its (immediate) change has happened: given
+        to SUMO still in the exit lane, with a route that does not continue there, SUMO may not
+        find the gap to change in time and stops it dead at the lane's end (hard seed 20000011:
+        the AV behind crashed into it). Returns those AVs."""
+        changing: list[str] = []
         period = self.scenario.decision_period
         accel = self.scenario.autonomous.vehicle.accel
         fr = self._frame
@@ -439,8 +450,12 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             reach = fr.speed[i] * period + 0.5 * accel * period**2 + 1.0
             if info.length - fr.pos[i] <= reach:
                 self.sim.set_route(vid, ("decel", "downstream"))
-                self.sim.set_sumo_driven(vid)
+                if info.index == 0:
+                    changing.append(vid)
+                else:
+                    self.sim.set_sumo_driven(vid)
                 outcome[vid] = "missed"
+        return changing
 
     def _detect_arrivals_and_barrier(self, outcome: dict[str, str]) -> None:
         fr = self._frame
