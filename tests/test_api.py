@@ -69,6 +69,19 @@ def test_cli_errors_are_one_line(tmp_path, capsys, write_scenario):
     assert "cannot read net file" in capsys.readouterr().err
 
 
+def test_cli_output_paths_are_checked_before_any_episode(tmp_path, capsys):
+    # run/eval write a trace per episode into a directory: a .jsonl name is refused, not made a directory
+    assert main(["run", "--episodes", "1", "--save-trace", str(tmp_path / "x.jsonl")]) == 2
+    assert "--save-trace" in capsys.readouterr().err and not (tmp_path / "x.jsonl").exists()
+    # a --record directory with frames of an earlier recording would mix the two
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    (rec / "frame_0000.png").write_bytes(b"")
+    assert main(["replay", "--policy", "idle", "--record", str(rec)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--record" in err and "earlier recording" in err
+
+
 def test_scs_brake_without_the_scs_is_refused(capsys):
     from agents.train import TrainConfig
     from ttc_sumo.env import RampMergeEnv

@@ -120,7 +120,8 @@ class SumoSimulation:
             raise SimulationError(
                 "another SUMO simulation is live in this process; libsumo allows one per process. "
                 "Call close() on the other environment first, or run environments in subprocesses "
-                "(e.g. stable_baselines3 SubprocVecEnv)."
+                "(e.g. stable_baselines3 SubprocVecEnv; RLlib: num_env_runners=N with "
+                "num_envs_per_env_runner=1)."
             )
         for path in [self.net, *self.route_files]:
             if not path.exists():

@@ -79,9 +79,21 @@ def check_output_dir(flag: str, path: str | Path | None) -> None:
 
 def _check_outputs(args: argparse.Namespace) -> None:
     check_output_file("--json", getattr(args, "json", None))
-    check_output_dir("--save-trace", getattr(args, "save_trace", None))
+    trace = getattr(args, "save_trace", None)
+    if args.command == "replay":  # one episode: one file
+        check_output_file("--save-trace", trace)
+    elif trace is not None and Path(trace).suffix == ".jsonl":
+        raise ValueError(
+            f"--save-trace {trace}: {args.command} writes one trace per episode (episode_<k>.jsonl) "
+            "into a directory; give a directory (replay --save-trace takes a .jsonl file)"
+        )
+    else:
+        check_output_dir("--save-trace", trace)
     check_output_dir("--sumo-output", getattr(args, "sumo_output", None))
-    check_output_dir("--record", getattr(args, "record", None))
+    record = getattr(args, "record", None)
+    check_output_dir("--record", record)
+    if record is not None and Path(record).is_dir() and any(Path(record).glob("frame_*.png")):
+        raise ValueError(f"--record {record}: holds the frames of an earlier recording; give a new or empty directory")
 
 
 def _evaluate(args: argparse.Namespace, scenario: str, policy: str, config: EnvConfig) -> None:
