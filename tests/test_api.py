@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import gymnasium
 import pytest
@@ -98,3 +100,18 @@ def test_cli_netgen(tmp_path):
     assert main(["netgen", "--scenario", "hard", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "ramp_merge.net.xml").exists() and (tmp_path / "ramp_merge.sumocfg").exists()
     assert (tmp_path / "ramp_merge.nod.xml").exists() and (tmp_path / "ramp_merge.edg.xml").exists()
+
+
+def test_layers_point_down():
+    # the env package alone: neither the training package nor the CLI comes with it
+    code = (
+        "import sys, ttc_sumo, ttc_sumo.env, ttc_sumo.gym_env, ttc_sumo.shield, ttc_sumo.trace;"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('agents', 'ttc_sumo_cli'));"
+        "assert not bad, bad"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_version_and_python_dash_m(capsys):
+    proc = subprocess.run([sys.executable, "-m", "ttc_sumo", "--version"], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.startswith("ttc-sumo 0.") and "eclipse-sumo 1." in proc.stdout

@@ -20,6 +20,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
+import ttc_sumo
 from ttc_sumo.env_config import EnvConfig
 from ttc_sumo.metrics import METRIC_FIELDS
 from ttc_sumo.network import NetworkError
@@ -398,9 +399,20 @@ def _episodes_args(p: argparse.ArgumentParser, episodes: int) -> None:
     _output_args(p)
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        sumo = version("eclipse-sumo")
+    except PackageNotFoundError:
+        sumo = "not installed"
+    return f"ttc-sumo {ttc_sumo.__version__} (eclipse-sumo {sumo}, Python {sys.version.split()[0]})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ttc-sumo", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a policy and print episode metrics")
