@@ -31,6 +31,7 @@ class EpisodeMetrics:
     collisions: int = _metric(
         0, EVAL, FINAL, doc="AVs involved in a collision (collider or victim), barrier hits included"
     )
+    barrier: int = _metric(0, doc="of the collisions, AVs that hit the end of the acceleration lane")
     missed: int = _metric(0, EVAL, FINAL, doc="AVs that passed the exit in a main lane")
     timeouts: int = _metric(0, EVAL, doc="AVs still driving at the time limit")
     mean_speed: float = _metric(
@@ -41,9 +42,6 @@ class EpisodeMetrics:
     brakings: int = _metric(0, EVAL, FINAL, doc="AV decisions in which the safety layer braked between decisions")
     steps: int = _metric(0, EVAL, doc="decisions")
     sim_time: float = _metric(0.0, doc="simulated seconds")
-    barrier: int = field(
-        default=0, metadata={"doc": "of the collisions, AVs that hit the end of the acceleration lane"}
-    )
     speed_sum: float = field(default=0.0, repr=False)
     speed_samples: int = field(default=0, repr=False)
 
