@@ -284,6 +284,20 @@ def _truncate_csv(path: Path, max_timesteps: int) -> None:
         csv.writer(f).writerows(kept)
 
 
+def _differing_fields(saved: TrainConfig, new: TrainConfig, ignore: tuple[str, ...] = ()) -> list[str]:
+    """``field: saved -> new`` for every option (nested ones dotted, e.g. ``env.safety``) that differs."""
+
+    def flat(d: dict, prefix: str = "") -> dict:
+        out: dict = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    a, b = flat(saved.model_dump()), flat(new.model_dump())
+    keys = sorted(k for k in a.keys() | b.keys() if k not in ignore and a.get(k) != b.get(k))
+    return [f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in keys]
+
+
 def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
     """Train (or resume) into ``out``; returns the final model path."""
     th.set_num_threads(1)
@@ -293,8 +307,11 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
         if not cfg_path.exists():
             raise FileNotFoundError(f"--resume: {out} has no config.json; start a new run instead")
         saved = TrainConfig(**json.loads(cfg_path.read_text())["train"])
-        if saved.model_dump(exclude={"timesteps", "n_workers"}) != cfg.model_dump(exclude={"timesteps", "n_workers"}):
-            raise ValueError(f"--resume: the config differs from {cfg_path}; resume with the same options")
+        differing = _differing_fields(saved, cfg, ignore=("timesteps", "n_workers"))
+        if differing:
+            raise ValueError(
+                f"--resume: the options differ from {cfg_path} ({'; '.join(differing)}); resume with the same options"
+            )
     elif (out / "model.zip").exists() or _latest_checkpoint(out):
         raise FileExistsError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
     scenario = load_scenario(cfg.scenario)
@@ -307,6 +324,8 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
         model = cfg.build_model(tensorboard_log=str(out / "tb"), collector=collector)
         reset_num_timesteps = True
         latest = _latest_checkpoint(out) if resume else None
+        if resume and latest is None:
+            log.warning("--resume: %s has no checkpoint yet; training starts from step 0", out)
         if latest is not None:
             path, state = latest
             log.info("resuming from %s (%d timesteps)", path, state["num_timesteps"])

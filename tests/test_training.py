@@ -306,8 +306,11 @@ def test_resume_refuses_a_different_config(write_scenario, tmp_path):
     out.mkdir()
     cfg = _cfg("simple")
     (out / "config.json").write_text(json.dumps({"train": cfg.model_dump()}))
-    with pytest.raises(ValueError, match="config differs"):
+    with pytest.raises(ValueError, match=r"options differ .*learning_rate: 0.0005 -> 0.01"):
         train(cfg.model_copy(update={"learning_rate": 1e-2}), out, resume=True)
+    other_layer = cfg.model_copy(update={"env": cfg.env.model_copy(update={"safety": "shield"})})
+    with pytest.raises(ValueError, match=r"env.safety: 'scs' -> 'shield'"):
+        train(other_layer, out, resume=True)
     with pytest.raises(FileExistsError, match="--resume"):
         (out / "model.zip").write_text("x")
         train(cfg, out)
