@@ -218,11 +218,36 @@ class PPOPolicy:
         return {a: int(x) for a, x in zip(agents, np.asarray(actions).reshape(-1), strict=True)}
 
 
-def model_config(path: str | Path) -> dict[str, Any] | None:
-    """The training config saved next to a model, if any."""
+#: The member of a model zip that holds its training config (SB3 ignores it: it loads ``data``
+#: and the ``.pth`` members only).
+CONFIG_MEMBER = "ttc_sumo_config.json"
+
+
+def embed_config(model_zip: str | Path, config: dict[str, Any]) -> None:
+    """Store ``config`` (``{"train": ..., "scenario": ...}``) inside a saved model zip, so the
+    model file alone says what it was trained with (observation, safety layer, threshold)."""
     import json
+    import zipfile
+
+    with zipfile.ZipFile(model_zip, "a") as z:
+        if CONFIG_MEMBER in z.namelist():
+            raise ValueError(f"{model_zip} already carries a {CONFIG_MEMBER}")
+        z.writestr(CONFIG_MEMBER, json.dumps(config, indent=2) + "\n")
+
+
+def model_config(path: str | Path) -> dict[str, Any] | None:
+    """The training config of a model: the one it carries, else a ``config.json`` beside it
+    (models saved before they carried one), else None."""
+    import json
+    import zipfile
 
     p = resolve_model_path(path)
+    try:
+        with zipfile.ZipFile(p) as z:
+            if CONFIG_MEMBER in z.namelist():
+                return json.loads(z.read(CONFIG_MEMBER))
+    except zipfile.BadZipFile:
+        raise ValueError(f"{p} is not a model zip (stable-baselines3 PPO)") from None
     for d in (p.parent, p.parent.parent):
         cfg = d / "config.json"
         if cfg.exists():

@@ -30,7 +30,7 @@ from gymnasium import spaces
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.ppo import SharedPPO, build_model
+from agents.ppo import SharedPPO, build_model, embed_config
 from agents.rollout import SharedPolicyCollector
 from agents.workers import EnvPool
 from ttc_sumo.env_config import EnvConfig
@@ -260,6 +260,7 @@ def save_checkpoint(model: SharedPPO, collector: SharedPolicyCollector, out: Pat
     ck.mkdir(parents=True, exist_ok=True)
     path = ck / f"model_{model.num_timesteps:09d}.zip"
     model.save(str(path))
+    embed_config(path, json.loads((out / "config.json").read_text()))
     state = {"num_timesteps": model.num_timesteps, "episodes_started": collector.episodes_started}
     (ck / f"state_{model.num_timesteps:09d}.json").write_text(json.dumps(state))
     return path
@@ -348,6 +349,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
             )
         final = out / "model.zip"
         model.save(str(final))
+        embed_config(final, json.loads(cfg_path.read_text()))
         save_checkpoint(model, collector, out)
         return final
     finally:

@@ -246,6 +246,39 @@ def test_tiny_train_eval_json_round_trip(write_scenario, tmp_path):
     assert data["policy"].startswith("ppo:")
     # the same JSON shape as `ttc-sumo run`
     assert main(["run", "--scenario", path, "--policy", f"ppo:{out}", "--episodes", "1"]) == 0
+    # the model file alone carries what it was trained with: copied away from its config.json,
+    # run and eval still use its observation and safety layer (the paper's SCS here)
+    alone = tmp_path / "elsewhere" / "model.zip"
+    alone.parent.mkdir()
+    alone.write_bytes(model.read_bytes())
+    for argv in (
+        ["eval", "--model", str(alone), "--scenario", path],
+        ["run", "--scenario", path, "--policy", f"ppo:{alone}"],
+    ):
+        js = tmp_path / f"{argv[0]}_alone.json"
+        assert main([*argv, "--episodes", "1", "--json", str(js)]) == 0
+        data = json.loads(js.read_text())
+        assert (data["obs"], data["safety"]) == ("ttc", "scs"), argv[0]
+    js = tmp_path / "override.json"
+    assert (
+        main(
+            [
+                "run",
+                "--scenario",
+                path,
+                "--policy",
+                f"ppo:{alone}",
+                "--episodes",
+                "1",
+                "--safety",
+                "shield",
+                "--json",
+                str(js),
+            ]
+        )
+        == 0
+    )
+    assert json.loads(js.read_text())["safety"] == "shield"
 
 
 @pytest.mark.sumo

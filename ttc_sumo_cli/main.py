@@ -164,11 +164,6 @@ def _model_train_config(policy_spec: str):
     return TrainConfig.model_validate(saved["train"]) if saved else None
 
 
-def _policy_obs(policy_spec: str) -> str | None:
-    cfg = _model_train_config(policy_spec)
-    return cfg.obs if cfg else None
-
-
 def _flag_config(args: argparse.Namespace, obs: str, default: EnvConfig = ENV_DEFAULTS) -> EnvConfig:
     """The env options of ``--safety`` (or its spellings ``--scs``, ``--no-scs``, ``--scs-brake``)
     and ``--ttc-threshold`` on top of ``default`` (eval: the model's; the model's SCS brake
@@ -185,8 +180,11 @@ def _flag_config(args: argparse.Namespace, obs: str, default: EnvConfig = ENV_DE
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    obs = args.obs or _policy_obs(args.policy) or "kinematic"
-    _evaluate(args, args.scenario, args.policy, _flag_config(args, obs))
+    # a model's own observation and safety layer unless overridden (as eval does)
+    cfg = _model_train_config(args.policy)
+    default = cfg.env if cfg is not None else ENV_DEFAULTS
+    obs = args.obs or (cfg.obs if cfg is not None else "kinematic")
+    _evaluate(args, args.scenario, args.policy, _flag_config(args, obs, default=default))
     return 0
 
 
@@ -301,7 +299,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
     else:
         policy = make_policy(args.policy)
         scenario = load_scenario(args.scenario)
-        config = _flag_config(args, args.obs or _policy_obs(args.policy) or "kinematic")
+        cfg = _model_train_config(args.policy)
+        default = cfg.env if cfg is not None else ENV_DEFAULTS
+        config = _flag_config(args, args.obs or (cfg.obs if cfg is not None else "kinematic"), default=default)
         seed, expected = args.seed, None
         if config.safety != "none" and policy.av_driver == "sumo":
             raise ValueError(
@@ -373,8 +373,7 @@ def _safety_args(p: argparse.ArgumentParser, default: str) -> None:
         "--ttc-threshold",
         type=float,
         default=None,
-        help=f"SCS TTC threshold, s (default: {ENV_DEFAULTS.ttc_threshold}"
-        + (", eval: the model's)" if default == "the model's" else ")"),
+        help=f"SCS TTC threshold, s (default: a ppo model's, else {ENV_DEFAULTS.ttc_threshold})",
     )
     p.add_argument(
         "--scs-brake",
@@ -419,7 +418,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--scenario", default="simple", help="simple | hard | single | path/to/scenario.yaml")
     run.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
     run.add_argument("--obs", choices=OBS_CHOICES, default=None, help="default: the model's, else kinematic")
-    _safety_args(run, "none")
+    _safety_args(run, "a ppo model's, else none")
     _episodes_args(run, 5)
     run.set_defaults(func=cmd_run)
 
@@ -490,7 +489,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
     rp.add_argument("--seed", type=int, default=0)
     rp.add_argument("--obs", choices=OBS_CHOICES, default=None)
-    _safety_args(rp, "none")
+    _safety_args(rp, "a ppo model's, else none")
     _output_args(rp)
     rp.add_argument("--record", metavar="DIR", help="save a PNG per decision and replay.gif")
     rp.add_argument("--trace", metavar="FILE", help="re-run a recorded episode and check it step by step")
