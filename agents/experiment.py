@@ -14,6 +14,8 @@ import csv
 import json
 import logging
 import multiprocessing as mp
+import os
+import signal
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -75,8 +77,36 @@ class Executor(Protocol):
         """Apply ``fn`` to every spec (in any order, in parallel); results in spec order."""
 
 
+_stopping = False  # set in a worker process once the driver stopped it
+
+
+def _worker_init() -> None:
+    # Ctrl-C reaches the whole process group; the driver alone decides and then stops each
+    # worker once (SIGTERM, raised as KeyboardInterrupt: the run saves a checkpoint and ends).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _interrupt)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    global _stopping
+    _stopping = True
+    raise KeyboardInterrupt
+
+
+def _run_unless_stopping(fn: Callable[[RunSpec], dict], spec: RunSpec) -> dict:
+    """``fn(spec)`` in a worker, unless the driver stopped it (a run queued to the worker
+    before the stop must not start)."""
+    if _stopping:
+        raise KeyboardInterrupt
+    return fn(spec)
+
+
 class LocalExecutor:
-    """A pool of ``max_workers`` fresh processes (``spawn``: libsumo is per process)."""
+    """A pool of ``max_workers`` fresh processes (``spawn``: libsumo is per process).
+
+    Interrupted (Ctrl-C), it cancels the runs not started, stops the running ones (each saves
+    a checkpoint, see :func:`agents.train.train`), waits for them and raises
+    ``KeyboardInterrupt``: running the experiment again resumes them."""
 
     def __init__(self, max_workers: int = 2) -> None:
         self.max_workers = max_workers
@@ -85,8 +115,20 @@ class LocalExecutor:
         specs = list(specs)
         if self.max_workers <= 1:
             return [fn(s) for s in specs]
-        with ProcessPoolExecutor(self.max_workers, mp_context=mp.get_context("spawn")) as pool:
-            return list(pool.map(fn, specs))
+        pool = ProcessPoolExecutor(self.max_workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
+        try:
+            futures = [pool.submit(_run_unless_stopping, fn, s) for s in specs]
+            return [f.result() for f in futures]
+        except KeyboardInterrupt:
+            for f in futures:
+                f.cancel()
+            # the pool has no public handle on its processes; _processes is stable since 3.2
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                if proc.is_alive():
+                    os.kill(proc.pid, signal.SIGTERM)
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 class ReportOnly:

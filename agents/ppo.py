@@ -77,6 +77,7 @@ class SharedPPO(PPO):
         buffer_class = kwargs.get("rollout_buffer_class") or SegmentRolloutBuffer
         _check_buffer_class(buffer_class)
         self.collector = collector
+        self.updating = False
         super().__init__(policy, env, **{**kwargs, "rollout_buffer_class": buffer_class})
 
     def set_collector(self, collector: SharedPolicyCollector) -> None:
@@ -131,8 +132,17 @@ class SharedPPO(PPO):
         callback.on_rollout_end()
         return collected.keep_going and rollout_buffer.full
 
+    def train(self) -> None:
+        """One PPO update (SB3's); :attr:`updating` is True meanwhile, so that an interrupt
+        can tell whether the weights are those of a finished update."""
+        self.updating = True
+        try:
+            super().train()
+        finally:
+            self.updating = False
+
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "collector"]
+        return [*super()._excluded_save_params(), "collector", "updating"]
 
 
 def build_model(

@@ -183,6 +183,25 @@ class TrainingCallback(BaseCallback):
         self._updates = 0
         self._last_eval = None
         self._episodes_logged = len(collector.finished)
+        self._boundary: tuple[int, int] | None = None  # (timesteps, episodes started) at the last update
+
+    def _on_rollout_start(self) -> None:
+        self._boundary = (self.model.num_timesteps, self.collector.episodes_started)
+
+    def checkpoint_at_interrupt(self) -> Path | None:
+        """On Ctrl-C: a checkpoint to resume from. Interrupted while collecting, it is the last
+        finished update's (its weights and count; the partial rollout is dropped); during an
+        update, the weights as they are with the count of the rollout being trained on (the
+        rest of that update is skipped). None before the first rollout."""
+        if self._boundary is None:
+            return None
+        if not getattr(self.model, "updating", False):
+            self.model.num_timesteps, self.collector.episodes_started = self._boundary
+        return save_checkpoint(self.model, self.collector, self.out)
+
+    def close(self) -> None:
+        if self.pbar is not None:
+            self.pbar.close()
 
     def _on_training_start(self) -> None:
         from tqdm.auto import tqdm
@@ -340,13 +359,22 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
                 _truncate_csv(out / name, state["num_timesteps"])
         callback = TrainingCallback(cfg, out, pool, collector)
         if model.num_timesteps < cfg.timesteps:
-            model.learn(
-                # SB3 counts total_timesteps on top of the current count when not resetting
-                total_timesteps=cfg.timesteps - (0 if reset_num_timesteps else model.num_timesteps),
-                callback=callback,
-                reset_num_timesteps=reset_num_timesteps,
-                tb_log_name="ppo",
-            )
+            try:
+                model.learn(
+                    # SB3 counts total_timesteps on top of the current count when not resetting
+                    total_timesteps=cfg.timesteps - (0 if reset_num_timesteps else model.num_timesteps),
+                    callback=callback,
+                    reset_num_timesteps=reset_num_timesteps,
+                    tb_log_name="ppo",
+                )
+            except KeyboardInterrupt:
+                callback.close()
+                saved = callback.checkpoint_at_interrupt()
+                last = saved or (_latest_checkpoint(out) or (None,))[0]
+                log.warning("interrupted; %s", f"checkpoint {last}" if last else "no checkpoint yet")
+                raise
+            finally:
+                callback.close()
         final = out / "model.zip"
         model.save(str(final))
         embed_config(final, json.loads(cfg_path.read_text()))

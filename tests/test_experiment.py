@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+import threading
+import time
 
 import pytest
 
@@ -153,3 +157,36 @@ def test_a_report_adds_its_methods_to_the_existing_table(tmp_path):
     assert [r["group"] for r in rows] == ["kinematic", "ttc", "ttc_scs", "ttc_shield"]
     assert len(ex.read_csv(curves)) == n_curve_rows + 3
     assert not list((tmp_path / "results").glob(".*.tmp"))  # written atomically, nothing left over
+
+
+def _sleepy_run(spec: ex.RunSpec) -> dict:
+    """A stand-in for a training run that notes whether it started and how it ended."""
+    (spec.out / "started").touch()
+    try:
+        time.sleep(600)  # the test would time out if the driver waited for it
+    except KeyboardInterrupt:
+        (spec.out / "stopped").touch()  # where a training run saves its checkpoint
+        raise
+    return {}
+
+
+def test_ctrl_c_stops_the_running_runs_once_and_starts_no_other(tmp_path):
+    specs = []
+    for k in range(4):
+        out = tmp_path / f"run_{k}"
+        out.mkdir()
+        specs.append(ex.RunSpec(f"run_{k}", ex.ablation_specs("simple", 1, tmp_path)[0].config, out))
+
+    def ctrl_c_once_two_run() -> None:
+        deadline = time.time() + 120
+        while time.time() < deadline and len(list(tmp_path.glob("run_*/started"))) < 2:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=ctrl_c_once_two_run, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        ex.LocalExecutor(2).map(_sleepy_run, specs)
+    started = {p.parent.name for p in tmp_path.glob("run_*/started")}
+    stopped = {p.parent.name for p in tmp_path.glob("run_*/stopped")}
+    assert len(started) == 2 and stopped == started  # the queued runs never started

@@ -334,6 +334,34 @@ def test_resume_after_an_interrupted_run_continues_the_count(write_scenario, tmp
     assert steps == sorted(steps) and steps[-1] > done_before
 
 
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_ctrl_c_saves_a_checkpoint_says_how_to_resume_and_exits_130(write_scenario, tmp_path):
+    path = _tiny_path(write_scenario)
+    out = tmp_path / "run"
+    argv = ["train", "--scenario", path, "--out", str(out), "--timesteps", "100000", "--eval-every", "100000"]
+    argv += ["--eval-episodes", "1", "--n-steps", "16", "--n-envs", "8", "--checkpoint-every", "1000"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ttc_sumo_cli", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+    def logged_past_first_update() -> bool:  # the second rollout ended: the first update is done
+        log = out / "train_episodes.csv"
+        rows = log.read_text().splitlines()[1:] if log.exists() else []
+        return any(float(r.split(",")[0]) > 2 * 128 for r in rows if r)  # logged at the rollout ends
+
+    deadline = time.time() + 90
+    while time.time() < deadline and not logged_past_first_update():
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err.splitlines()[-1]
+    states = list((out / "checkpoints").glob("state_*.json"))
+    assert states, "no checkpoint saved at the interrupt (periodic ones are every 1000 updates)"
+    assert max(json.loads(p.read_text())["num_timesteps"] for p in states) >= 128
+
+
 def test_resume_refuses_a_different_config(write_scenario, tmp_path):
     out = tmp_path / "run"
     out.mkdir()

@@ -528,7 +528,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ttc-sumo: error: {format_validation_error(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        hint = " (ttc-sumo train --resume continues from the last checkpoint)" if args.command == "train" else ""
+        hint = {
+            "train": " (the same command with --resume continues from the checkpoint)",
+            "experiment": " (the same command again resumes: finished runs are skipped, interrupted ones resume)",
+        }.get(args.command, "")
         print(f"ttc-sumo: interrupted{hint}", file=sys.stderr)
         return 130
     except (ScenarioError, SimulationError, NetworkError, ValueError, OSError) as exc:
