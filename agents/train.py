@@ -217,6 +217,11 @@ class TrainingCallback(BaseCallback):
             self.pbar.refresh() if self.n_calls % 50 == 0 else None
         return True
 
+    def _on_training_end(self) -> None:
+        if self.num_timesteps > self._last_eval:  # the curve always ends at the final model
+            self._last_eval = self.num_timesteps
+            self._evaluate()
+
     def _on_rollout_end(self) -> None:
         self._updates += 1
         self._log_training_episodes()
@@ -318,22 +323,44 @@ def _differing_fields(saved: TrainConfig, new: TrainConfig, ignore: tuple[str, .
     return [f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in keys]
 
 
+def _check_out_dir(cfg: TrainConfig, out: Path, resume: bool) -> None:
+    """A new run needs a fresh ``out``; a resumed one the same options as the saved config."""
+    cfg_path = out / "config.json"
+    if not resume:
+        if (out / "model.zip").exists() or _latest_checkpoint(out):
+            raise FileExistsError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+        return
+    if not cfg_path.exists():
+        raise FileNotFoundError(f"--resume: {out} has no config.json; start a new run instead")
+    saved = TrainConfig(**json.loads(cfg_path.read_text())["train"])
+    differing = _differing_fields(saved, cfg, ignore=("timesteps", "n_workers"))
+    if differing:
+        raise ValueError(
+            f"--resume: the options differ from {cfg_path} ({'; '.join(differing)}); resume with the same options"
+        )
+
+
+def _announce_rounding(cfg: TrainConfig) -> None:
+    """Training runs whole updates: say so when ``timesteps`` is not a multiple of one."""
+    per_update = cfg.n_steps * cfg.n_envs
+    if cfg.timesteps % per_update:
+        updates = -(-cfg.timesteps // per_update)
+        log.info(
+            "--timesteps %d is not a whole number of updates (%d AV transitions each): training %d updates, "
+            "%d timesteps",
+            cfg.timesteps,
+            per_update,
+            updates,
+            updates * per_update,
+        )
+
+
 def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
     """Train (or resume) into ``out``; returns the final model path."""
     th.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / "config.json"
-    if resume:
-        if not cfg_path.exists():
-            raise FileNotFoundError(f"--resume: {out} has no config.json; start a new run instead")
-        saved = TrainConfig(**json.loads(cfg_path.read_text())["train"])
-        differing = _differing_fields(saved, cfg, ignore=("timesteps", "n_workers"))
-        if differing:
-            raise ValueError(
-                f"--resume: the options differ from {cfg_path} ({'; '.join(differing)}); resume with the same options"
-            )
-    elif (out / "model.zip").exists() or _latest_checkpoint(out):
-        raise FileExistsError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    _check_out_dir(cfg, out, resume)
     scenario = load_scenario(cfg.scenario)
     cfg_path.write_text(
         json.dumps({"train": cfg.model_dump(), "scenario": scenario.model_dump(mode="json")}, indent=2) + "\n"
@@ -358,6 +385,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
             for name in ("metrics.csv", "train_episodes.csv"):
                 _truncate_csv(out / name, state["num_timesteps"])
         callback = TrainingCallback(cfg, out, pool, collector)
+        _announce_rounding(cfg)
         if model.num_timesteps < cfg.timesteps:
             try:
                 model.learn(

@@ -236,6 +236,9 @@ def test_tiny_train_eval_json_round_trip(write_scenario, tmp_path):
     rows = (out / "metrics.csv").read_text().strip().splitlines()
     assert rows[0].startswith("timesteps,episodes,arrivals,collisions")
     assert [int(r.split(",")[0]) for r in rows[1:]][0] == 0 and len(rows) >= 3
+    from stable_baselines3 import PPO
+
+    assert int(rows[-1].split(",")[0]) == PPO.load(str(model)).num_timesteps  # the curve ends at the final model
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["train"]["env"]["obs"] == "ttc" and cfg["scenario"]["name"] == "tiny"
     assert list((out / "tb").rglob("events.out.tfevents*"))

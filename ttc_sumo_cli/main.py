@@ -434,7 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--scenario", default="simple")
     tr.add_argument("--obs", choices=OBS_CHOICES, default="ttc")
     _safety_args(tr, "scs")
-    tr.add_argument("--timesteps", type=int, default=300_000)
+    tr.add_argument("--timesteps", type=int, default=300_000, help="rounded up to whole updates (--n-steps x --n-envs)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", type=Path, required=True)
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
