@@ -86,6 +86,15 @@ class TrainConfig(BaseModel):
         data["env"] = {"obs": DEFAULT_TRAIN_ENV.obs, "scs": DEFAULT_TRAIN_ENV.scs, **legacy}
         return data
 
+    @model_validator(mode="after")
+    def _batch_fits_an_update(self) -> TrainConfig:
+        if self.batch_size > self.n_steps * self.n_envs:
+            raise ValueError(
+                f"batch_size {self.batch_size} is larger than one update (n_steps x n_envs = "
+                f"{self.n_steps} x {self.n_envs} = {self.n_steps * self.n_envs} transitions)"
+            )
+        return self
+
     @property
     def obs(self) -> str:
         return self.env.obs

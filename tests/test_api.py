@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
@@ -93,7 +94,7 @@ def test_scs_brake_without_the_scs_is_refused(capsys):
     with pytest.raises(ValueError, match="set scs=True"):
         TrainConfig(scs=False, scs_brake=True)
     assert main(["run", "--scenario", "simple", "--no-scs", "--scs-brake", "--episodes", "1"]) == 2
-    assert "scs_brake extends" in capsys.readouterr().err
+    assert "--scs-brake extends the SCS: drop --no-scs" in capsys.readouterr().err
 
 
 def test_cli_netgen(tmp_path):
@@ -115,3 +116,23 @@ def test_layers_point_down():
 def test_version_and_python_dash_m(capsys):
     proc = subprocess.run([sys.executable, "-m", "ttc_sumo", "--version"], capture_output=True, text=True)
     assert proc.returncode == 0 and proc.stdout.startswith("ttc-sumo 0.") and "eclipse-sumo 1." in proc.stdout
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["run", "--seed", "-5"], "argument --seed: -5 is out of range"),
+        (["run", "--ttc-threshold", "2"], "--ttc-threshold is the SCS's threshold and does nothing with --safety none"),
+        (["train", "--workers", "-1", "--out", "OUT"], "--workers: Input should be greater than or equal to 0"),
+        (["train", "--n-steps", "16", "--n-envs", "2", "--out", "OUT"], "--batch-size 64 is larger than one update"),
+        (["replay", "--trace", "x.jsonl", "--scenario", "hard"], "--trace replays the recorded episode as it was"),
+        (["replay", "--trace", "x.jsonl"], "--trace x.jsonl: no such file"),
+    ],
+)
+def test_cli_errors_speak_in_flags(argv, expected, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with contextlib.suppress(SystemExit):  # argparse's own errors exit 2 themselves
+        assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert expected in err and err.count("\n") <= 2 and "Traceback" not in err
+    assert not any(name in err for name in ("n_workers", "batch_size", "ttc_threshold", "pydantic"))

@@ -54,3 +54,10 @@ def test_not_yaml_and_not_mapping(write_scenario):
 def test_unknown_scenario_name_lists_shipped_ones():
     with pytest.raises(ScenarioError, match="simple"):
         load_scenario("no-such-scenario")
+
+
+def test_a_key_given_twice_is_an_error(tmp_path):
+    path = tmp_path / "dup.yaml"
+    path.write_text("name: x\nautonomous: {main: 1}\ntime_limit: 10\ntime_limit: 20\n")
+    with pytest.raises(ScenarioError, match=r"duplicate key 'time_limit' at line 4"):
+        load_scenario(path)

@@ -14,9 +14,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import re
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from pydantic import ValidationError
 
@@ -44,12 +45,57 @@ def _table(rows: list[tuple[str, dict[str, float]]]) -> str:
     return "\n".join(lines)
 
 
+#: Config field -> the flag that sets it, so that errors speak in flags.
+FLAG_OF = {
+    "n_workers": "--workers",
+    "batch_size": "--batch-size",
+    "n_steps": "--n-steps",
+    "n_envs": "--n-envs",
+    "learning_rate": "--learning-rate",
+    "checkpoint_every": "--checkpoint-every",
+    "eval_every": "--eval-every",
+    "eval_episodes": "--eval-episodes",
+    "timesteps": "--timesteps",
+    "ttc_threshold": "--ttc-threshold",
+    "scs_brake": "--scs-brake",
+    "obs": "--obs",
+    "safety": "--safety",
+    "seed": "--seed",
+}
+# snake_case field names anywhere; one-word ones only where they name the field ("obs: ...")
+_SNAKE_FIELD = re.compile(r"\b(?:env\.)?(" + "|".join(f for f in FLAG_OF if "_" in f) + r")\b")
+_WORD_FIELD = re.compile(r"(^|; )(?:env\.)?(" + "|".join(f for f in FLAG_OF if "_" not in f) + r")(?=:)")
+
+
+def speak_cli(message: str) -> str:
+    """A config error in the CLI's terms: field names (``env.ttc_threshold``) become flags."""
+    message = _SNAKE_FIELD.sub(lambda m: FLAG_OF[m.group(1)], message)
+    return _WORD_FIELD.sub(lambda m: m.group(1) + FLAG_OF[m.group(2)], message)
+
+
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Shows an option's default unless it has none or its help already says it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in text or not action.option_strings:
+            return text
+        return f"{text} (default: %(default)s)" if text else "default: %(default)s"
+
+
+class CliParser(argparse.ArgumentParser):
+    """argparse, with its errors on one line (``prog: error: ... (see prog --help)``, exit 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def env_config(**fields: Any) -> EnvConfig:
     """An :class:`EnvConfig` from flag values; fields given as None keep their defaults."""
     try:
         return EnvConfig.model_validate({k: v for k, v in fields.items() if v is not None})
     except ValidationError as exc:
-        raise ValueError(format_validation_error(exc)) from None
+        raise ValueError(speak_cli(format_validation_error(exc))) from None
 
 
 def check_output_file(flag: str, path: str | Path | None) -> None:
@@ -169,14 +215,23 @@ def _flag_config(args: argparse.Namespace, obs: str, default: EnvConfig = ENV_DE
     and ``--ttc-threshold`` on top of ``default`` (eval: the model's; the model's SCS brake
     only comes with its SCS)."""
     spelled = args.scs is not None or args.scs_brake is not None
+    if args.scs is False and args.scs_brake:
+        raise ValueError("--scs-brake extends the SCS: drop --no-scs (or give --safety scs-brake)")
     if args.safety is not None and spelled:
         raise ValueError("--safety and --scs/--no-scs/--scs-brake choose the same thing: give only one of them")
     threshold = args.ttc_threshold if args.ttc_threshold is not None else default.ttc_threshold
     if not spelled:
-        return env_config(obs=obs, safety=args.safety or default.safety, ttc_threshold=threshold)
-    scs = default.scs if args.scs is None else args.scs
-    brake = (scs and default.scs_brake) if args.scs_brake is None else args.scs_brake
-    return env_config(obs=obs, scs=scs, scs_brake=brake, ttc_threshold=threshold)
+        config = env_config(obs=obs, safety=args.safety or default.safety, ttc_threshold=threshold)
+    else:
+        scs = default.scs if args.scs is None else args.scs
+        brake = (scs and default.scs_brake) if args.scs_brake is None else args.scs_brake
+        config = env_config(obs=obs, scs=scs, scs_brake=brake, ttc_threshold=threshold)
+    if args.ttc_threshold is not None and not config.scs:
+        raise ValueError(
+            f"--ttc-threshold is the SCS's threshold and does nothing with --safety {config.safety}; "
+            "drop it or use --safety scs|scs-brake"
+        )
+    return config
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -291,18 +346,37 @@ def cmd_replay(args: argparse.Namespace) -> int:
     policy: Policy
     expected: Trace | None
     if args.trace:
+        given = [
+            flag
+            for flag, value in (
+                ("--scenario", args.scenario),
+                ("--policy", args.policy),
+                ("--seed", args.seed),
+                ("--obs", args.obs),
+                ("--safety", args.safety),
+                ("--scs", args.scs),
+                ("--scs-brake", args.scs_brake),
+                ("--ttc-threshold", args.ttc_threshold),
+            )
+            if value is not None
+        ]
+        if given:
+            raise ValueError(f"--trace replays the recorded episode as it was: drop {', '.join(given)}")
+        if not Path(args.trace).is_file():
+            raise ValueError(f"--trace {args.trace}: no such file")
         trace = read_trace(args.trace)
         policy = TracePolicy(trace)
         scenario = Scenario.model_validate(trace.header["scenario"])
         config = trace.config
         seed, expected = trace.header["seed"], trace
     else:
+        args.policy = args.policy or "random"
         policy = make_policy(args.policy)
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(args.scenario or "simple")
         cfg = _model_train_config(args.policy)
         default = cfg.env if cfg is not None else ENV_DEFAULTS
         config = _flag_config(args, args.obs or (cfg.obs if cfg is not None else "kinematic"), default=default)
-        seed, expected = args.seed, None
+        seed, expected = args.seed or 0, None
         if config.safety != "none" and policy.av_driver == "sumo":
             raise ValueError(
                 f"--safety {config.safety} wraps a policy's actions; "
@@ -393,9 +467,20 @@ def _output_args(p: argparse.ArgumentParser) -> None:
 
 def _episodes_args(p: argparse.ArgumentParser, episodes: int) -> None:
     p.add_argument("--episodes", type=int, default=episodes)
-    p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED+k")
+    p.add_argument("--seed", type=_seed, default=0, help="episode k uses seed SEED+k")
     p.add_argument("--json", metavar="OUT", help="also write the metrics as JSON")
     _output_args(p)
+
+
+def _seed(text: str) -> int:
+    """``--seed``: SUMO and numpy take seeds in 0..2**31-1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value < 2**31 - 1_000_000:
+        raise argparse.ArgumentTypeError(f"{value} is out of range: give 0 <= SEED < 2**31 - 10**6")
+    return value
 
 
 def _version() -> str:
@@ -409,12 +494,12 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ttc-sumo", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p = CliParser(prog="ttc-sumo", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="run a policy and print episode metrics")
+    run = sub.add_parser("run", formatter_class=_DefaultsFormatter, help="run a policy and print episode metrics")
     run.add_argument("--scenario", default="simple", help="simple | hard | single | path/to/scenario.yaml")
     run.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
     run.add_argument("--obs", choices=OBS_CHOICES, default=None, help="default: the model's, else kinematic")
@@ -422,7 +507,7 @@ def build_parser() -> argparse.ArgumentParser:
     _episodes_args(run, 5)
     run.set_defaults(func=cmd_run)
 
-    ev = sub.add_parser("eval", help="evaluate a trained model")
+    ev = sub.add_parser("eval", formatter_class=_DefaultsFormatter, help="evaluate a trained model")
     ev.add_argument("--model", required=True, help="model zip or training output directory")
     ev.add_argument("--scenario", default=None, help="default: the training scenario")
     ev.add_argument("--obs", choices=OBS_CHOICES, default=None, help="default: the model's")
@@ -430,12 +515,12 @@ def build_parser() -> argparse.ArgumentParser:
     _episodes_args(ev, 50)
     ev.set_defaults(func=cmd_eval)
 
-    tr = sub.add_parser("train", help="train the shared PPO policy")
+    tr = sub.add_parser("train", formatter_class=_DefaultsFormatter, help="train the shared PPO policy")
     tr.add_argument("--scenario", default="simple")
     tr.add_argument("--obs", choices=OBS_CHOICES, default="ttc")
     _safety_args(tr, "scs")
     tr.add_argument("--timesteps", type=int, default=300_000, help="rounded up to whole updates (--n-steps x --n-envs)")
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--seed", type=_seed, default=0)
     tr.add_argument("--out", type=Path, required=True)
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     tr.add_argument("--workers", type=int, default=0, help="SUMO worker processes (default 0: in this process)")
@@ -453,7 +538,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--checkpoint-every", type=int, default=4, help="updates between checkpoints")
     tr.set_defaults(func=cmd_train)
 
-    ex = sub.add_parser("experiment", help="the paper's experiments")
+    ex = sub.add_parser("experiment", formatter_class=_DefaultsFormatter, help="the paper's experiments")
     ex.add_argument("which", choices=("ablation", "thresholds"))
     ex.add_argument("--task", default=None, help="simple | hard (ablation: required; thresholds: hard)")
     ex.add_argument("--seeds", type=int, default=None, help="seeds per method/threshold (ablation 10, sweep 1)")
@@ -484,10 +569,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ex.set_defaults(func=cmd_experiment)
 
-    rp = sub.add_parser("replay", help="watch, record or re-run one episode")
-    rp.add_argument("--scenario", default="simple")
-    rp.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
-    rp.add_argument("--seed", type=int, default=0)
+    rp = sub.add_parser("replay", formatter_class=_DefaultsFormatter, help="watch, record or re-run one episode")
+    rp.add_argument("--scenario", default=None, help="default: simple (with --trace: the trace's)")
+    rp.add_argument("--policy", default=None, help="idle | random | sumo | ppo:PATH (default: random)")
+    rp.add_argument("--seed", type=_seed, default=None, help="default: 0 (with --trace: the trace's)")
     rp.add_argument("--obs", choices=OBS_CHOICES, default=None)
     _safety_args(rp, "a ppo model's, else none")
     _output_args(rp)
@@ -496,12 +581,14 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--delay", type=float, default=100.0, help="sumo-gui delay per step, ms")
     rp.set_defaults(func=cmd_replay)
 
-    rep = sub.add_parser("report", help="TTC/conflict plots from --sumo-output directories")
+    rep = sub.add_parser(
+        "report", formatter_class=_DefaultsFormatter, help="TTC/conflict plots from --sumo-output directories"
+    )
     rep.add_argument("dirs", nargs="+", type=Path, help="one directory per policy (label = its name)")
     rep.add_argument("--out", type=Path, required=True)
     rep.set_defaults(func=cmd_report)
 
-    net = sub.add_parser("netgen", help="write a scenario's SUMO network")
+    net = sub.add_parser("netgen", formatter_class=_DefaultsFormatter, help="write a scenario's SUMO network")
     net.add_argument("--scenario", default="simple")
     net.add_argument("--out", required=True, type=Path)
     net.set_defaults(func=cmd_netgen)
@@ -525,7 +612,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except ValidationError as exc:
-        print(f"ttc-sumo: error: {format_validation_error(exc)}", file=sys.stderr)
+        print(f"ttc-sumo: error: {speak_cli(format_validation_error(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         hint = {
