@@ -447,7 +447,7 @@ def _safety_args(p: argparse.ArgumentParser, default: str) -> None:
         "--ttc-threshold",
         type=float,
         default=None,
-        help=f"SCS TTC threshold, s (default: a ppo model's, else {ENV_DEFAULTS.ttc_threshold})",
+        help=f"SCS TTC threshold, s (default: {ENV_DEFAULTS.ttc_threshold}; for a ppo model: the model's)",
     )
     p.add_argument(
         "--scs-brake",
