@@ -147,7 +147,8 @@ def run_training(spec: RunSpec) -> dict:
     import torch
 
     torch.set_num_threads(1)
-    logging.basicConfig(level=logging.INFO, format=f"%(levelname)s [{spec.name}] %(message)s")
+    # force: a pool worker trains several runs, each line names its own
+    logging.basicConfig(level=logging.INFO, format=f"%(levelname)s [{spec.name}] %(message)s", force=True)
     if is_done(spec):
         return json.loads((spec.out / "done.json").read_text())
     from agents.evaluate import evaluate
@@ -155,13 +156,21 @@ def run_training(spec: RunSpec) -> dict:
 
     resume = (spec.out / "config.json").exists()
     log.info("%s %s", "resuming" if resume else "starting", spec.name)
-    model = train(spec.config, spec.out, resume=resume)
+    model = train(spec.config, spec.out, resume=resume, progress=False)  # one line per run, not per evaluation
     cfg = spec.config
     final = evaluate(
         cfg.scenario, f"ppo:{model}", cfg.env, spec.final_eval_episodes, seed=cfg.seed + FINAL_EVAL_SEED_OFFSET
     )
     (spec.out / "final_eval.json").write_text(json.dumps(final.as_json(), indent=2) + "\n")
-    log.info("final evaluation of %s: %s", spec.name, final.mean)
+    m = final.mean
+    log.info(
+        "done: arrivals %.2f, crashed AVs %.2f, missed %.2f, %.1f m/s (final evaluation, %d episodes)",
+        m["arrivals"],
+        m["collisions"],
+        m["missed"],
+        m["mean_speed"],
+        spec.final_eval_episodes,
+    )
     result = {"name": spec.name, "final": final.mean}
     (spec.out / "done.json").write_text(json.dumps(result, indent=2) + "\n")
     return result

@@ -17,6 +17,7 @@ episodes with all of the scenario's AVs sharing the policy.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import logging
@@ -29,6 +30,7 @@ import torch as th
 from gymnasium import spaces
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 from stable_baselines3.common.callbacks import BaseCallback
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from agents.ppo import SharedPPO, build_model, embed_config
 from agents.rollout import SharedPolicyCollector
@@ -185,8 +187,11 @@ def evaluate_pool(model: SharedPPO, pool: EnvPool, episodes: int, seed: int) -> 
 class TrainingCallback(BaseCallback):
     """Progress bar, evaluation curves, training-episode log and checkpoints."""
 
-    def __init__(self, cfg: TrainConfig, out: Path, pool: EnvPool, collector: SharedPolicyCollector) -> None:
+    def __init__(
+        self, cfg: TrainConfig, out: Path, pool: EnvPool, collector: SharedPolicyCollector, progress: bool = True
+    ) -> None:
         super().__init__()
+        self.progress = progress
         self.cfg, self.out, self.pool, self.collector = cfg, out, pool, collector
         self.pbar = None
         self._updates = 0
@@ -215,7 +220,8 @@ class TrainingCallback(BaseCallback):
     def _on_training_start(self) -> None:
         from tqdm.auto import tqdm
 
-        self.pbar = tqdm(total=self.cfg.timesteps, initial=self.num_timesteps, unit="step", dynamic_ncols=True)
+        if self.progress:
+            self.pbar = tqdm(total=self.cfg.timesteps, initial=self.num_timesteps, unit="step", dynamic_ncols=True)
         self._last_eval = self.num_timesteps - (self.num_timesteps % self.cfg.eval_every)
         if self.num_timesteps == 0:
             self._evaluate()
@@ -230,6 +236,9 @@ class TrainingCallback(BaseCallback):
         if self.num_timesteps > self._last_eval:  # the curve always ends at the final model
             self._last_eval = self.num_timesteps
             self._evaluate()
+        if self.pbar is not None:
+            self.pbar.n = self.num_timesteps
+            self.pbar.close()
 
     def _on_rollout_end(self) -> None:
         self._updates += 1
@@ -271,7 +280,8 @@ class TrainingCallback(BaseCallback):
             if write_header:
                 w.writerow(["timesteps", "episodes", *EVAL_FIELDS, *(f"{k}_std" for k in EVAL_FIELDS)])
             w.writerow([self.num_timesteps, len(res), *(mean[k] for k in EVAL_FIELDS), *(std[k] for k in EVAL_FIELDS)])
-        log.info(
+        log.log(
+            logging.INFO if self.progress else logging.DEBUG,
             "eval @%d: arrivals %.2f collisions %.2f speed %.1f (%.1fs)",
             self.num_timesteps,
             mean["arrivals"],
@@ -281,11 +291,6 @@ class TrainingCallback(BaseCallback):
         )
         if self.logger is not None:
             self.logger.dump(self.num_timesteps)
-
-    def _on_training_end(self) -> None:
-        if self.pbar is not None:
-            self.pbar.n = self.num_timesteps
-            self.pbar.close()
 
 
 def save_checkpoint(model: SharedPPO, collector: SharedPolicyCollector, out: Path) -> Path:
@@ -364,8 +369,33 @@ def _announce_rounding(cfg: TrainConfig) -> None:
         )
 
 
-def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
-    """Train (or resume) into ``out``; returns the final model path."""
+def _learn(
+    model: SharedPPO, cfg: TrainConfig, callback: TrainingCallback, reset_num_timesteps: bool, out: Path, progress: bool
+) -> None:
+    """SB3's ``learn`` up to ``cfg.timesteps``; on Ctrl-C, a checkpoint, then the interrupt goes on."""
+    # log lines go above the progress bar instead of into it
+    with logging_redirect_tqdm() if progress else contextlib.nullcontext():
+        try:
+            model.learn(
+                # SB3 counts total_timesteps on top of the current count when not resetting
+                total_timesteps=cfg.timesteps - (0 if reset_num_timesteps else model.num_timesteps),
+                callback=callback,
+                reset_num_timesteps=reset_num_timesteps,
+                tb_log_name="ppo",
+            )
+        except KeyboardInterrupt:
+            callback.close()
+            saved = callback.checkpoint_at_interrupt()
+            last = saved or (_latest_checkpoint(out) or (None,))[0]
+            log.warning("interrupted; %s", f"checkpoint {last}" if last else "no checkpoint yet")
+            raise
+        finally:
+            callback.close()
+
+
+def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True) -> Path:
+    """Train (or resume) into ``out``; returns the final model path. ``progress``: a progress
+    bar and a log line per evaluation (off: evaluations log at DEBUG, e.g. in experiments)."""
     th.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / "config.json"
@@ -393,25 +423,10 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False) -> Path:
             reset_num_timesteps = False
             for name in ("metrics.csv", "train_episodes.csv"):
                 _truncate_csv(out / name, state["num_timesteps"])
-        callback = TrainingCallback(cfg, out, pool, collector)
+        callback = TrainingCallback(cfg, out, pool, collector, progress=progress)
         _announce_rounding(cfg)
         if model.num_timesteps < cfg.timesteps:
-            try:
-                model.learn(
-                    # SB3 counts total_timesteps on top of the current count when not resetting
-                    total_timesteps=cfg.timesteps - (0 if reset_num_timesteps else model.num_timesteps),
-                    callback=callback,
-                    reset_num_timesteps=reset_num_timesteps,
-                    tb_log_name="ppo",
-                )
-            except KeyboardInterrupt:
-                callback.close()
-                saved = callback.checkpoint_at_interrupt()
-                last = saved or (_latest_checkpoint(out) or (None,))[0]
-                log.warning("interrupted; %s", f"checkpoint {last}" if last else "no checkpoint yet")
-                raise
-            finally:
-                callback.close()
+            _learn(model, cfg, callback, reset_num_timesteps, out, progress)
         final = out / "model.zip"
         model.save(str(final))
         embed_config(final, json.loads(cfg_path.read_text()))

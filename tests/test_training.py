@@ -231,7 +231,7 @@ def _cfg(path, **kw):
 def test_tiny_train_eval_json_round_trip(write_scenario, tmp_path):
     path = _tiny_path(write_scenario)
     out = tmp_path / "run"
-    model = train(_cfg(path), out)
+    model = train(_cfg(path, timesteps=600), out)  # not a whole number of updates: 640+
     assert model.exists()
     rows = (out / "metrics.csv").read_text().strip().splitlines()
     assert rows[0].startswith("timesteps,episodes,arrivals,collisions")
