@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -11,8 +13,11 @@ from typing import Any
 import pytest
 import yaml
 
-# Nets built for non-shipped geometries go to a private cache, not the user's.
-os.environ.setdefault("XDG_CACHE_HOME", tempfile.mkdtemp(prefix="ttc_sumo_test_cache_"))
+# Nets built for non-shipped geometries go to a private cache, not the user's, removed at exit
+# (subprocesses of the tests inherit it through the environment).
+if "XDG_CACHE_HOME" not in os.environ:
+    os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="ttc_sumo_test_cache_")
+    atexit.register(shutil.rmtree, os.environ["XDG_CACHE_HOME"], ignore_errors=True)
 
 TINY_NETWORK = {
     "upstream_length": 120.0,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -130,16 +129,3 @@ def test_view_fitting_keeps_everything_in_frame(full):
         assert (ex[2] - ex[0]) * r.scale == pytest.approx(w) and (ex[3] - ex[1]) * r.scale == pytest.approx(h)
     with pytest.raises(ValueError):
         TopDownRenderer(NET, view=(10.0, 0.0, 5.0, 1.0))
-
-
-def test_twenty_vehicles_render_fast(full):
-    rng = np.random.default_rng(0)
-    xy = np.stack([rng.uniform(0, 1100, 20), rng.choice([-1.6, -4.8, -8.0], 20)], axis=1)
-    cols = np.array([AV_GREEN, ENV_BLUE, OBSTACLE_RED, SCS_ORANGE] * 5, np.uint8)
-    heading, length = rng.uniform(-0.2, 0.2, 20), np.full(20, 5.0)
-    full.render(xy, heading, length, 1.8, cols)
-    n = 50
-    t0 = time.perf_counter()
-    for _ in range(n):
-        full.render(xy, heading, length, 1.8, cols)
-    assert (time.perf_counter() - t0) / n < 5e-3

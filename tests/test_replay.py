@@ -7,7 +7,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -105,60 +104,54 @@ def test_report_builds_from_real_ssm_output(tmp_path, capsys):
     assert any(p.suffix == ".png" for p in written) and all(p.stat().st_size > 0 for p in written)
 
 
-def _xvfb():
-    binary = shutil.which("Xvfb")
+def _xvfb_run() -> str:
+    binary = shutil.which("xvfb-run")
     if binary is None:
         if os.environ.get("TTC_SUMO_REQUIRE_GUI"):
-            pytest.fail("Xvfb is required (TTC_SUMO_REQUIRE_GUI is set) but not installed")
-        pytest.skip("Xvfb not installed (apt-get install -y xvfb)")
+            pytest.fail("xvfb-run is required (TTC_SUMO_REQUIRE_GUI is set) but not installed")
+        pytest.skip("xvfb-run not installed (apt-get install -y xvfb)")
     return binary
 
 
 @pytest.mark.gui
 @pytest.mark.slow
 def test_gui_replay_writes_screenshots_showing_the_road(tmp_path):
-    xvfb = _xvfb()
-    display = f":{90 + os.getpid() % 9}"
-    server = subprocess.Popen(
-        [xvfb, display, "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    # xvfb-run -a picks a free display and waits for the server before it starts the command
+    xvfb_run = [_xvfb_run(), "-a", "--server-args", "-screen 0 1280x720x24 -nolisten tcp"]
+    rec = tmp_path / "rec"
+    cmd = [
+        *xvfb_run,
+        sys.executable,
+        "-m",
+        "ttc_sumo_cli",
+        "replay",
+        "--scenario",
+        "simple",
+        "--policy",
+        "random",
+        "--scs",
+        "--seed",
+        "3",
+        "--gui",
+        "--delay",
+        "0",
+        "--record",
+        str(rec),
+    ]
     try:
-        time.sleep(1.0)
-        rec = tmp_path / "rec"
-        cmd = [
-            sys.executable,
-            "-m",
-            "ttc_sumo_cli",
-            "replay",
-            "--scenario",
-            "simple",
-            "--policy",
-            "random",
-            "--scs",
-            "--seed",
-            "3",
-            "--gui",
-            "--delay",
-            "0",
-            "--record",
-            str(rec),
-        ]
-        proc = subprocess.run(cmd, env={**os.environ, "DISPLAY": display}, capture_output=True, text=True, timeout=240)
-        assert proc.returncode == 0, proc.stderr
-        frames = sorted(rec.glob("frame_*.png"))
-        assert len(frames) > 5 and (rec / "replay.gif").stat().st_size > 0
-        from PIL import Image
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f"the sumo-gui replay hung for 240 s; its stderr:\n{exc.stderr}")
+    assert proc.returncode == 0, f"exit {proc.returncode}; stderr:\n{proc.stderr}"
+    frames = sorted(rec.glob("frame_*.png"))
+    assert len(frames) > 5 and (rec / "replay.gif").stat().st_size > 0
+    from PIL import Image
 
-        img = np.asarray(Image.open(frames[3]).convert("RGB"))
-        assert img.shape[0] >= 200 and img.shape[1] >= 1000  # the 1280x480 window minus its toolbars
-        dark = np.all(img < 40, axis=-1).mean()  # sumo-gui draws asphalt black on white
-        light = np.all(img > 215, axis=-1).mean()
-        assert dark > 0.05 and light > 0.3, (dark, light)
-        blue = (img[..., 2] > 150) & (img[..., 0] < 100)
-        green = (img[..., 1] > 150) & (img[..., 0] < 100) & (img[..., 2] < 100)
-        assert blue.sum() + green.sum() > 30  # vehicles in the paper's colours
-    finally:
-        server.terminate()
-        server.wait()
+    img = np.asarray(Image.open(frames[3]).convert("RGB"))
+    assert img.shape[0] >= 200 and img.shape[1] >= 1000  # the 1280x480 window minus its toolbars
+    dark = np.all(img < 40, axis=-1).mean()  # sumo-gui draws asphalt black on white
+    light = np.all(img > 215, axis=-1).mean()
+    assert dark > 0.05 and light > 0.3, (dark, light)
+    blue = (img[..., 2] > 150) & (img[..., 0] < 100)
+    green = (img[..., 1] > 150) & (img[..., 0] < 100) & (img[..., 2] < 100)
+    assert blue.sum() + green.sum() > 30  # vehicles in the paper's colours

@@ -126,6 +126,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.safety: SafetyLayer | None = safety_layer or _safety_layer(cfg, self.scenario)
         self._supervisor = self.safety if isinstance(self.safety, Supervisor) else None
+        _announce_kernels(cfg)
         self._sumo_safety = cfg.safety == "sumo"
         self.render_mode = render_mode
         sc = self.scenario
@@ -802,3 +803,16 @@ def _config(config: EnvConfig | None, options: dict[str, Any], custom_layer: boo
     if custom_layer and cfg.av_driver == "sumo":
         raise ValueError("the safety check acts on the policy's actions; it cannot wrap av_driver='sumo'")
     return cfg
+
+
+def _announce_kernels(config: EnvConfig) -> None:
+    """The TTC observation, the SCS and the shield run compiled kernels: say so if they compile now."""
+    from ttc_sumo import failsafe, ttc_kernels
+    from ttc_sumo.kernel_cache import announce_first_compilation
+
+    files = []
+    if config.obs != "kinematic" or config.scs:
+        files.append(ttc_kernels.__file__)
+    if config.safety == "shield":
+        files.append(failsafe.__file__)
+    announce_first_compilation(*files)
