@@ -99,3 +99,87 @@ def test_vanilla_sb3_dqn_learns():
         assert env.action_space.contains(int(action))
     finally:
         env.close()
+
+
+def _tiny_env(**kw):
+    from tests.conftest import tiny_scenario_dict
+    from ttc_sumo.env import RampMergeEnv
+    from ttc_sumo.scenario import scenario_from_dict
+
+    return RampMergeEnv(scenario_from_dict(tiny_scenario_dict()), obs="ttc", safety="scs", **kw)
+
+
+def test_fixed_agent_set_keeps_every_av_until_all_are_done_together():
+    from ttc_sumo.fixed_agents import FixedAgentSet
+
+    env = FixedAgentSet(_tiny_env())
+    try:
+        obs, _ = env.reset(seed=0)
+        names = list(env.possible_agents)
+        assert list(obs) == names
+        departed: set[str] = set()
+        while env.agents:
+            live = set(env.unwrapped.agents)
+            obs, rewards, terms, truncs, infos = env.step({a: 3 for a in names})  # FASTER: they leave at times
+            assert list(obs) == list(rewards) == list(terms) == names
+            for a in departed:
+                assert not obs[a].any() and rewards[a] == 0.0
+            departed |= live - set(env.unwrapped.agents)
+            if env.agents:
+                assert not any(terms.values()) and not any(truncs.values())
+        assert all(t or u for t, u in zip(terms.values(), truncs.values(), strict=True))
+        assert all("episode_metrics" in i for i in infos.values())
+    finally:
+        env.close()
+
+
+def test_supersuit_vector_envs_in_subprocesses_and_sb3_learn():
+    import supersuit as ss
+    import torch
+    from stable_baselines3 import PPO
+
+    from ttc_sumo.fixed_agents import FixedAgentSet
+
+    torch.set_num_threads(1)
+    env = FixedAgentSet(_tiny_env())
+    venv = ss.pettingzoo_env_to_vec_env_v1(env)
+    # two cloudpickled copies in two processes: each must have its own SUMO and temp dir
+    venv = ss.concat_vec_envs_v1(venv, 2, num_cpus=2, base_class="stable_baselines3")
+    try:
+        # no seed=: SB3 would call venv.seed(), which SuperSuit's ProcConcatVec does not have
+        model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, device="cpu")
+        model.learn(256)
+        assert model.num_timesteps >= 256
+    finally:
+        venv.close()
+        env.close()
+
+
+def test_a_pickled_copy_is_an_independent_env():
+    import pickle
+
+    env = _tiny_env()
+    env.reset(seed=0)
+    blob = pickle.dumps(env)
+    env.close()  # deletes the original's temporary directory and stops its SUMO
+    copy = pickle.loads(blob)
+    try:
+        assert copy._tmp.exists() and copy.config == env.config
+        obs, _ = copy.reset(seed=0)
+        assert set(obs) == set(copy.possible_agents)
+    finally:
+        copy.close()
+
+
+def test_an_unreferenced_env_releases_sumo():
+    import gc
+
+    env = _tiny_env()
+    env.reset(seed=0)
+    del env
+    gc.collect()
+    other = _tiny_env()  # would be refused as "another SUMO simulation is live"
+    try:
+        other.reset(seed=0)
+    finally:
+        other.close()

@@ -120,6 +120,18 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         if not isinstance(options.get("safety", ""), str):
             safety_layer = options.pop("safety")
         self.config = _config(config, options, custom_layer=safety_layer is not None)
+        # what a copy is rebuilt from (see __reduce__)
+        self._init_args = (scenario, self.config)
+        self._init_kwargs = dict(
+            gui=gui,
+            render_mode=render_mode,
+            sumo_args=tuple(sumo_args),
+            sumo_output=sumo_output,
+            render_size=render_size,
+            render_span=render_span,
+            gui_delay=gui_delay,
+            safety_layer=safety_layer,
+        )
         cfg = self.config
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
@@ -766,11 +778,21 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.sim.close()
         shutil.rmtree(self._tmp, ignore_errors=True)
 
+    def __reduce__(self) -> tuple:
+        """Pickled (e.g. by SuperSuit's or SB3's subprocess vector envs) as its constructor
+        arguments: a copy is a new env with its own temporary directory and its own SUMO
+        (started at its first ``reset``), never a second handle on this one's."""
+        return (_rebuild, (self._init_args, self._init_kwargs))
+
     def __del__(self) -> None:
         try:
             self.close()
         except Exception:  # interpreter shutdown
             pass
+
+
+def _rebuild(args: tuple, kwargs: dict[str, Any]) -> RampMergeEnv:
+    return RampMergeEnv(*args, **kwargs)
 
 
 def _safety_layer(config: EnvConfig, scenario: Scenario) -> SafetyLayer | None:
