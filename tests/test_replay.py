@@ -14,7 +14,7 @@ import pytest
 
 from agents.reference import RandomPolicy
 from agents.replay import TraceMismatch, replay_episode
-from ttc_sumo.render import AV_GREEN
+from ttc_sumo.render import ASPHALT_GREY, AV_GREEN, LEGEND, LEGEND_PX
 from ttc_sumo.trace import read_trace
 from ttc_sumo_cli.main import main
 
@@ -31,7 +31,16 @@ def test_rgb_array_frames_have_the_right_shape_and_move(make_env):
     assert all(f.shape == (200, 640, 3) and f.dtype == np.uint8 for f in frames)
     assert any(not np.array_equal(a, b) for a, b in zip(frames, frames[1:], strict=False))
     green = np.all(frames[0] == np.array(AV_GREEN, dtype=np.uint8), axis=-1)
-    assert green.sum() > 20  # AVs are drawn
+    assert green[LEGEND_PX:].sum() > 20  # AVs are drawn
+    band = frames[0][:LEGEND_PX]
+    for _, color in LEGEND:  # the legend shows every colour
+        assert np.all(band == np.array(color, dtype=np.uint8), axis=-1).sum() >= 50
+    clock = [f[:LEGEND_PX, -120:] for f in frames]  # the sim time, top right
+    assert not np.array_equal(clock[0], clock[1])
+    road = frames[0][LEGEND_PX:]
+    asphalt = np.all(road == np.array(ASPHALT_GREY, dtype=np.uint8), axis=-1)
+    rows = np.flatnonzero(asphalt.any(axis=1))
+    assert rows.min() > 10 and road.shape[0] - rows.max() > 10  # the road is framed, not cut
 
 
 def test_trace_round_trip_is_exact_and_a_changed_trace_is_caught(tmp_path):

@@ -32,7 +32,6 @@ log = logging.getLogger(__name__)
 
 BARRIER_TOLERANCE = 1.0  # m: an AV's front this close to the acceleration lane's end has hit it
 GUI_ZOOM = 450.0  # sumo-gui zoom (%): ~240 m around the tracked AV in a 1280-px view
-BRAKED_MAGENTA = (230, 0, 230)  # an AV the shield braked between decisions (replays)
 LEADER_LOOKAHEAD = 250.0  # m: how far along its route an AV's leader is looked for between decisions
 Obs = dict[str, np.ndarray]
 Infos = dict[str, dict[str, Any]]
@@ -111,8 +110,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         render_mode: str | None = None,
         sumo_args: tuple[str, ...] | list[str] = (),
         sumo_output: str | Path | None = None,
-        render_size: tuple[int, int] = (800, 240),
-        render_span: float = 240.0,
+        render_size: tuple[int, int] = (960, 270),
+        render_span: float = 180.0,
         gui_delay: float = 50.0,
         safety_layer: SafetyLayer | None = None,
         **options: Any,
@@ -530,6 +529,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             if safe[k] < desired[k] - 1e-9:
                 sim.set_speed(a, float(safe[k]))
                 if a not in self._capped and sim.gui:
+                    from ttc_sumo.render import BRAKED_MAGENTA
+
                     self._color(a, BRAKED_MAGENTA)
                 self._capped.add(a)
                 self._braked[a] = self._braked.get(a, 0) + 1
@@ -690,9 +691,11 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     # -- watching --------------------------------------------------------------------
 
     def render(self) -> np.ndarray | None:
-        """``"rgb_array"``: a top-down frame ``(H, W, 3)`` uint8 of the last decision, the view
-        following the AVs (AVs green, environmental blue, obstacles red, an AV whose action
-        the SCS replaced orange). ``"human"``: sumo-gui shows it live; returns None."""
+        """``"rgb_array"``: a top-down frame ``(H, W, 3)`` uint8 of the last decision. The view
+        follows the AVs (``render_span`` metres wide) with the road framed below a legend band:
+        AVs green, background vehicles blue, obstacles red, an AV whose action the safety layer
+        replaced orange, one the shield braked magenta; the sim time, and each AV's speed (m/s)
+        above it. ``"human"``: sumo-gui shows it live; returns None."""
         if self.render_mode != "rgb_array":
             return None
         from ttc_sumo import render as rd
@@ -705,16 +708,17 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         heading = fr.heading if fr.heading is not None else np.zeros(0)
         avs = [fr.index[a] for a in self.agents if a in fr.index] or list(range(len(ids)))
         center = float(np.mean(xy[avs, 0])) if len(ids) else self.frame.end_s / 2
-        self._renderer.follow(center, self.render_span, (-40.0, 8.0))
+        self._renderer.follow(center, self.render_span, self._framed_y_range(center))
         colors = np.empty((len(ids), 3), dtype=np.uint8)
         length = np.empty(len(ids))
+        labels = []
         for i, vid in enumerate(ids):
             p = self._params_of(vid)
             length[i] = p.length
             colors[i] = (
                 rd.SCS_ORANGE
                 if vid in self._replaced
-                else BRAKED_MAGENTA
+                else rd.BRAKED_MAGENTA
                 if vid in self._braked
                 else rd.AV_GREEN
                 if p.is_av
@@ -722,7 +726,24 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
                 if p.is_static
                 else rd.ENV_BLUE
             )
-        return self._renderer.render(xy, heading, length, 1.8, colors)
+            if p.is_av:
+                labels.append(((float(xy[i, 0]), float(xy[i, 1])), f"{fr.speed[i]:.0f}"))
+        frame = self._renderer.render(xy, heading, length, 1.8, colors)
+        title = f"{self.scenario.name}  ({self.config.describe_safety()})"
+        return rd.annotate(frame, self._renderer, title=title, time_s=self.sim.time - self._t0, labels=labels)
+
+    def _framed_y_range(self, center: float) -> tuple[float, float]:
+        """The y range (m) that shows the lanes around ``center`` below the legend band: at
+        the frame's width scale if they fit, else all of them (the view then widens)."""
+        from ttc_sumo.render import LEGEND_PX
+
+        w, h = self.render_size
+        scale = w / self.render_span  # px per metre if the width sets the scale
+        lo, hi = self._renderer.lanes_y_range(center - self.render_span / 2, center + self.render_span / 2)
+        lo, hi = round(lo / 4) * 4 - 4.0, round(hi / 4) * 4 + 4.0  # 4 m steps: fewer redraws
+        top = hi + (LEGEND_PX + 14) / scale  # room for the legend and the speed labels
+        spare = max(0.0, h / scale - (top - lo))  # centre the road in what is left
+        return (lo - spare / 2, top + spare / 2)
 
     def gui_screenshot(self, path: str | Path) -> None:
         """Save sumo-gui's view (its own size) to ``path``; SUMO writes it after the next
@@ -756,7 +777,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     def _show_interventions(self, replaced: set[str]) -> None:
         """sumo-gui colours at a decision: orange if the layer replaced the action now, magenta
         if it braked the AV during the last decision period, else green again."""
-        from ttc_sumo.render import AV_GREEN, SCS_ORANGE
+        from ttc_sumo.render import AV_GREEN, BRAKED_MAGENTA, SCS_ORANGE
 
         for vid in replaced | self._replaced | set(self._braked):
             if vid in self.agents and vid in self._frame.index:  # not crashed or gone since

@@ -36,7 +36,20 @@ ENV_BLUE = (30, 90, 255)
 OBSTACLE_RED = (200, 0, 0)
 """Obstacles / stopped vehicles."""
 SCS_ORANGE = (255, 140, 0)
-"""AVs whose action the safety check system overrode this step."""
+"""AVs whose action the safety layer (SCS or shield) replaced at this decision."""
+BRAKED_MAGENTA = (230, 0, 230)
+"""AVs the shield braked between decisions (during the last decision period)."""
+LEGEND: tuple[tuple[str, tuple[int, int, int]], ...] = (
+    ("AV", AV_GREEN),
+    ("background", ENV_BLUE),
+    ("obstacle", OBSTACLE_RED),
+    ("replaced by the safety layer", SCS_ORANGE),
+    ("braked by the shield", BRAKED_MAGENTA),
+)
+"""What the colours mean, as the annotated frames' legend shows it."""
+LEGEND_PX = 22
+"""Height of the legend band at the top of an annotated frame."""
+LABEL_WHITE = (245, 245, 245)
 
 BACKGROUND_GREEN = (70, 120, 60)
 ASPHALT_GREY = (95, 95, 95)
@@ -185,6 +198,14 @@ class TopDownRenderer:
             cache[key] = (self.scale, self.view, self._static, self._static_array)
         self.scale, self.view, self._static, self._static_array = cache[key]
 
+    def lanes_y_range(self, x0: float, x1: float) -> tuple[float, float]:
+        """The lowest and highest y (m) of the lanes that reach into ``x0 <= x <= x1``."""
+        ys = [q[:, 1] for q in self._lane_quads if q[:, 0].max() >= x0 and q[:, 0].min() <= x1]
+        if not ys:
+            return self.net_bounds[1], self.net_bounds[3]
+        y = np.concatenate(ys)
+        return float(y.min()), float(y.max())
+
     def world_to_pixel(self, xy: np.ndarray) -> np.ndarray:
         """Metres ``(..., 2)`` to pixel coordinates ``(..., 2)`` as (column, row), floats.
 
@@ -281,3 +302,35 @@ class TopDownRenderer:
             for quad, col in zip(corners[ok].tolist(), cols[ok].tolist(), strict=True):
                 draw.polygon([tuple(p) for p in quad], fill=tuple(col))
         return np.array(img)
+
+
+def annotate(
+    frame: np.ndarray,
+    renderer: TopDownRenderer,
+    *,
+    title: str,
+    time_s: float,
+    labels: Sequence[tuple[tuple[float, float], str]] = (),
+) -> np.ndarray:
+    """The frame with a legend band on top (colours, ``title``, the sim time) and a short
+    text above each ``(xy, text)`` position (e.g. an AV's speed) that is in view. A new array."""
+    from PIL import ImageFont
+
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img)
+    font = ImageFont.load_default()
+    draw.rectangle((0, 0, img.width, LEGEND_PX), fill=(25, 25, 25))
+    x = 6
+    for name, color in LEGEND:
+        draw.rectangle((x, 6, x + 10, 16), fill=color)
+        draw.text((x + 14, 5), name, fill=LABEL_WHITE, font=font)
+        x += 14 + int(draw.textlength(name, font=font)) + 14
+    clock = f"{title}   t = {time_s:5.1f} s"
+    draw.text((img.width - int(draw.textlength(clock, font=font)) - 6, 5), clock, fill=LABEL_WHITE, font=font)
+    if labels:
+        px = renderer.world_to_pixel(np.array([xy for xy, _ in labels], dtype=float).reshape(-1, 2))
+        for (c, r), (_, text) in zip(px.tolist(), labels, strict=True):
+            w = draw.textlength(text, font=font)
+            if LEGEND_PX + 12 <= r < img.height and 0 <= c - w / 2 and c + w / 2 < img.width:
+                draw.text((c - w / 2, r - 16), text, fill=LABEL_WHITE, font=font)
+    return np.asarray(img).copy()
