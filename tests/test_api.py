@@ -6,8 +6,10 @@ import contextlib
 import json
 import subprocess
 import sys
+import time
 
 import gymnasium
+import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
@@ -136,3 +138,31 @@ def test_cli_errors_speak_in_flags(argv, expected, tmp_path, capsys, monkeypatch
     err = capsys.readouterr().err
     assert expected in err and err.count("\n") <= 2 and "Traceback" not in err
     assert not any(name in err for name in ("n_workers", "batch_size", "ttc_threshold", "pydantic"))
+
+
+def test_a_killed_run_keeps_its_finished_episodes(tmp_path):
+    out = tmp_path / "m.json"
+    cmd = [
+        sys.executable,
+        "-m",
+        "ttc_sumo_cli",
+        "run",
+        "--scenario",
+        "simple",
+        "--episodes",
+        "100000",
+        "--json",
+        str(out),
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not out.exists():
+            time.sleep(0.1)
+        time.sleep(0.5)
+    finally:
+        proc.kill()  # no chance to clean up
+        proc.wait()
+    data = json.loads(out.read_text())  # never half a file
+    assert data["partial"] is True and 1 <= len(data["episodes"]) < 100000
+    assert data["mean"]["arrivals"] == pytest.approx(np.mean([e["arrivals"] for e in data["episodes"]]))

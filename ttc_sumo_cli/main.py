@@ -145,8 +145,9 @@ def _check_outputs(args: argparse.Namespace) -> None:
 
 def _evaluate(args: argparse.Namespace, scenario: str, policy: str, config: EnvConfig) -> None:
     """Run the episodes, print the table, write the JSON (``ttc-sumo run`` and ``eval``).
-    Interrupted (Ctrl-C), the finished episodes are still printed and written (the JSON then
-    says ``"interrupted": true``) before the interruption goes on."""
+    The JSON is rewritten (atomically) after every episode, marked ``"partial": true`` until the
+    last one, so a killed run keeps what it finished. Interrupted (Ctrl-C), the finished
+    episodes are printed and written (``"interrupted": true``) before the interruption goes on."""
     from agents.evaluate import Evaluation, evaluate, mean_metrics
     from agents.reference import make_policy
     from ttc_sumo.scenario import load_scenario as load
@@ -155,9 +156,16 @@ def _evaluate(args: argparse.Namespace, scenario: str, policy: str, config: EnvC
     sc, pol = load(scenario), make_policy(policy)
     rows: list[tuple[str, dict[str, float]]] = []
 
+    def partial() -> Evaluation:
+        done = [m for _, m in rows]
+        cfg = config.model_copy(update={"av_driver": pol.av_driver})
+        return Evaluation(sc.name, pol.name, cfg, args.seed, done, mean_metrics(done))
+
     def show(k: int, m: dict[str, float]) -> None:
         rows.append((str(k), m))
         log.debug("episode %d: %s", k, m)
+        if args.json and len(rows) < args.episodes:
+            write_json_atomically(Path(args.json), partial().as_json() | {"partial": True})
 
     try:
         ev = evaluate(
@@ -173,9 +181,7 @@ def _evaluate(args: argparse.Namespace, scenario: str, policy: str, config: EnvC
         )
     except KeyboardInterrupt:
         if rows:
-            done = [m for _, m in rows]
-            cfg = config.model_copy(update={"av_driver": pol.av_driver})
-            _report(args, Evaluation(sc.name, pol.name, cfg, args.seed, done, mean_metrics(done)), interrupted=True)
+            _report(args, partial(), interrupted=True)
         raise
     _report(args, ev)
 
