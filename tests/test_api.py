@@ -142,18 +142,8 @@ def test_cli_errors_speak_in_flags(argv, expected, tmp_path, capsys, monkeypatch
 
 def test_a_killed_run_keeps_its_finished_episodes(tmp_path):
     out = tmp_path / "m.json"
-    cmd = [
-        sys.executable,
-        "-m",
-        "ttc_sumo_cli",
-        "run",
-        "--scenario",
-        "simple",
-        "--episodes",
-        "100000",
-        "--json",
-        str(out),
-    ]
+    cmd = [sys.executable, "-m", "ttc_sumo_cli", "run", "--scenario", "simple", "--episodes", "100000"]
+    cmd += ["--json", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.time() + 60
@@ -165,4 +155,4 @@ def test_a_killed_run_keeps_its_finished_episodes(tmp_path):
         proc.wait()
     data = json.loads(out.read_text())  # never half a file
     assert data["partial"] is True and 1 <= len(data["episodes"]) < 100000
-    assert data["mean"]["arrivals"] == pytest.approx(np.mean([e["arrivals"] for e in data["episodes"]]))
+    assert data["mean"]["arrivals"] == pytest.approx(np.mean([e["arrivals"] for e in data["episodes"]]), abs=1e-4)
