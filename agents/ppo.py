@@ -198,14 +198,19 @@ def resolve_model_path(path: str | Path) -> Path:
 
 
 class PPOPolicy:
-    """A trained policy (``ppo:PATH``) acting greedily (or sampling) for every AV at once."""
+    """A trained policy (``ppo:PATH``: an SB3 model zip, a training run directory or a shipped
+    controller, see :mod:`agents.controller`) acting greedily (or sampling) for every AV at once."""
 
     av_driver: Literal["policy", "sumo"] = "policy"
 
     def __init__(self, path: str | Path, deterministic: bool = True) -> None:
+        from agents.controller import is_controller, load_controller
+
         th.set_num_threads(1)
         self.path = resolve_model_path(path)
-        self.model = PPO.load(str(self.path), device="cpu")
+        self.model: PPO | ActorCriticPolicy = (
+            load_controller(self.path) if is_controller(self.path) else PPO.load(str(self.path), device="cpu")
+        )
         self.name = f"ppo:{self.path}"
         self.deterministic = deterministic
         self.observation_shape = self.model.observation_space.shape

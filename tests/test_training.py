@@ -262,6 +262,18 @@ def test_tiny_train_eval_json_round_trip(write_scenario, tmp_path):
         assert main([*argv, "--episodes", "1", "--json", str(js)]) == 0
         data = json.loads(js.read_text())
         assert (data["obs"], data["safety"]) == ("ttc", "scs"), argv[0]
+    # its controller (actor only) acts as the model does and carries the same config
+    from agents.controller import export_controller, is_controller
+    from agents.ppo import PPOPolicy
+
+    ctl = export_controller(model, tmp_path / "ctl.zip")
+    assert is_controller(ctl) and not is_controller(model) and ctl.stat().st_size < model.stat().st_size / 2
+    rng = np.random.default_rng(0)
+    obs = {f"av_{i}": rng.uniform(0, 1, (3, 3, 10)).astype(np.float32) for i in range(500)}
+    assert PPOPolicy(ctl).act(obs) == PPOPolicy(model).act(obs)
+    js = tmp_path / "ctl.json"
+    assert main(["eval", "--model", str(ctl), "--scenario", path, "--episodes", "1", "--json", str(js)]) == 0
+    assert (json.loads(js.read_text())["obs"], json.loads(js.read_text())["safety"]) == ("ttc", "scs")
     js = tmp_path / "override.json"
     assert (
         main(

@@ -7,6 +7,7 @@ experiment  the paper's experiments (ablation, threshold sweep)
 replay      watch, record or re-run one episode
 report      TTC/conflict plots from SUMO outputs
 netgen      write a scenario's network (plain XML, .net.xml, .sumocfg)
+export      write a trained model's controller (actor only, small, loads without unpickling)
 """
 
 from __future__ import annotations
@@ -431,6 +432,18 @@ def cmd_netgen(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from agents.controller import export_controller
+    from agents.ppo import resolve_model_path
+
+    check_output_file("--out", args.out)
+    if Path(args.out).exists() and not args.force:
+        raise ValueError(f"--out {args.out} exists; pass --force to replace it")
+    out = export_controller(resolve_model_path(args.model), args.out)
+    print(f"wrote {out} ({out.stat().st_size / 1e3:.0f} kB): ttc-sumo run --policy ppo:{out}")
+    return 0
+
+
 SAFETY_CHOICES = ("none", "scs", "scs-brake", "sumo", "shield")
 OBS_CHOICES = ("kinematic", "ttc", "ttc_goal")
 
@@ -598,6 +611,12 @@ def build_parser() -> argparse.ArgumentParser:
     net.add_argument("--scenario", default="simple")
     net.add_argument("--out", required=True, type=Path)
     net.set_defaults(func=cmd_netgen)
+
+    exp = sub.add_parser("export", formatter_class=_DefaultsFormatter, help="write a trained model's controller")
+    exp.add_argument("--model", required=True, help="model zip or training output directory")
+    exp.add_argument("--out", required=True, type=Path, help="the controller zip to write")
+    exp.add_argument("--force", action="store_true", help="replace an existing --out")
+    exp.set_defaults(func=cmd_export)
     return p
 
 
