@@ -1,0 +1,75 @@
+"""Export the median seed of each trained method and task as a shipped controller.
+
+    python results/controllers/ship.py [--runs runs] [--methods ttc_shield ttc_goal_shield ...]
+
+For every ``runs/<task>/<method>/seed_<k>`` with a ``model.zip`` and a ``done.json``: the median
+seed by the final evaluation (seeds ordered by arrivals, then by fewer crashed AVs; the lower
+median of an even count) is exported with ``agents.controller.export_controller`` to
+``results/controllers/<task>_<method>.zip`` and evaluated again on its final-evaluation episodes
+(20, seed 20000000 + k) with the current code; ``results/controllers/README.md`` lists them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from agents.controller import export_controller
+from agents.evaluate import evaluate
+from agents.experiment import FINAL_EVAL_SEED_OFFSET, METHODS
+from agents.ppo import model_config
+from agents.train import TrainConfig
+
+HERE = Path(__file__).parent
+
+
+def median_seed(method_dir: Path) -> Path | None:
+    runs = [d for d in method_dir.glob("seed_*") if (d / "model.zip").exists() and (d / "done.json").exists()]
+    if not runs:
+        return None
+    final = {d: json.loads((d / "done.json").read_text())["final"] for d in runs}
+    ranked = sorted(runs, key=lambda d: (final[d]["arrivals"], -final[d]["collisions"], d.name))
+    return ranked[(len(ranked) - 1) // 2]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--runs", type=Path, default=Path("runs"))
+    p.add_argument("--methods", nargs="+", default=list(METHODS))
+    args = p.parse_args()
+    rows = []
+    for task in ("simple", "hard"):
+        for method in args.methods:
+            run = median_seed(args.runs / task / method)
+            if run is None:
+                continue
+            out = export_controller(run, HERE / f"{task}_{method}.zip")
+            cfg = TrainConfig.model_validate(model_config(out)["train"])
+            ev = evaluate(cfg.scenario, f"ppo:{out}", cfg.env, 20, seed=cfg.seed + FINAL_EVAL_SEED_OFFSET)
+            trained = json.loads((run / "done.json").read_text())["final"]
+            rows.append((task, method, run.name, out.name, trained, ev.mean))
+            print(f"{out.name}: {run} -> arrivals {ev.mean['arrivals']:.2f} crashed AVs {ev.mean['collisions']:.2f}")
+    lines = [
+        "# Shipped controllers",
+        "",
+        "The median seed of each method and task (`python results/controllers/ship.py`), actor only",
+        "(`agents.controller`), each with its training config: `ttc-sumo run --policy",
+        "ppo:results/controllers/<file>` uses its observation and safety layer. Final evaluation: 20",
+        "episodes, seed 20000000 + the run's seed; *as trained* is the run's own final evaluation,",
+        "*now* the same episodes with the current code.",
+        "",
+        "| task | method | seed | file | arrivals (as trained / now) | crashed AVs | missed | m/s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for task, method, seed, name, t, n in rows:
+        lines.append(
+            f"| {task} | {method} | {seed} | `{name}` | {t['arrivals']:.2f} / {n['arrivals']:.2f} "
+            f"| {t['collisions']:.2f} / {n['collisions']:.2f} | {t['missed']:.2f} / {n['missed']:.2f} "
+            f"| {t['mean_speed']:.1f} / {n['mean_speed']:.1f} |"
+        )
+    (HERE / "README.md").write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
