@@ -5,8 +5,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ex() { ttc-sumo experiment ablation --runs runs --results results "$@"; }
+# done (see results/README.md): hard 5 then 10 seeds, then simple 3 seeds of the three layers
 ex --task hard --seeds 5 --methods ttc_shield ttc_goal_shield ttc_sumo
 ex --task hard --seeds 10 --methods ttc_shield ttc_goal_shield ttc_sumo
-ex --task simple --seeds 10 --methods ttc_shield ttc_goal_shield ttc_sumo
+ex --task simple --seeds 3 --methods ttc_shield ttc_goal_shield ttc_sumo
+# not run yet
+ex --task hard --seeds 3 --methods ttc_goal ttc_goal_scs
+ex --task simple --seeds 5 --methods ttc_shield ttc_goal_shield ttc_sumo
 ex --task hard --seeds 5 --methods ttc_goal ttc_goal_scs
+ex --task simple --seeds 10 --methods ttc_shield ttc_goal_shield ttc_sumo
 ex --task simple --seeds 5 --methods ttc_goal ttc_goal_scs

@@ -6,6 +6,8 @@ standard episode wrappers own) and ``info["scs"]`` kept one type in every step.
 
 from __future__ import annotations
 
+import json
+
 import gymnasium
 import numpy as np
 import pytest
@@ -183,3 +185,18 @@ def test_an_unreferenced_env_releases_sumo():
         other.reset(seed=0)
     finally:
         other.close()
+
+
+def test_a_shipped_controller_drives_with_its_own_layer(tmp_path):
+    from pathlib import Path
+
+    from ttc_sumo_cli.main import main
+
+    shipped = Path(__file__).resolve().parents[1] / "results" / "controllers" / "simple_ttc_goal_shield.zip"
+    out = tmp_path / "m.json"
+    assert (
+        main(["run", "--scenario", "simple", "--policy", f"ppo:{shipped}", "--episodes", "3", "--json", str(out)]) == 0
+    )
+    data = json.loads(out.read_text())
+    assert (data["obs"], data["safety"]) == ("ttc_goal", "shield")  # from the controller, not from flags
+    assert data["mean"]["collisions"] == 0 and data["mean"]["arrivals"] >= 3
