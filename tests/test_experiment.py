@@ -184,9 +184,14 @@ def test_ctrl_c_stops_the_running_runs_once_and_starts_no_other(tmp_path):
         time.sleep(0.5)
         os.kill(os.getpid(), signal.SIGINT)
 
-    threading.Thread(target=ctrl_c_once_two_run, daemon=True).start()
-    with pytest.raises(KeyboardInterrupt):
-        ex.LocalExecutor(2).map(_sleepy_run, specs)
+    # a shell's background job starts with SIGINT ignored: give Ctrl-C its usual meaning here
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Thread(target=ctrl_c_once_two_run, daemon=True).start()
+        with pytest.raises(KeyboardInterrupt):
+            ex.LocalExecutor(2).map(_sleepy_run, specs)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     started = {p.parent.name for p in tmp_path.glob("run_*/started")}
     stopped = {p.parent.name for p in tmp_path.glob("run_*/stopped")}
     assert len(started) == 2 and stopped == started  # the queued runs never started

@@ -357,7 +357,13 @@ def test_ctrl_c_saves_a_checkpoint_says_how_to_resume_and_exits_130(write_scenar
     argv = ["train", "--scenario", path, "--out", str(out), "--timesteps", "100000", "--eval-every", "100000"]
     argv += ["--eval-episodes", "1", "--n-steps", "16", "--n-envs", "8", "--checkpoint-every", "1000"]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ttc_sumo_cli", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", "ttc_sumo_cli", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        # under a shell's background job SIGINT starts ignored, and Python then never raises
+        # KeyboardInterrupt: give the child the default disposition, as a terminal would
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
     def logged_past_first_update() -> bool:  # the second rollout ended: the first update is done
