@@ -9,7 +9,7 @@ ex() { ttc-sumo experiment ablation --runs runs --results results "$@"; }
 ex --task hard --seeds 5 --methods ttc_shield ttc_goal_shield ttc_sumo
 ex --task hard --seeds 10 --methods ttc_shield ttc_goal_shield ttc_sumo
 ex --task simple --seeds 3 --methods ttc_shield ttc_goal_shield ttc_sumo
-# not run yet
+# hard --seeds 1 of ttc_goal, ttc_goal_scs also ran; not run yet:
 ex --task hard --seeds 3 --methods ttc_goal ttc_goal_scs
 ex --task simple --seeds 5 --methods ttc_shield ttc_goal_shield ttc_sumo
 ex --task hard --seeds 5 --methods ttc_goal ttc_goal_scs
