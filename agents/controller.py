@@ -30,6 +30,7 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from agents.ppo import CONFIG_MEMBER, model_config, resolve_model_path
+from ttc_sumo.atomic_files import atomic_path
 
 FORMAT = "ttc-sumo-controller/1"
 ACTOR_MEMBER = "actor.pt"
@@ -69,12 +70,9 @@ def export_controller(model: str | Path, out: str | Path) -> Path:
     buf = io.BytesIO()
     th.save(payload, buf)
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
+    with atomic_path(out) as tmp, zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
         z.writestr(ACTOR_MEMBER, buf.getvalue())
         z.writestr(CONFIG_MEMBER, json.dumps(config, indent=2) + "\n")
-    tmp.replace(out)
     return out
 
 

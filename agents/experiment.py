@@ -25,6 +25,7 @@ from typing import Protocol
 import numpy as np
 
 from agents.train import TrainConfig
+from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.env_config import EnvConfig
 from ttc_sumo.metrics import EVAL_FIELDS, FINAL_FIELDS
 
@@ -268,16 +269,13 @@ def _reported(fields: tuple[str, ...], records: list[dict]) -> list[str]:
 
 
 def write_csv(rows: list[dict], path: Path) -> Path:
-    """Write ``rows`` atomically (a temporary file renamed over ``path``)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("w", newline="") as f:
+    """Write ``rows`` atomically (see :func:`ttc_sumo.atomic_files.atomic_path`)."""
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         if rows:
             fieldnames = list(dict.fromkeys(k for r in rows for k in r))
             w = csv.DictWriter(f, fieldnames=fieldnames, restval="")
             w.writeheader()
             w.writerows(rows)
-    tmp.replace(path)
     return path
 
 

@@ -22,6 +22,13 @@ def _rows(path: Path) -> list[dict]:
     return list(csv.DictReader(path.open())) if path.exists() else []
 
 
+def _pm(r: dict, k: str, digits: int = 2) -> str:
+    """``mean ± std`` of metric ``k`` of a table row (``–`` if the row predates the metric)."""
+    if k not in r or r[k] == "":
+        return "–"
+    return f"{float(r[k]):.{digits}f} ± {float(r[k + '_std']):.{digits}f}"
+
+
 def ablation(task: str) -> None:
     rows = {r["group"]: r for r in _rows(here / f"ablation_{task}_final.csv")}
     if not rows:
@@ -35,13 +42,9 @@ def ablation(task: str) -> None:
             continue
         r = rows[m]
         pa, pc, pv = PAPER[task][m]
-
-        def f(k: str, r: dict = r) -> str:
-            return f"{float(r[k]):.2f} ± {float(r[k + '_std']):.2f}"
-
         print(
-            f"| {LABEL[m]} | {r['seeds']} | {f('arrivals')} ({pa}) | {f('collisions')} ({pc}) | {f('missed')} "
-            f"| {float(r['mean_speed']):.1f} ± {float(r['mean_speed_std']):.1f} ({pv}) | {f('interventions')} |"
+            f"| {LABEL[m]} | {r['seeds']} | {_pm(r, 'arrivals')} ({pa}) | {_pm(r, 'collisions')} ({pc}) "
+            f"| {_pm(r, 'missed')} | {_pm(r, 'mean_speed', 1)} ({pv}) | {_pm(r, 'interventions')} |"
         )
     sumo = here / "scs" / f"{task}_sumo-no-scs.json"
     if sumo.exists():
@@ -65,13 +68,9 @@ def thresholds() -> None:
     print("| threshold | runs | arrivals | collisions | missed | velocity m/s | interventions |")
     print("|---|---|---|---|---|---|---|")
     for r in sorted(rows, key=lambda r: float(r["group"][1:])):
-
-        def f(k: str, digits: int = 2, r: dict = r) -> str:
-            return f"{float(r[k]):.{digits}f} ± {float(r[k + '_std']):.{digits}f}"
-
         print(
-            f"| {r['group'][1:]} s | {r['seeds']} | {f('arrivals')} | {f('collisions')} "
-            f"| {f('missed')} | {f('mean_speed', 1)} | {f('interventions', 1)} |"
+            f"| {r['group'][1:]} s | {r['seeds']} | {_pm(r, 'arrivals')} | {_pm(r, 'collisions')} "
+            f"| {_pm(r, 'missed')} | {_pm(r, 'mean_speed', 1)} | {_pm(r, 'interventions', 1)} |"
         )
     print()
 
@@ -103,15 +102,10 @@ def safety_layers(task: str) -> None:
         if m not in rows:
             continue
         r = rows[m]
-
-        def f(k: str, digits: int = 2, r: dict = r) -> str:
-            if k not in r or r[k] == "":
-                return "–"
-            return f"{float(r[k]):.{digits}f} ± {float(r[k + '_std']):.{digits}f}"
-
         print(
-            f"| {label} | {r['seeds']} | {f('arrivals')} | {f('collisions', 3)} | {f('missed')} | {f('mean_speed', 1)} "
-            f"| {f('interventions', 1)} | {f('fallbacks', 1)} | {f('brakings', 1)} |"
+            f"| {label} | {r['seeds']} | {_pm(r, 'arrivals')} | {_pm(r, 'collisions', 3)} | {_pm(r, 'missed')} "
+            f"| {_pm(r, 'mean_speed', 1)} | {_pm(r, 'interventions', 1)} | {_pm(r, 'fallbacks', 1)} "
+            f"| {_pm(r, 'brakings', 1)} |"
         )
     ref = here / "safety" / f"{task}_sumo_none.json"
     if ref.exists():

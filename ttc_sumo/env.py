@@ -430,9 +430,10 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
                         outcome[vid] = "crashed"
                     if vid not in self._obstacles:
                         self.sim.remove(vid)
-            if k == 0:
+            if k == 0 and changing:
+                present = set(self.sim.vehicle_ids())
                 for vid in changing:
-                    if vid in self.sim.vehicle_ids():
+                    if vid in present:
                         self.sim.set_sumo_driven(vid)
         self._read_frame()
         self._detect_arrivals_and_barrier(outcome)
@@ -850,12 +851,16 @@ def _config(config: EnvConfig | None, options: dict[str, Any], custom_layer: boo
 
 def _announce_kernels(config: EnvConfig) -> None:
     """The TTC observation, the SCS and the shield run compiled kernels: say so if they compile now."""
-    from ttc_sumo import failsafe, ttc_kernels
     from ttc_sumo.kernel_cache import announce_first_compilation
 
     files = []
-    if config.obs != "kinematic" or config.scs:
+    if config.obs != "kinematic" or config.scs:  # (the modules are imported only when used)
+        from ttc_sumo import ttc_kernels
+
         files.append(ttc_kernels.__file__)
     if config.safety == "shield":
+        from ttc_sumo import failsafe
+
         files.append(failsafe.__file__)
-    announce_first_compilation(*files)
+    if files:
+        announce_first_compilation(*files)

@@ -23,6 +23,7 @@ from typing import Any, NoReturn
 from pydantic import ValidationError
 
 import ttc_sumo
+from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.env_config import EnvConfig
 from ttc_sumo.metrics import METRIC_FIELDS
 from ttc_sumo.network import NetworkError
@@ -200,10 +201,8 @@ def _report(args: argparse.Namespace, ev, interrupted: bool = False) -> None:
 
 def write_json_atomically(path: Path, data: dict[str, Any]) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename (never half a file)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=2) + "\n")
 
 
 def _model_train_config(policy_spec: str):
@@ -215,6 +214,15 @@ def _model_train_config(policy_spec: str):
 
     saved = model_config(policy_spec[4:])
     return TrainConfig.model_validate(saved["train"]) if saved else None
+
+
+def _policy_env_config(args: argparse.Namespace, policy_spec: str) -> EnvConfig:
+    """The env options for ``--policy``: a ``ppo:`` model's own observation and safety layer
+    (else kinematic, no layer), under the flags given (``run`` and ``replay``)."""
+    cfg = _model_train_config(policy_spec)
+    if cfg is None:
+        return _flag_config(args, args.obs or "kinematic")
+    return _flag_config(args, args.obs or cfg.obs, default=cfg.env)
 
 
 def _flag_config(args: argparse.Namespace, obs: str, default: EnvConfig = ENV_DEFAULTS) -> EnvConfig:
@@ -242,11 +250,7 @@ def _flag_config(args: argparse.Namespace, obs: str, default: EnvConfig = ENV_DE
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    # a model's own observation and safety layer unless overridden (as eval does)
-    cfg = _model_train_config(args.policy)
-    default = cfg.env if cfg is not None else ENV_DEFAULTS
-    obs = args.obs or (cfg.obs if cfg is not None else "kinematic")
-    _evaluate(args, args.scenario, args.policy, _flag_config(args, obs, default=default))
+    _evaluate(args, args.scenario, args.policy, _policy_env_config(args, args.policy))
     return 0
 
 
@@ -380,9 +384,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         args.policy = args.policy or "random"
         policy = make_policy(args.policy)
         scenario = load_scenario(args.scenario or "simple")
-        cfg = _model_train_config(args.policy)
-        default = cfg.env if cfg is not None else ENV_DEFAULTS
-        config = _flag_config(args, args.obs or (cfg.obs if cfg is not None else "kinematic"), default=default)
+        config = _policy_env_config(args, args.policy)
         seed, expected = args.seed or 0, None
         if config.safety != "none" and policy.av_driver == "sumo":
             raise ValueError(
