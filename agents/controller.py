@@ -51,6 +51,10 @@ def export_controller(model: str | Path, out: str | Path) -> Path:
     from stable_baselines3 import PPO
 
     src = resolve_model_path(model)
+    if is_controller(src):
+        raise ValueError(
+            f"{src} is already a controller; export takes a trained model (model.zip or its run directory)"
+        )
     config = model_config(src)
     if config is None:
         raise ValueError(f"{src} carries no training config and has no config.json beside it")

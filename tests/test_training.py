@@ -268,6 +268,8 @@ def test_tiny_train_eval_json_round_trip(write_scenario, tmp_path):
 
     ctl = export_controller(model, tmp_path / "ctl.zip")
     assert is_controller(ctl) and not is_controller(model) and ctl.stat().st_size < model.stat().st_size / 2
+    with pytest.raises(ValueError, match="already a controller"):
+        export_controller(ctl, tmp_path / "again.zip")
     rng = np.random.default_rng(0)
     obs = {f"av_{i}": rng.uniform(0, 1, (3, 3, 10)).astype(np.float32) for i in range(500)}
     assert PPOPolicy(ctl).act(obs) == PPOPolicy(model).act(obs)
