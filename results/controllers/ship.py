@@ -6,7 +6,8 @@ For every ``runs/<task>/<method>/seed_<k>`` with a ``model.zip`` and a ``done.js
 seed by the final evaluation (seeds ordered by arrivals, then by fewer crashed AVs; the lower
 median of an even count) is exported with ``agents.controller.export_controller`` to
 ``results/controllers/<task>_<method>.zip`` and evaluated again on its final-evaluation episodes
-(20, seed 20000000 + k) with the current code; ``results/controllers/README.md`` lists them.
+(20, seed 20000000 + k) with the current code; ``results/controllers/README.md`` lists them
+(the rows of controllers not shipped again are kept).
 """
 
 from __future__ import annotations
@@ -31,6 +32,16 @@ def median_seed(method_dir: Path) -> Path | None:
     final = {d: json.loads((d / "done.json").read_text())["final"] for d in runs}
     ranked = sorted(runs, key=lambda d: (final[d]["arrivals"], -final[d]["collisions"], d.name))
     return ranked[(len(ranked) - 1) // 2]
+
+
+def _shipped_rows() -> dict[tuple[str, str], str]:
+    readme = HERE / "README.md"
+    rows = {}
+    for line in readme.read_text().splitlines() if readme.exists() else []:
+        cells = [c.strip() for c in line.split("|")]
+        if len(cells) > 3 and cells[1] in ("simple", "hard") and cells[2] in METHODS:
+            rows[(cells[1], cells[2])] = line
+    return rows
 
 
 def main() -> None:
@@ -62,12 +73,16 @@ def main() -> None:
         "| task | method | seed | file | arrivals (as trained / now) | crashed AVs | missed | m/s |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    table = _shipped_rows()  # the controllers shipped before, unless shipped again now
     for task, method, seed, name, t, n in rows:
-        lines.append(
+        table[(task, method)] = (
             f"| {task} | {method} | {seed} | `{name}` | {t['arrivals']:.2f} / {n['arrivals']:.2f} "
             f"| {t['collisions']:.2f} / {n['collisions']:.2f} | {t['missed']:.2f} / {n['missed']:.2f} "
             f"| {t['mean_speed']:.1f} / {n['mean_speed']:.1f} |"
         )
+    order = list(METHODS)
+    for task, method in sorted(table, key=lambda k: (k[0] != "simple", order.index(k[1]))):
+        lines.append(table[(task, method)])
     (HERE / "README.md").write_text("\n".join(lines) + "\n")
 
 
