@@ -7,7 +7,9 @@
 (b) the env with random actions: kinematic observation, TTC observation, TTC observation
     + the paper's safety check system, + SUMO's own safety, + the fail-safe shield.
 Prints decisions/s per variant and its time per decision relative to (a), then the time
-the TTC observation + SCS, and the shield, take inside their own episodes (instrumented).
+the TTC observation + SCS, and the shield, take inside their own episodes (instrumented),
+and (c) ``reset()`` with ``reset="reload"`` (SUMO reloads) against ``reset="fast"`` (SUMO
+stays loaded), alternating rounds, as ms per reset and as a share of a random episode.
 Episodes under a safety layer are longer and keep more vehicles alive (fewer crashes), so
 compare whole-step rates with care; the shares are the layers' own cost.
 """
@@ -99,6 +101,27 @@ def _shield_share(scenario: str, seeds: list[int]) -> dict[str, float]:
     }
 
 
+def _reset_cost(scenario: str, seeds: list[int], repeats: int) -> dict[str, float]:
+    """Median ms per ``reset`` of each mode over alternating rounds, and ms per decision."""
+    times: dict[str, list[float]] = {"reload": [], "fast": []}
+    decision_ms: list[float] = []
+    for _ in range(repeats):
+        for mode in times:
+            env = RampMergeEnv(scenario, obs="ttc", reset=mode)
+            env.reset(seed=seeds[0])  # SUMO started (and the kernels warm) before timing
+            t = time.perf_counter()
+            for s in seeds:
+                env.reset(seed=s)
+            times[mode].append(1000 * (time.perf_counter() - t) / len(seeds))
+            if mode == "fast":
+                runs = [_episode(env, s) for s in seeds[:5]]
+                decision_ms.append(1000 * sum(t for _, t in runs) / sum(n for n, _ in runs))
+            env.close()
+    out = {mode: float(np.median(v)) for mode, v in times.items()}
+    out["decision"] = float(np.median(decision_ms))
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scenario", default="simple")
@@ -130,6 +153,7 @@ def main() -> None:
         rows.append((name, sum(n for n, _ in best), sum(t for _, t in best)))
     share = _overhead_share(args.scenario, seeds)
     shield = _shield_share(args.scenario, seeds)
+    reset = _reset_cost(args.scenario, seeds, args.repeats)
     print(f"scenario={args.scenario} episodes={args.episodes} decisions={total} (best of {args.repeats})")
     print(f"{'variant':<16} {'decisions/s':>12} {'ms/decision':>12} {'x raw':>7}")
     for name, n, secs in rows:
@@ -144,6 +168,14 @@ def main() -> None:
         f"decision ({shield['check_ms']:.3f} at the decision, {shield['between_ms']:.3f} between decisions) "
         f"of a {shield['step_ms']:.3f} ms step"
     )
+    per_episode = total / len(seeds)
+    for mode in ("reload", "fast"):
+        share = reset[mode] / (reset[mode] + per_episode * reset["decision"])
+        print(
+            f"reset {mode:<6} {reset[mode]:.3f} ms ({100 * share:.0f}% of a random episode of "
+            f"{per_episode:.1f} decisions at {reset['decision']:.3f} ms)"
+        )
+    print(f"reset fast / reload: {reset['fast'] / reset['reload']:.2f}")
 
 
 if __name__ == "__main__":

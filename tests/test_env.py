@@ -264,3 +264,80 @@ def test_before_reset_the_env_has_an_empty_snapshot_and_fixed_spaces(make_env):
     assert len(env.snapshot()) == 0 and env.vehicle_states()["ids"] == []
     assert env.observation_space("av_0") is env.observation_space("av_1")  # built once
     assert env.config.obs == "ttc" and env.config.safety == "none"
+
+
+def _world(env, seeds):
+    """Every vehicle's state at every decision of the episodes ``seeds`` (random actions)."""
+    out = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        env.reset(seed=seed)
+        episode = [env.vehicle_states()]
+        while env.agents:
+            env.step({a: int(rng.integers(5)) for a in sorted(env.agents)})
+            episode.append(env.vehicle_states())
+        out.append((episode, env.metrics.as_dict()))
+    return out
+
+
+def test_fast_reset_starts_every_episode_like_a_reload_and_the_first_one_is_identical(make_env):
+    seeds = [3, 4, 5]
+    reload = make_env("hard")
+    slow = _world(reload, seeds)
+    reload.close()
+    fast = _world(make_env("hard", reset="fast"), seeds)
+    assert fast[0] == slow[0]  # the first episode: SUMO was started with that episode's seed
+    for (f, _), (s, _) in zip(fast, slow, strict=True):
+        assert f[0] == s[0]  # every start state: positions and speeds from the seed
+    # later episodes: SUMO's dawdling streams went on, so the background traffic differs
+    assert any(f != s for (f, _), (s, _) in zip(fast[1:], slow[1:], strict=True))
+
+
+def test_fast_reset_sequence_is_the_same_in_any_process(make_env):
+    env = make_env("simple", reset="fast")
+    here = json.loads(json.dumps(_world(env, [7, 8, 9])))
+    env.close()
+    code = (
+        "import json; from ttc_sumo.env import RampMergeEnv; from tests.test_env import _world;"
+        "env = RampMergeEnv('simple', reset='fast'); print(json.dumps(_world(env, [7, 8, 9]))); env.close()"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == here
+
+
+def test_fast_reset_leaves_nothing_of_the_last_episode(make_env):
+    # an episode with a crash, an arrival and a rerouted (missed) AV that SUMO drives on
+    env = make_env("hard", reset="fast")
+    world = _world(env, [20000011, 1, 2])
+    expected = {f"av_{i}" for i in range(8)} | {f"env_{i}" for i in range(8)} | {"obstacle_0"}
+    for episode, metrics in world:
+        assert set(episode[0]["ids"]) == expected
+        assert metrics["steps"] == len(episode) - 1
+        assert metrics["sim_time"] == pytest.approx(metrics["steps"] * 1.0)  # the clock restarts per episode
+    assert any(m["collisions"] or m["missed"] for _, m in world)  # something was left to clean up
+
+
+def test_fast_reset_reloads_when_sumo_writes_per_episode_outputs(make_env, tmp_path):
+    sc = tiny_scenario_dict(autonomous={"main": 1, "ramp": 0}, environmental={"main": 1, "ramp": 0})
+    env = make_env(sc, reset="fast", sumo_output=tmp_path)
+    for seed in (0, 1):
+        run(env, lambda a, i: Action.IDLE, seed=seed)
+    env.close()  # SUMO writes the last files when it closes
+    for k in (0, 1):
+        assert (tmp_path / f"episode_{k}" / "tripinfo.xml").stat().st_size > 0
+
+
+def test_unknown_reset_mode_is_refused(make_env):
+    with pytest.raises(ValueError, match="reset"):
+        make_env("simple", reset="quick")
+
+
+def test_a_fast_reset_episode_after_the_first_cannot_be_traced(make_env, tmp_path):
+    from ttc_sumo.trace import TraceWriter
+
+    env = make_env("simple", reset="fast")
+    env.reset(seed=0)
+    TraceWriter(tmp_path / "first.jsonl", env, 0, "idle").close(None)  # the first episode: fine
+    env.reset(seed=1)
+    with pytest.raises(ValueError, match="reset='reload'"):
+        TraceWriter(tmp_path / "second.jsonl", env, 1, "idle")

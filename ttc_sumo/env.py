@@ -77,7 +77,10 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         and SB3's ``Monitor``).
 
     Reset:
-        ``reset(seed=s)`` fixes the episode (start positions and SUMO's own seed).
+        ``reset(seed=s)`` fixes the episode (start positions and SUMO's own seed); with
+        ``config.reset="fast"`` SUMO is not reloaded and only the start positions are
+        fixed by the seed (see :class:`~ttc_sumo.env_config.EnvConfig`; ``sumo_output``
+        still reloads per episode).
         ``options={"placements": [{"kind": "av", "origin": "main", "lane": 0, "pos": 50.0,
         "speed": 25.0}, ...]}`` replaces the random start with given vehicles (as many AVs
         as the scenario has). Infos carry each AV's SUMO ``lane`` and road-frame ``position``.
@@ -228,7 +231,12 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             self._rng = np.random.default_rng(seed)
         rng = self._rng
         self.episode_index += 1
-        self.sim.start(seed=int(rng.integers(0, 2**31 - 1)), extra_args=self._output_args())
+        sumo_seed = int(rng.integers(0, 2**31 - 1))  # drawn in both modes: the same start states
+        outputs = self._output_args()
+        if self.config.reset == "fast" and self.sim.running and not outputs:
+            self.sim.clear()
+        else:  # per-episode SUMO output files need a reload
+            self.sim.start(seed=sumo_seed, extra_args=outputs)
         starts = random_starts(self.scenario, self._start_edges, rng)
         if options and "placements" in options:
             starts = custom_starts(options["placements"], self._start_edges, len(self.possible_agents))
@@ -304,7 +312,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         if self._sumo_safety:  # SUMO changes lanes only when it is safe: count what happened
             lane_changed = {a: changed and self._changed_lane(a, before) for a, changed in lane_changed.items()}
         self.metrics.steps += 1
-        self.metrics.sim_time = self.sim.time - self._t0
+        self.metrics.sim_time = round(self.sim.time - self._t0, 3)  # SUMO counts whole ms
         truncate = self.metrics.sim_time >= self.scenario.time_limit - 1e-9
         rewards, terms, truncs, infos = {}, {}, {}, {}
         for a in self.agents:

@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 ObsType = Literal["kinematic", "ttc", "ttc_goal"]
 AvDriver = Literal["policy", "sumo"]
 SafetyName = Literal["none", "scs", "scs-brake", "sumo", "shield"]
+ResetMode = Literal["reload", "fast"]
 #: Safety layers that wrap the paper's safety check system.
 SCS_LAYERS = ("scs", "scs-brake")
 
@@ -58,6 +59,16 @@ class EnvConfig(BaseModel):
         ttc_threshold: SCS threshold (s): an AV whose TTC is below it is re-examined.
         ttc_horizon, ttc_bin_width: TTC look-ahead and bin width (s) of the TTC
             observation and the SCS.
+        reset: how ``reset`` starts an episode. ``"reload"`` (default, every committed
+            result): SUMO reloads the network with a seed drawn from the episode's seed, so
+            ``reset(seed=s)`` gives the same episode in any process and at any point of a
+            run. ``"fast"``: SUMO stays loaded and the vehicles are replaced (~1 ms instead
+            of ~6); the start state is the same as with ``"reload"`` for every seed, but
+            SUMO's own random streams (the background drivers' dawdling, speed factors) go
+            on from the previous episode. The same sequence of seeds and actions then gives
+            the same episodes in any process, and an env's first episode equals the reload
+            one; a later episode alone is not reproducible by its seed. SUMO has no cheaper
+            way to reseed a loaded simulation (see ``docs/architecture.md``).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -68,6 +79,7 @@ class EnvConfig(BaseModel):
     ttc_threshold: float = Field(3.0, gt=0)
     ttc_horizon: float = Field(10.0, gt=0)
     ttc_bin_width: float = Field(1.0, gt=0)
+    reset: ResetMode = "reload"
 
     @model_validator(mode="before")
     @classmethod

@@ -147,6 +147,16 @@ class SumoSimulation:
             self._running = False
             raise SimulationError(f"SUMO failed to start with net {self.net}: {exc}") from None
 
+    def clear(self) -> None:
+        """Remove every vehicle at once without reloading: the network, SUMO's clock and its
+        random number streams stay (ids may be added again right away)."""
+        if not self._running:
+            raise SimulationError("clear() needs a running simulation: call start() first")
+        remove, vaporized = libsumo.vehicle.remove, libsumo.constants.REMOVE_VAPORIZED
+        for vid in libsumo.vehicle.getIDList():
+            remove(vid, vaporized)
+        libsumo.simulation.clearPending()
+
     def _preflight(self, args: list[str]) -> None:
         """Load the inputs once in a separate ``sumo`` process: libsumo crashes the whole
         Python process on some bad inputs (an empty net segfaults) instead of raising."""

@@ -44,6 +44,11 @@ class TraceWriter:
     def __init__(self, path: str | Path, env, seed: int, policy: str) -> None:
         from ttc_sumo import __version__
 
+        if env.config.reset == "fast" and env.episode_index > 0:
+            raise ValueError(
+                "a trace is re-run alone from its seed, which reset='fast' reproduces only for an env's "
+                "first episode: record traces with reset='reload'"
+            )
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f: TextIO = self.path.open("w")

@@ -138,6 +138,11 @@ def _check_outputs(args: argparse.Namespace) -> None:
         )
     else:
         check_output_dir("--save-trace", trace)
+    if trace is not None and getattr(args, "reset", None) == "fast":
+        raise ValueError(
+            "--save-trace records episodes that replay --trace re-runs one at a time, which --reset fast "
+            "cannot reproduce after the first episode: drop --reset fast"
+        )
     check_output_dir("--sumo-output", getattr(args, "sumo_output", None))
     record = getattr(args, "record", None)
     check_output_dir("--record", record)
@@ -235,12 +240,14 @@ def _flag_config(args: argparse.Namespace, obs: str, default: EnvConfig = ENV_DE
     if args.safety is not None and spelled:
         raise ValueError("--safety and --scs/--no-scs/--scs-brake choose the same thing: give only one of them")
     threshold = args.ttc_threshold if args.ttc_threshold is not None else default.ttc_threshold
+    # not the model's: a run or an evaluation reloads per episode unless told (exact episodes)
+    reset = getattr(args, "reset", None) or ENV_DEFAULTS.reset
     if not spelled:
-        config = env_config(obs=obs, safety=args.safety or default.safety, ttc_threshold=threshold)
+        config = env_config(obs=obs, safety=args.safety or default.safety, ttc_threshold=threshold, reset=reset)
     else:
         scs = default.scs if args.scs is None else args.scs
         brake = (scs and default.scs_brake) if args.scs_brake is None else args.scs_brake
-        config = env_config(obs=obs, scs=scs, scs_brake=brake, ttc_threshold=threshold)
+        config = env_config(obs=obs, scs=scs, scs_brake=brake, ttc_threshold=threshold, reset=reset)
     if args.ttc_threshold is not None and not config.scs:
         raise ValueError(
             f"--ttc-threshold is the SCS's threshold and does nothing with --safety {config.safety}; "
@@ -478,6 +485,16 @@ def _safety_args(p: argparse.ArgumentParser, default: str) -> None:
     )
 
 
+def _reset_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--reset",
+        choices=("reload", "fast"),
+        default=None,
+        help="reload: SUMO reloads per episode, every episode reproducible by its seed (default); "
+        "fast: SUMO stays loaded (~5x cheaper resets), reproducible as a whole sequence only",
+    )
+
+
 def _output_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs a display)")
     p.add_argument("--save-trace", metavar="PATH", help="record every decision (see ttc_sumo.trace)")
@@ -525,6 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
     run.add_argument("--obs", choices=OBS_CHOICES, default=None, help="default: the model's, else kinematic")
     _safety_args(run, "a ppo model's, else none")
+    _reset_arg(run)
     _episodes_args(run, 5)
     run.set_defaults(func=cmd_run)
 
@@ -533,6 +551,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--scenario", default=None, help="default: the training scenario")
     ev.add_argument("--obs", choices=OBS_CHOICES, default=None, help="default: the model's")
     _safety_args(ev, "the model's")
+    _reset_arg(ev)
     _episodes_args(ev, 50)
     ev.set_defaults(func=cmd_eval)
 
@@ -540,6 +559,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--scenario", default="simple")
     tr.add_argument("--obs", choices=OBS_CHOICES, default="ttc")
     _safety_args(tr, "scs")
+    _reset_arg(tr)
     tr.add_argument("--timesteps", type=int, default=300_000, help="rounded up to whole updates (--n-steps x --n-envs)")
     tr.add_argument("--seed", type=_seed, default=0)
     tr.add_argument("--out", type=Path, required=True)
