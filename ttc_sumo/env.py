@@ -590,7 +590,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         if not crashed:
             self.metrics.add_speed(speed)
         v_lo, v_hi = self._target_speeds[0], self._target_speeds[-1]
-        scaled = float(np.clip((speed - v_lo) / (v_hi - v_lo), 0.0, 1.0)) if v_hi > v_lo else 1.0
+        scaled = min(max(float((speed - v_lo) / (v_hi - v_lo)), 0.0), 1.0) if v_hi > v_lo else 1.0
         return {
             "collision": w.collision if crashed else 0.0,
             "arrival": w.arrival if result == "arrived" else 0.0,

@@ -43,6 +43,9 @@ SPEED_MODE_SAFE = 31
 LANE_CHANGE_MODE_GUARDED = 512
 
 _owner: SumoSimulation | None = None
+# libsumo's own step without its Python step-listener dispatch (~1-2 us of a ~25 us step;
+# nothing here registers listeners); the public one where a libsumo lacks it.
+_sumo_step = getattr(libsumo, "_libsumo_step", libsumo.simulation.step)
 
 
 class SimulationError(RuntimeError):
@@ -198,7 +201,7 @@ class SumoSimulation:
 
     def step(self) -> list[tuple[str, str]]:
         """Advance one SUMO step; return the (collider, victim) pairs of that step."""
-        libsumo.simulation.step()
+        _sumo_step()
         cols = libsumo.simulation.getCollisions()
         return [(c.collider, c.victim) for c in cols] if cols else []
 

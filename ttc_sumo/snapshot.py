@@ -74,13 +74,10 @@ class Road:
     def lane_exists(self, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Whether road-frame ``lane`` exists at position ``s`` (broadcasting)."""
         lane = np.asarray(lane)
-        s = np.asarray(s, dtype=float)
-        main = (lane == MAIN_RIGHT) | (lane == MAIN_LEFT)
-        seg = self.aux_segments
-        in_aux = np.zeros(np.broadcast(lane, s).shape, dtype=bool)
-        for start, end in seg:
-            in_aux |= (s >= start) & (s <= end)
-        return main | ((lane == AUX_LANE) & in_aux)
+        s = np.asarray(s, dtype=float)[..., None]
+        seg = self.aux_segments.reshape(-1, 2)
+        in_aux = ((s >= seg[:, 0]) & (s <= seg[:, 1])).any(axis=-1)
+        return (lane == MAIN_RIGHT) | (lane == MAIN_LEFT) | ((lane == AUX_LANE) & in_aux)
 
 
 @dataclass(frozen=True)
