@@ -50,6 +50,25 @@ def test_standard_wrappers_run_whole_episodes():
         env.close()
 
 
+def test_record_video_writes_an_episode_video(tmp_path):
+    from gymnasium.wrappers import RecordVideo
+
+    out = tmp_path / "videos"
+    env = RecordVideo(_make(render_mode="rgb_array"), str(out), episode_trigger=lambda k: True)
+    try:
+        for seed in (0, 1):
+            env.reset(seed=seed)
+            done, steps = False, 0
+            while not done:
+                _, _, term, trunc, _ = env.step(env.action_space.sample())
+                steps, done = steps + 1, term or trunc
+    finally:
+        env.close()  # writes the last video
+    videos = sorted(out.glob("*.mp4"))
+    assert [v.name for v in videos] == ["rl-video-episode-0.mp4", "rl-video-episode-1.mp4"]
+    assert all(v.stat().st_size > 1000 for v in videos)
+
+
 def test_async_vector_env_merges_infos():
     envs = gymnasium.vector.AsyncVectorEnv([lambda: _make(safety="shield")] * 2)
     try:
