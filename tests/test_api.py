@@ -26,6 +26,29 @@ def test_parallel_api(make_env, obs, scs):
     parallel_api_test(env, num_cycles=200)
 
 
+_PLAIN_CHECK_ENV = """
+import warnings, gymnasium
+from gymnasium.utils.env_checker import check_env
+import ttc_sumo
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    env = gymnasium.make("ttc_sumo/RampMerge-v0", scenario="single", obs="ttc", safety="scs")
+    check_env(env.unwrapped)  # no flags: it also builds an env per render mode (human: sumo-gui)
+    env.close()
+print("warnings:", [str(w.message) for w in caught])
+"""
+
+
+@pytest.mark.gui
+def test_plain_check_env_passes_with_a_display():
+    from tests.test_replay import _xvfb_run
+
+    cmd = [_xvfb_run(), "-a", "--server-args", "-screen 0 1280x720x24 -nolisten tcp"]
+    out = subprocess.run([*cmd, sys.executable, "-c", _PLAIN_CHECK_ENV], capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "warnings: []"
+
+
 def test_gymnasium_make_and_check_env():
     env = gymnasium.make("ttc_sumo/RampMerge-v0", scenario="single")
     try:

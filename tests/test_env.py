@@ -178,16 +178,22 @@ def test_same_seed_same_episode_across_processes(make_env):
     assert json.loads(json.dumps([trace, metrics])) == other
 
 
-def test_second_live_env_in_one_process_is_refused(make_env):
+def test_a_second_env_takes_sumo_over_and_the_first_refuses_to_step_until_reset(make_env):
     first = make_env("simple")
     first.reset(seed=0)
     second = make_env("simple")
-    with pytest.raises(SimulationError, match="one per process"):
-        second.reset(seed=0)
+    second.reset(seed=0)  # takes SUMO over
+    with pytest.raises(SimulationError, match="reset\\(\\) this environment"):
+        first.step({})
+    assert second.agents and second.step({})[0]  # the second is untouched and runs
+    t1, m1 = _episode_trace(first, 7)  # a reset takes it back: the same episode as ever
+    with pytest.raises(SimulationError, match="another environment"):
+        second.step({})
+    t2, m2 = _episode_trace(second, 7)
+    assert t1 == t2 and m1 == m2
     first.close()
-    first.close()  # idempotent
-    second.reset(seed=0)  # now allowed
-    assert second.agents
+    first.close()  # idempotent, and it leaves the other's SUMO alone
+    assert second.reset(seed=1)[0]
 
 
 def test_episode_truncates_at_time_limit(make_env):

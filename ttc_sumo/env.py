@@ -303,6 +303,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         outcomes, rewards, infos (see the class docstring)."""
         if not self.agents:
             raise RuntimeError("step() called with no AV left; call reset() first")
+        self.sim.check_live()  # before any SUMO call: another env of this process may own SUMO
         proposed = {a: self._validate_action(a, actions.get(a, int(Action.IDLE))) for a in self.agents}
         executed, records = self._apply_safety(proposed)
         lane_changed, planned_lane = self._apply_actions(executed)

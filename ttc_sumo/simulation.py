@@ -1,8 +1,11 @@
 """The one adapter that owns libsumo: starting, stepping and reading a SUMO simulation.
 
 libsumo runs a single simulation per process and a second ``libsumo.start`` silently
-replaces the first, so this module refuses a second live :class:`SumoSimulation` in a
-process. Use subprocess-based vector envs for parallelism.
+replaces the first. Here a :class:`SumoSimulation` that starts while another one is live takes
+SUMO over: the other is stopped and refuses to be driven (:meth:`SumoSimulation.check_live`
+raises, naming the fix) until it is started again, which takes SUMO back. Nothing is driven on
+the wrong simulation; two envs used in turn at episode boundaries (each ``reset`` reloads)
+work, interleaving their steps does not. Use subprocess-based vector envs for parallelism.
 
 Collision options (chosen for AV training; see the README):
 
@@ -82,6 +85,7 @@ class SumoSimulation:
         self.extra_args = list(extra_args)
         self._running = False
         self._checked = False
+        self._evicted = False
 
     # -- lifecycle -------------------------------------------------------------------
 
@@ -120,12 +124,7 @@ class SumoSimulation:
         only, ``extra_args`` (e.g. per-episode output files)."""
         global _owner
         if _owner is not None and _owner is not self:
-            raise SimulationError(
-                "another SUMO simulation is live in this process; libsumo allows one per process. "
-                "Call close() on the other environment first, or run environments in subprocesses "
-                "(e.g. stable_baselines3 SubprocVecEnv; RLlib: num_env_runners=N with "
-                "num_envs_per_env_runner=1)."
-            )
+            _owner._taken_over()
         for path in [self.net, *self.route_files]:
             if not path.exists():
                 raise SimulationError(f"SUMO input file not found: {path}")
@@ -143,6 +142,7 @@ class SumoSimulation:
                 binary = sumo_binary("sumo-gui" if self.gui else "sumo")
                 libsumo.start([binary, *args])
                 self._running = True
+                self._evicted = False
                 _owner = self
         except NetworkError as exc:
             raise SimulationError(str(exc)) from None
@@ -159,6 +159,30 @@ class SumoSimulation:
         for vid in libsumo.vehicle.getIDList():
             remove(vid, vaporized)
         libsumo.simulation.clearPending()
+
+    def _taken_over(self) -> None:
+        """Another simulation of this process starts: stop ours (SUMO is closed, nothing else
+        of the other's is touched) and refuse to be driven until started again."""
+        global _owner
+        if self._running:
+            try:
+                libsumo.close()
+            except libsumo.TraCIException:
+                pass
+        self._running = False
+        self._evicted = True
+        _owner = None
+        log.warning("a second SUMO simulation started in this process: the first one was stopped")
+
+    def check_live(self) -> None:
+        """Raise :class:`SimulationError` if another simulation took SUMO over since our start."""
+        if self._evicted:
+            raise SimulationError(
+                "another environment in this process started SUMO and stopped this one (libsumo runs one "
+                "simulation per process): reset() this environment to start again, or run environments in "
+                "subprocesses (e.g. stable_baselines3 SubprocVecEnv; RLlib: num_env_runners=N with "
+                "num_envs_per_env_runner=1)"
+            )
 
     def _preflight(self, args: list[str]) -> None:
         """Load the inputs once in a separate ``sumo`` process: libsumo crashes the whole
