@@ -302,7 +302,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
     check_output_dir("--runs", args.runs)
     check_output_dir("--results", args.results)
-    executor = ReportOnly() if args.report_only else LocalExecutor(args.parallel)
+    executor = ReportOnly() if args.report_only else _executor(args, LocalExecutor)
     overrides = {"eval_every": args.eval_every, "eval_episodes": args.eval_episodes}
     if args.which == "ablation":
         out = run_ablation(
@@ -335,7 +335,56 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         )
     for k, v in out.items():
         print(f"{k}: {v}")
+    failed = getattr(executor, "failed", [])
+    if failed:
+        name = f"ablation_{args.task}" if args.which == "ablation" else "thresholds"
+        path = args.results / f"{name}_failed.csv"
+        write_failed_runs(path, failed)
+        runs = ", ".join(n for n, _ in failed)
+        print(f"ttc-sumo: {len(failed)} run(s) failed ({runs}), listed in {path}; the same command retries them")
+        return 1
     return 0
+
+
+def write_failed_runs(path: Path, failed: list[tuple[str, str]]) -> None:
+    """``run,reason`` per failed run, written atomically."""
+    import csv
+    import io
+
+    from ttc_sumo.atomic_files import atomic_path
+
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["run", "reason"])
+    w.writerows(failed)
+    with atomic_path(path) as tmp:
+        tmp.write_text(buf.getvalue())
+
+
+def _executor(args: argparse.Namespace, local: type):
+    """``--executor local|ray`` and its options (the Ray ones refused with the local one)."""
+    ray_flags = {
+        "--ray-address": args.ray_address,
+        "--cpus-per-run": args.cpus_per_run,
+        "--max-retries": args.max_retries,
+    }
+    if args.executor == "local":
+        given = [flag for flag, value in ray_flags.items() if value is not None]
+        if given:
+            verb = "configures" if len(given) == 1 else "configure"
+            raise ValueError(f"{', '.join(given)} {verb} the Ray executor: add --executor ray")
+        return local(args.parallel)
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        raise ValueError('--executor ray needs Ray: pip install -e ".[ray]"')
+    from agents.ray_executor import RayExecutor
+
+    return RayExecutor(
+        address=args.ray_address,
+        cpus_per_run=1.0 if args.cpus_per_run is None else args.cpus_per_run,
+        max_retries=2 if args.max_retries is None else args.max_retries,
+    )
 
 
 def _experiment_methods(args: argparse.Namespace) -> tuple[str, ...]:
@@ -600,6 +649,19 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation point")
     ex.add_argument("--eval-episodes-final", type=int, default=50, help="sweep: episodes per controller")
     ex.add_argument("--parallel", type=int, default=2, help="training runs at once (one process each)")
+    ex.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="local: a process pool on this machine; ray: one Ray task per run (pip install -e '.[ray]')",
+    )
+    ex.add_argument(
+        "--ray-address",
+        default=None,
+        help="join this Ray cluster (auto | HOST:PORT); default: a local Ray instance sized to the machine",
+    )
+    ex.add_argument("--cpus-per-run", type=float, default=None, help="CPUs Ray reserves per run (default 1)")
+    ex.add_argument("--max-retries", type=int, default=None, help="Ray restarts of a run whose worker died (default 2)")
     ex.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (resumable)")
     ex.add_argument("--results", type=Path, default=Path("results"), help="CSVs and plots")
     ex.add_argument("--report-only", action="store_true", help="train nothing; rebuild CSVs/plots from the runs")
