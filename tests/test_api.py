@@ -138,6 +138,15 @@ def test_layers_point_down():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def test_ray_is_imported_only_by_the_ray_executor():
+    code = (
+        "import sys, ttc_sumo.env, agents, agents.experiment, agents.train, ttc_sumo_cli.main;"
+        "assert 'ray' not in sys.modules, 'ray imported';"
+        "import agents.ray_executor; assert 'ray' not in sys.modules, 'ray imported by the module'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
 def test_version_and_python_dash_m(capsys):
     proc = subprocess.run([sys.executable, "-m", "ttc_sumo", "--version"], capture_output=True, text=True)
     assert proc.returncode == 0 and proc.stdout.startswith("ttc-sumo 0.") and "eclipse-sumo 1." in proc.stdout
