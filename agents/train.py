@@ -72,6 +72,9 @@ class TrainConfig(BaseModel):
     net_arch: list[PositiveInt] = [256, 256]
     learn_from: Literal["executed", "proposed"] = "executed"
     n_workers: int = Field(0, ge=0, description="SUMO worker processes; 0 = in this process (fastest on 2 cores)")
+    worker_backend: Literal["process", "ray"] = Field(
+        "process", description="the SUMO workers as local processes or as Ray actors (agents.ray_workers)"
+    )
     eval_every: PositiveInt = Field(15_360, description="timesteps between evaluations")
     eval_episodes: PositiveInt = 5
     checkpoint_every: PositiveInt = Field(4, description="updates between checkpoints")
@@ -87,6 +90,12 @@ class TrainConfig(BaseModel):
         legacy = {k: data.pop(k) for k in _LEGACY_ENV_KEYS if k in data}
         data["env"] = {"obs": DEFAULT_TRAIN_ENV.obs, "scs": DEFAULT_TRAIN_ENV.scs, **legacy}
         return data
+
+    @model_validator(mode="after")
+    def _ray_needs_workers(self) -> TrainConfig:
+        if self.worker_backend == "ray" and self.n_workers < 1:
+            raise ValueError("worker_backend 'ray' places the SUMO workers on Ray: give n_workers >= 1")
+        return self
 
     @model_validator(mode="after")
     def _batch_fits_an_update(self) -> TrainConfig:
@@ -347,7 +356,7 @@ def _check_out_dir(cfg: TrainConfig, out: Path, resume: bool) -> None:
     if not cfg_path.exists():
         raise FileNotFoundError(f"--resume: {out} has no config.json; start a new run instead")
     saved = TrainConfig(**json.loads(cfg_path.read_text())["train"])
-    differing = _differing_fields(saved, cfg, ignore=("timesteps", "n_workers"))
+    differing = _differing_fields(saved, cfg, ignore=("timesteps", "n_workers", "worker_backend"))
     if differing:
         raise ValueError(
             f"--resume: the options differ from {cfg_path} ({'; '.join(differing)}); resume with the same options"
@@ -393,6 +402,16 @@ def _learn(
             callback.close()
 
 
+def make_pool(cfg: TrainConfig):
+    """The run's SUMO environments: :class:`EnvPool` (in this process or worker processes) or,
+    with ``worker_backend="ray"``, :class:`agents.ray_workers.RayEnvPool` (same interface)."""
+    if cfg.worker_backend == "ray":
+        from agents.ray_workers import RayEnvPool
+
+        return RayEnvPool(cfg.env_kwargs(), n_workers=cfg.n_workers)
+    return EnvPool(cfg.env_kwargs(), n_workers=cfg.n_workers)
+
+
 def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = True) -> Path:
     """Train (or resume) into ``out``; returns the final model path. ``progress``: a progress
     bar and a log line per evaluation (off: evaluations log at DEBUG, e.g. in experiments)."""
@@ -404,7 +423,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = Tr
     cfg_path.write_text(
         json.dumps({"train": cfg.model_dump(), "scenario": scenario.model_dump(mode="json")}, indent=2) + "\n"
     )
-    pool = EnvPool(cfg.env_kwargs(), n_workers=cfg.n_workers)
+    pool = make_pool(cfg)
     try:
         collector = SharedPolicyCollector(pool, cfg.seed, cfg.gamma, cfg.learn_from)
         model = cfg.build_model(tensorboard_log=str(out / "tb"), collector=collector)

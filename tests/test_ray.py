@@ -110,3 +110,29 @@ def test_ray_flags_need_the_ray_executor(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert err == "ttc-sumo: error: --ray-address configures the Ray executor: add --executor ray"
+
+
+def test_ray_worker_actors_train_exactly_like_worker_processes(local_ray, tmp_path, write_scenario):
+    import torch
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    from agents.train import TrainConfig, train
+    from tests.conftest import tiny_scenario_dict
+
+    cfg = TrainConfig(
+        scenario=str(write_scenario(tiny_scenario_dict())),
+        timesteps=128,
+        n_steps=16,
+        n_envs=8,
+        n_epochs=1,
+        net_arch=[16],
+        n_workers=2,
+        eval_every=128,
+        eval_episodes=1,
+    )
+    procs = train(cfg, tmp_path / "processes", progress=False)
+    actors = train(cfg.model_copy(update={"worker_backend": "ray"}), tmp_path / "actors", progress=False)
+    for name in ("train_episodes.csv", "metrics.csv"):  # the same rollouts and evaluations
+        assert (tmp_path / "actors" / name).read_text() == (tmp_path / "processes" / name).read_text()
+    a, b = load_from_zip_file(actors)[1]["policy"], load_from_zip_file(procs)[1]["policy"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)  # and the same update

@@ -50,6 +50,7 @@ def _table(rows: list[tuple[str, dict[str, float]]]) -> str:
 #: Config field -> the flag that sets it, so that errors speak in flags.
 FLAG_OF = {
     "n_workers": "--workers",
+    "worker_backend": "--worker-backend",
     "batch_size": "--batch-size",
     "n_steps": "--n-steps",
     "n_envs": "--n-envs",
@@ -63,6 +64,7 @@ FLAG_OF = {
     "obs": "--obs",
     "safety": "--safety",
     "seed": "--seed",
+    "reset": "--reset",
 }
 # snake_case field names anywhere; one-word ones only where they name the field ("obs: ...")
 _SNAKE_FIELD = re.compile(r"\b(?:env\.)?(" + "|".join(f for f in FLAG_OF if "_" in f) + r")\b")
@@ -283,6 +285,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         timesteps=args.timesteps,
         seed=args.seed,
         n_workers=args.workers,
+        worker_backend=args.worker_backend,
         eval_every=args.eval_every,
         eval_episodes=args.eval_episodes,
         n_steps=args.n_steps,
@@ -614,6 +617,12 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", type=Path, required=True)
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     tr.add_argument("--workers", type=int, default=0, help="SUMO worker processes (default 0: in this process)")
+    tr.add_argument(
+        "--worker-backend",
+        choices=("process", "ray"),
+        default="process",
+        help="ray: the --workers SUMO workers as Ray actors (a running cluster via RAY_ADDRESS, else local)",
+    )
     tr.add_argument("--eval-every", type=int, default=15_360, help="timesteps between evaluations")
     tr.add_argument("--eval-episodes", type=int, default=5)
     tr.add_argument("--n-steps", type=int, default=240, help="Table 1 buffer size (per 'environment')")
