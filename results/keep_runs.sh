@@ -4,7 +4,8 @@
 # `cp -r results/runs/. runs/`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-find runs -name done.json | while read -r done; do
+# runs/retrain holds models retrained for results/controllers (their small files are committed already)
+find runs -path runs/retrain -prune -o -name done.json -print | while read -r done; do
   d=$(dirname "$done"); t="results/runs/${d#runs/}"
   mkdir -p "$t"
   cp "$d"/{done.json,metrics.csv,final_eval.json,config.json} "$t"/
