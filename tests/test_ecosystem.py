@@ -219,3 +219,19 @@ def test_a_shipped_controller_drives_with_its_own_layer(tmp_path):
     data = json.loads(out.read_text())
     assert (data["obs"], data["safety"]) == ("ttc_goal", "shield")  # from the controller, not from flags
     assert data["mean"]["collisions"] == 0 and data["mean"]["arrivals"] >= 3
+
+
+def test_every_task_and_method_has_a_shipped_controller_and_the_papers_scs_one_uses_its_scs(tmp_path):
+    from pathlib import Path
+
+    from ttc_sumo_cli.main import main
+
+    shipped = Path(__file__).resolve().parents[1] / "results" / "controllers"
+    methods = ("kinematic", "ttc", "ttc_scs", "ttc_shield", "ttc_goal_shield", "ttc_sumo")
+    expected = {f"{t}_{m}.zip" for t in ("simple", "hard") for m in methods}
+    assert expected <= {p.name for p in shipped.glob("*.zip")}
+    out = tmp_path / "m.json"
+    argv = ["run", "--scenario", "hard", "--policy", f"ppo:{shipped / 'hard_ttc_scs.zip'}", "--episodes", "2"]
+    assert main([*argv, "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert (data["obs"], data["safety"]) == ("ttc", "scs") and data["mean"]["interventions"] > 0
