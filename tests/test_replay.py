@@ -156,11 +156,18 @@ def test_gui_replay_writes_screenshots_showing_the_road(tmp_path):
     assert len(frames) > 5 and (rec / "replay.gif").stat().st_size > 0
     from PIL import Image
 
-    img = np.asarray(Image.open(frames[3]).convert("RGB"))
+    def vehicle_pixels(img: np.ndarray) -> int:  # vehicles in the paper's colours
+        blue = (img[..., 2] > 150) & (img[..., 0] < 100)
+        green = (img[..., 1] > 150) & (img[..., 0] < 100) & (img[..., 2] < 100)
+        return int(blue.sum() + green.sum())
+
+    images = [np.asarray(Image.open(f).convert("RGB")) for f in frames]
+    img = images[len(images) // 2]
     assert img.shape[0] >= 200 and img.shape[1] >= 1000  # the 1280x480 window minus its toolbars
     dark = np.all(img < 40, axis=-1).mean()  # sumo-gui draws asphalt black on white
     light = np.all(img > 215, axis=-1).mean()
     assert dark > 0.05 and light > 0.3, (dark, light)
-    blue = (img[..., 2] > 150) & (img[..., 0] < 100)
-    green = (img[..., 1] > 150) & (img[..., 0] < 100) & (img[..., 2] < 100)
-    assert blue.sum() + green.sum() > 30  # vehicles in the paper's colours
+    # sumo-gui applies the view's tracking in its own thread: on a loaded machine the first few
+    # screenshots may still show the spot before it (seen: frames 0-3 of 33); most must not
+    shown = [vehicle_pixels(i) > 30 for i in images]
+    assert sum(shown) >= 0.75 * len(shown) and all(shown[len(shown) // 4 :]), shown
