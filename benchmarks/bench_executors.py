@@ -45,6 +45,11 @@ def main() -> None:
     print(f"{args.runs} runs x {args.timesteps} timesteps on simple (ttc_scs), 2 at a time:")
     print(f"  LocalExecutor(2)        {walls['local']:7.1f} s")
     print(f"  RayExecutor(num_cpus=2) {walls['ray']:7.1f} s   overhead {100 * overhead:+.1f} %")
+    per_run = (walls["ray"] - walls["local"]) / args.runs * 2  # 2 runs at a time
+    print(
+        f"  Ray's extra time per run: {per_run:.1f} s (its start, and a fresh worker process per run); "
+        f"on the experiments' 5-10 min runs that is {100 * per_run / 600:.1f}-{100 * per_run / 300:.1f} %"
+    )
     # The paper's study and the safety rows: 3 methods x 2 tasks x 10 seeds + the 5-threshold sweep
     # + 3 x 2 x 10 + 2 x 2 x 5 safety-layer runs; minutes per run measured in results/runs.
     runs, minutes = 60 + 5 + 60 + 20, 8.0
