@@ -43,6 +43,24 @@ def tiny_scenario_dict(**overrides: Any) -> dict[str, Any]:
     return data
 
 
+def tiny_train_config(scenario: str, **overrides: Any):
+    """A training run of one tiny update (128 transitions) and one short evaluation."""
+    from agents.train import TrainConfig
+
+    fields: dict[str, Any] = dict(
+        scenario=scenario,
+        timesteps=256,
+        n_steps=16,
+        n_envs=8,
+        n_epochs=1,
+        net_arch=[16],
+        n_workers=0,
+        eval_every=128,
+        eval_episodes=1,
+    )
+    return TrainConfig(**{**fields, **overrides})
+
+
 def blocked_obstacle_case() -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """av_0 at 20 m/s (the lowest target speed) in the right main lane toward a stopped car at
     main + 80 m; av_1 alongside in the left lane blocks the only way around. Returns the

@@ -75,20 +75,9 @@ def test_threshold_specs_and_plot(tmp_path):
 @pytest.mark.sumo
 @pytest.mark.slow
 def test_local_executor_runs_a_tiny_training_in_a_subprocess(tmp_path, write_scenario):
-    from tests.conftest import tiny_scenario_dict
+    from tests.conftest import tiny_scenario_dict, tiny_train_config
 
-    path = str(write_scenario(tiny_scenario_dict()))
-    cfg = ex.TrainConfig(
-        scenario=path,
-        timesteps=256,
-        n_steps=16,
-        n_envs=8,
-        n_epochs=1,
-        net_arch=[16],
-        n_workers=0,
-        eval_every=128,
-        eval_episodes=1,
-    )
+    cfg = tiny_train_config(str(write_scenario(tiny_scenario_dict())))
     spec = ex.RunSpec("tiny", cfg, tmp_path / "tiny", final_eval_episodes=2)
     [result] = ex.LocalExecutor(2).map(ex.run_training, [spec])
     assert ex.is_done(spec) and set(result["final"]) >= {"arrivals", "collisions", "mean_speed"}

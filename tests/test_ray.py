@@ -28,22 +28,12 @@ def local_ray():
 
 
 def _tiny_specs(root: Path, scenario: str) -> list[ex.RunSpec]:
-    specs = []
-    for seed in (0, 1):
-        cfg = ex.TrainConfig(
-            scenario=scenario,
-            timesteps=256,
-            n_steps=16,
-            n_envs=8,
-            n_epochs=1,
-            net_arch=[16],
-            seed=seed,
-            n_workers=0,
-            eval_every=128,
-            eval_episodes=1,
-        )
-        specs.append(ex.RunSpec(f"tiny/ttc/seed_{seed}", cfg, root / "tiny" / "ttc" / f"seed_{seed}", 2))
-    return specs
+    from tests.conftest import tiny_train_config
+
+    return [
+        ex.RunSpec(f"tiny/ttc/seed_{k}", tiny_train_config(scenario, seed=k), root / "tiny" / "ttc" / f"seed_{k}", 2)
+        for k in (0, 1)
+    ]
 
 
 def test_ray_writes_the_tables_the_local_executor_writes(local_ray, tmp_path, write_scenario):
@@ -116,20 +106,10 @@ def test_ray_worker_actors_train_exactly_like_worker_processes(local_ray, tmp_pa
     import torch
     from stable_baselines3.common.save_util import load_from_zip_file
 
-    from agents.train import TrainConfig, train
-    from tests.conftest import tiny_scenario_dict
+    from agents.train import train
+    from tests.conftest import tiny_scenario_dict, tiny_train_config
 
-    cfg = TrainConfig(
-        scenario=str(write_scenario(tiny_scenario_dict())),
-        timesteps=128,
-        n_steps=16,
-        n_envs=8,
-        n_epochs=1,
-        net_arch=[16],
-        n_workers=2,
-        eval_every=128,
-        eval_episodes=1,
-    )
+    cfg = tiny_train_config(str(write_scenario(tiny_scenario_dict())), timesteps=128, n_workers=2)
     procs = train(cfg, tmp_path / "processes", progress=False)
     actors = train(cfg.model_copy(update={"worker_backend": "ray"}), tmp_path / "actors", progress=False)
     for name in ("train_episodes.csv", "metrics.csv"):  # the same rollouts and evaluations
