@@ -116,3 +116,56 @@ def test_ray_worker_actors_train_exactly_like_worker_processes(local_ray, tmp_pa
         assert (tmp_path / "actors" / name).read_text() == (tmp_path / "processes" / name).read_text()
     a, b = load_from_zip_file(actors)[1]["policy"], load_from_zip_file(procs)[1]["policy"]
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)  # and the same update
+
+
+def test_rllib_trains_one_shared_policy_iteration_on_our_env(local_ray):
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.tune.registry import register_env
+
+    from ttc_sumo.rllib import RLlibRampMerge, shared_policy_mapping
+
+    register_env("ttc_sumo_test", lambda cfg: RLlibRampMerge(**cfg))
+    config = (
+        PPOConfig()
+        .environment("ttc_sumo_test", env_config={"scenario": "simple", "obs": "ttc", "safety": "scs"})
+        .env_runners(num_env_runners=0, num_envs_per_env_runner=1)  # the driver's runner: one SUMO here
+        .multi_agent(policies={"shared"}, policy_mapping_fn=shared_policy_mapping)
+        .training(train_batch_size_per_learner=256, minibatch_size=64, num_epochs=1)
+    )
+    algo = config.build_algo()
+    try:
+        result = algo.train()
+    finally:
+        algo.stop()
+    runners = result["env_runners"]
+    assert result["num_env_steps_sampled_lifetime"] >= 256 and runners["num_episodes"] >= 1
+    assert set(runners["module_episode_returns_mean"]) == {"shared"}  # every AV used the one policy
+
+
+def test_rllib_adapter_ends_the_episode_when_some_avs_terminate_as_the_rest_are_truncated():
+    from tests.conftest import tiny_scenario_dict
+    from ttc_sumo.rllib import RLlibRampMerge
+    from ttc_sumo.scenario import scenario_from_dict
+
+    # the ramp AV, ~70 m before the barrier at 20 m/s (10 m of on-ramp left + the 60 m lane), hits
+    # it in the 4th decision (3.5 s), the one at whose end the main AV is truncated (4 s limit)
+    sc = scenario_from_dict(
+        tiny_scenario_dict(time_limit=4.0, autonomous={"main": 1, "ramp": 1}, environmental={"main": 0, "ramp": 0})
+    )
+    placements = [
+        {"kind": "av", "origin": "main", "lane": 0, "pos": 20.0, "speed": 20.0},
+        {"kind": "av", "origin": "ramp", "lane": 0, "pos": 70.0, "speed": 20.0},
+    ]
+    env = RLlibRampMerge(scenario=sc, obs="ttc")
+    try:
+        obs, _ = env.reset(seed=0, options={"placements": placements})
+        assert all(o.shape == (90,) for o in obs.values()) and env.observation_spaces["av_0"].shape == (90,)
+        for _ in range(4):
+            obs, rewards, terms, truncs, infos = env.step({a: 1 for a in env.agents})  # IDLE
+        assert not env.agents and infos["av_1"]["outcome"] == "crashed" and infos["av_0"]["outcome"] == "timeout"
+        # RLlib's ParallelPettingZooEnv sets neither __all__ here (not all terminated, not all
+        # truncated) and steps an env with no AVs; the adapter ends the episode
+        assert truncs["__all__"] and not terms["__all__"] and terms["av_1"] and truncs["av_0"]
+        assert env.render("rgb_array") is None  # a mode is accepted; the env's render_mode decides
+    finally:
+        env.close()

@@ -20,17 +20,26 @@ Collision options (chosen for AV training; see the README):
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
 from collections.abc import Sequence
 from pathlib import Path
 
-import libsumo
 import numpy as np
 
 from ttc_sumo.network import NetworkError, sumo_binary
 
 log = logging.getLogger(__name__)
+
+# libsumo prints a warning to stdout on import when pyarrow (e.g. from ray[rllib]) has another
+# version than the Arrow it was built with; it uses Arrow only to write Parquet outputs, which
+# nothing here asks for. Keep stdout clean for our output (--version, tables) and log it.
+with contextlib.redirect_stdout(io.StringIO()) as _said:
+    import libsumo
+if _said.getvalue().strip():
+    log.debug("libsumo on import: %s", " ".join(_said.getvalue().split()))
 
 # SUMO speed mode 6: keep the accel/decel limits, drop the safe-speed check (rear-end
 # collisions become possible). Lane-change mode 0: no autonomous lane changes, and
