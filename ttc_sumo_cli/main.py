@@ -305,6 +305,8 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
     check_output_dir("--runs", args.runs)
     check_output_dir("--results", args.results)
+    if args.report_only and args.executor != "local":
+        raise ValueError("--report-only trains nothing: drop --executor ray")
     executor = ReportOnly() if args.report_only else _executor(args, LocalExecutor)
     overrides = {"eval_every": args.eval_every, "eval_episodes": args.eval_episodes}
     if args.which == "ablation":
