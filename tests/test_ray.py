@@ -101,7 +101,8 @@ def test_ray_flags_need_the_ray_executor(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err == "ttc-sumo: error: --ray-address configures the Ray executor: add --executor ray"
     code = main(["experiment", "ablation", "--task", "simple", "--executor", "ray", "--report-only"])
-    assert code == 2 and capsys.readouterr().err.strip() == "ttc-sumo: error: --report-only trains nothing: drop --executor ray"
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err == "ttc-sumo: error: --report-only trains nothing: drop --executor ray"
 
 
 def test_ray_worker_actors_train_exactly_like_worker_processes(local_ray, tmp_path, write_scenario):
