@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -147,11 +148,16 @@ def test_gui_replay_writes_screenshots_showing_the_road(tmp_path):
         "--record",
         str(rec),
     ]
+    # its own process group: on a hang, xvfb-run, Xvfb and the replay are all stopped (killing
+    # xvfb-run alone once left the replay and its Xvfb running after the test)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
-    except subprocess.TimeoutExpired as exc:
-        pytest.fail(f"the sumo-gui replay hung for 240 s; its stderr:\n{exc.stderr}")
-    assert proc.returncode == 0, f"exit {proc.returncode}; stderr:\n{proc.stderr}"
+        _, stderr = proc.communicate(timeout=240)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        _, stderr = proc.communicate()
+        pytest.fail(f"the sumo-gui replay hung for 240 s; its stderr:\n{stderr}")
+    assert proc.returncode == 0, f"exit {proc.returncode}; stderr:\n{stderr}"
     frames = sorted(rec.glob("frame_*.png"))
     assert len(frames) > 5 and (rec / "replay.gif").stat().st_size > 0
     from PIL import Image
