@@ -103,6 +103,8 @@ def test_ray_flags_need_the_ray_executor(tmp_path, capsys):
     code = main(["experiment", "ablation", "--task", "simple", "--executor", "ray", "--report-only"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and err == "ttc-sumo: error: --report-only trains nothing: drop --executor ray"
+    code = main(["experiment", "ablation", "--task", "simple", "--executor", "ray", "--cpus-per-run", "0"])
+    assert code == 2 and capsys.readouterr().err.strip() == "ttc-sumo: error: --cpus-per-run must be > 0, got 0"
 
 
 def test_ray_worker_actors_train_exactly_like_worker_processes(local_ray, tmp_path, write_scenario):

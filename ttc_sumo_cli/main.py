@@ -385,6 +385,11 @@ def _executor(args: argparse.Namespace, local: type):
         raise ValueError('--executor ray needs Ray: pip install -e ".[ray]"')
     from agents.ray_executor import RayExecutor
 
+    if args.cpus_per_run is not None and args.cpus_per_run <= 0:
+        raise ValueError(f"--cpus-per-run must be > 0, got {args.cpus_per_run:g}")
+    if args.max_retries is not None and args.max_retries < 0:
+        raise ValueError(f"--max-retries must be >= 0, got {args.max_retries}")
+
     return RayExecutor(
         address=args.ray_address,
         cpus_per_run=1.0 if args.cpus_per_run is None else args.cpus_per_run,
