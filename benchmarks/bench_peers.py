@@ -34,26 +34,37 @@ import numpy as np
 Runner = Callable[[float], tuple[int, int]]  # seconds -> (AV decisions, episodes)
 
 
-def ttc_sumo_runner(scenario: str, reset: str) -> tuple[Runner, Callable[[], None]]:
-    from ttc_sumo.env import RampMergeEnv
-
-    env = RampMergeEnv(scenario, obs="ttc", reset=reset)
-    rng = np.random.default_rng(0)
+def _timed(episode: Callable[[int], int]) -> Runner:
+    """A runner that plays seeded episodes (``episode(seed) -> AV decisions``) for some seconds."""
     seed = [0]
 
     def run(seconds: float) -> tuple[int, int]:
         decisions = episodes = 0
         end = time.perf_counter() + seconds
         while time.perf_counter() < end:
-            env.reset(seed=seed[0])
+            decisions += episode(seed[0])
             seed[0] += 1
-            while env.agents:
-                decisions += len(env.agents)
-                env.step({a: int(rng.integers(5)) for a in env.agents})
             episodes += 1
         return decisions, episodes
 
-    return run, env.close
+    return run
+
+
+def ttc_sumo_runner(scenario: str, reset: str) -> tuple[Runner, Callable[[], None]]:
+    from ttc_sumo.env import RampMergeEnv
+
+    env = RampMergeEnv(scenario, obs="ttc", reset=reset)
+    rng = np.random.default_rng(0)
+
+    def episode(seed: int) -> int:
+        env.reset(seed=seed)
+        decisions = 0
+        while env.agents:
+            decisions += len(env.agents)
+            env.step({a: int(rng.integers(5)) for a in env.agents})
+        return decisions
+
+    return _timed(episode), env.close
 
 
 def highway_runner(env_id: str, controlled: int, config: dict) -> tuple[Runner, Callable[[], None]]:
@@ -64,28 +75,22 @@ def highway_runner(env_id: str, controlled: int, config: dict) -> tuple[Runner, 
         warnings.simplefilter("ignore")  # merge-v0 is "out of date" (v1 exists); the issue's baseline
         env = gym.make(env_id, config=config)
     rng = np.random.default_rng(0)
-    seed = [0]
 
     def act():
         if controlled == 1:
             return int(rng.integers(5))
         return tuple(int(rng.integers(5)) for _ in range(controlled))
 
-    def run(seconds: float) -> tuple[int, int]:
-        decisions = episodes = 0
-        end = time.perf_counter() + seconds
-        while time.perf_counter() < end:
-            env.reset(seed=seed[0])
-            seed[0] += 1
-            done = False
-            while not done:
-                decisions += controlled
-                _, _, term, trunc, _ = env.step(act())
-                done = term or trunc
-            episodes += 1
-        return decisions, episodes
+    def episode(seed: int) -> int:
+        env.reset(seed=seed)
+        decisions, done = 0, False
+        while not done:
+            decisions += controlled
+            _, _, term, trunc, _ = env.step(act())
+            done = term or trunc
+        return decisions
 
-    return run, env.close
+    return _timed(episode), env.close
 
 
 HIGHWAY_4 = {
