@@ -33,6 +33,29 @@ class RunNotVisibleError(ValueError):
     error: the runs directory is not shared)."""
 
 
+def start_ray(address: str | None = None, num_cpus: int | None = None) -> tuple[Any, bool]:
+    """Ray, initialised: the running session if there is one, else the cluster at ``address``,
+    else a local instance with ``num_cpus`` (default: all of this machine's). Returns the
+    module and whether this call started it (and should shut it down)."""
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError('Ray is not installed: pip install -e ".[ray]"') from None
+    if ray.is_initialized():
+        return ray, False
+    if address is None:
+        ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+        return ray, True
+    try:
+        ray.init(address=address, log_to_driver=False)
+    except ConnectionError as exc:
+        raise ValueError(
+            f"cannot join the Ray cluster at {address!r} ({exc}); start it with `ray start --head` "
+            "or drop the address to run on this machine"
+        ) from None
+    return ray, True
+
+
 def _remote_run(fn: Callable[[RunSpec], dict], spec: RunSpec) -> dict[str, Any]:
     """What a Ray worker runs: the training, plus where it ran (for the driver's checks)."""
     import torch
@@ -76,31 +99,12 @@ class RayExecutor:
         self.progress = progress
         self.failed: list[tuple[str, str]] = []
 
-    def _init(self):
-        try:
-            import ray
-        except ImportError:
-            raise RuntimeError('the Ray executor needs Ray: pip install -e ".[ray]"') from None
-        if ray.is_initialized():
-            return ray, False
-        if self.address is None:
-            ray.init(num_cpus=self.num_cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False)
-        else:
-            try:
-                ray.init(address=self.address, log_to_driver=False)
-            except ConnectionError as exc:
-                raise ValueError(
-                    f"cannot join the Ray cluster at {self.address!r} ({exc}); start it with `ray start --head` "
-                    "or drop the address to run on this machine"
-                ) from None
-        return ray, True
-
     def map(self, fn: Callable[[RunSpec], dict], specs: Iterable[RunSpec]) -> list[dict]:
         specs = list(specs)
         self.failed = []
         if not specs:
             return []
-        ray, started = self._init()
+        ray, started = start_ray(self.address, self.num_cpus)
         try:
             remote = ray.remote(num_cpus=self.cpus_per_run, max_calls=1, max_retries=self.max_retries)(_remote_run)
             refs = {remote.remote(fn, s): s for s in specs}

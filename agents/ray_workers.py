@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from agents.workers import StepResult, WorkerError
+from agents.workers import StepResult, WorkerError, scenario_agents
 
 
 class _EnvActor:
@@ -43,17 +43,11 @@ class RayEnvPool:
     def __init__(self, env_kwargs: dict[str, Any], n_workers: int, cpus_per_worker: float = 1.0) -> None:
         if n_workers < 1:
             raise ValueError(f"the Ray worker backend needs n_workers >= 1, got {n_workers}")
-        try:
-            import ray
-        except ImportError:
-            raise RuntimeError('the Ray worker backend needs Ray: pip install -e ".[ray]"') from None
+        from agents.ray_executor import start_ray
+
+        # the cluster in RAY_ADDRESS if set, else a local instance sized to the machine
+        ray, self._started = start_ray(os.environ.get("RAY_ADDRESS"))
         self._ray = ray
-        self._started = not ray.is_initialized()
-        if self._started:
-            if os.environ.get("RAY_ADDRESS"):
-                ray.init(log_to_driver=False)
-            else:
-                ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
         self.env_kwargs = env_kwargs
         self.in_process = False
         self.size = n_workers
@@ -63,11 +57,7 @@ class RayEnvPool:
 
     @property
     def possible_agents(self) -> list[str]:
-        from ttc_sumo.scenario import Scenario, load_scenario
-
-        sc = self.env_kwargs.get("scenario", "simple")
-        sc = sc if isinstance(sc, Scenario) else load_scenario(sc)
-        return [f"av_{i}" for i in range(sc.n_avs)]
+        return scenario_agents(self.env_kwargs)
 
     def _get(self, refs: list) -> list:
         try:

@@ -44,6 +44,15 @@ def _worker(conn: Connection, env_kwargs: dict[str, Any]) -> None:
             env.close()
 
 
+def scenario_agents(env_kwargs: dict[str, Any]) -> list[str]:
+    """The AV ids of the env that ``env_kwargs`` build (without building it)."""
+    from ttc_sumo.scenario import Scenario, load_scenario
+
+    sc = env_kwargs.get("scenario", "simple")
+    sc = sc if isinstance(sc, Scenario) else load_scenario(sc)
+    return [f"av_{i}" for i in range(sc.n_avs)]
+
+
 class WorkerError(RuntimeError):
     """An environment worker failed; the message carries its traceback."""
 
@@ -78,15 +87,7 @@ class EnvPool:
 
     @property
     def possible_agents(self) -> list[str]:
-        n = self._scenario_avs()
-        return [f"av_{i}" for i in range(n)]
-
-    def _scenario_avs(self) -> int:
-        from ttc_sumo.scenario import Scenario, load_scenario
-
-        sc = self.env_kwargs.get("scenario", "simple")
-        sc = sc if isinstance(sc, Scenario) else load_scenario(sc)
-        return sc.n_avs
+        return scenario_agents(self.env_kwargs)
 
     def _recv(self, i: int) -> Any:
         try:

@@ -344,26 +344,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     if failed:
         name = f"ablation_{args.task}" if args.which == "ablation" else "thresholds"
         path = args.results / f"{name}_failed.csv"
-        write_failed_runs(path, failed)
+        from agents.experiment import write_csv
+
+        write_csv([{"run": name, "reason": reason} for name, reason in failed], path)
         runs = ", ".join(n for n, _ in failed)
         print(f"ttc-sumo: {len(failed)} run(s) failed ({runs}), listed in {path}; the same command retries them")
         return 1
     return 0
-
-
-def write_failed_runs(path: Path, failed: list[tuple[str, str]]) -> None:
-    """``run,reason`` per failed run, written atomically."""
-    import csv
-    import io
-
-    from ttc_sumo.atomic_files import atomic_path
-
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["run", "reason"])
-    w.writerows(failed)
-    with atomic_path(path) as tmp:
-        tmp.write_text(buf.getvalue())
 
 
 def _executor(args: argparse.Namespace, local: type):
