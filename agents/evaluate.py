@@ -111,6 +111,7 @@ class Evaluation:
             "ttc_threshold": c.ttc_threshold,
             "scs_brake": c.scs_brake,
             "safety": c.safety,
+            "reset": c.reset,
             "seed": self.seed,
             "episodes": self.episodes,
             "mean": self.mean,

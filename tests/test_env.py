@@ -333,6 +333,14 @@ def test_fast_reset_reloads_when_sumo_writes_per_episode_outputs(make_env, tmp_p
         assert (tmp_path / f"episode_{k}" / "tripinfo.xml").stat().st_size > 0
 
 
+def test_the_json_of_a_run_names_its_reset_mode(tmp_path):
+    from ttc_sumo_cli.main import main
+
+    out = tmp_path / "m.json"
+    assert main(["run", "--scenario", "simple", "--episodes", "2", "--reset", "fast", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["reset"] == "fast"
+
+
 def test_unknown_reset_mode_is_refused(make_env):
     with pytest.raises(ValueError, match="reset"):
         make_env("simple", reset="quick")
