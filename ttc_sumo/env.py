@@ -186,7 +186,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self._capped: set[str] = set()  # AVs the supervisor is braking below their command
         self._barrier_watch: set[str] = set()  # AVs that may drive toward the barrier this decision
         self._braked: dict[str, int] = {}  # SUMO steps of this decision each AV was braked
-        self._columns: tuple[tuple[str, ...], np.ndarray] = ((), np.zeros((0, len(VehicleParams._fields))))
+        self._columns: tuple[tuple[str, ...] | None, dict[str, np.ndarray]] = (None, {})  # see _snapshot_of
         self._tracked: str | None = None
         self._closed = False
 
@@ -654,36 +654,31 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             spec = np.array([self._params_of(v) for v in ids], dtype=float).reshape(
                 len(ids), len(VehicleParams._fields)
             )
-            self._columns = (ids, spec)
-        spec = self._columns[1]
+            flags = spec[:, [4, 5, 7]].T.astype(bool)  # is_av, is_static, idm
+            columns = {
+                "length": spec[:, 0].copy(),
+                "accel": spec[:, 1].copy(),
+                "decel": spec[:, 2].copy(),
+                "max_speed": spec[:, 3].copy(),
+                "is_av": flags[0].copy(),
+                "is_static": flags[1].copy(),
+                "min_gap": spec[:, 6].copy(),
+                "idm": flags[2].copy(),
+            }  # contiguous columns: the compiled kernels take them as they are
+            self._columns = (ids, columns)
         target = np.array([self._target.get(v, -1) for v in ids], dtype=np.int64)
-        return TrafficSnapshot(
-            ids=ids,
-            s=s,
-            lane=road_lane,
-            speed=speed,
-            length=spec[:, 0],
-            accel=spec[:, 1],
-            decel=spec[:, 2],
-            max_speed=spec[:, 3],
-            is_av=spec[:, 4].astype(bool),
-            is_static=spec[:, 5].astype(bool),
-            target_index=target,
-            min_gap=spec[:, 6],
-            idm=spec[:, 7].astype(bool),
-        )
+        return TrafficSnapshot(ids=ids, s=s, lane=road_lane, speed=speed, target_index=target, **self._columns[1])
 
     def _observe(self, agents: list[str]) -> Obs:
-        space = self._observation_space
-        out = {a: np.zeros(space.shape, dtype=np.float32) for a in agents}
         index = self._frame.index
         live = [a for a in agents if a in index]
-        if not live:
-            return out
-        ego = np.array([index[a] for a in live])
-        arr = observe(self.config, self._frame, self.snapshot, self.frame, ego)
-        for a, o in zip(live, arr, strict=True):
-            out[a] = o
+        out: Obs = {}
+        if live:
+            ego = np.array([index[a] for a in live], dtype=np.int64)
+            out = dict(zip(live, observe(self.config, self._frame, self.snapshot, self.frame, ego), strict=True))
+        if len(live) < len(agents):  # an AV that left has a zero observation, in the agents' order
+            shape = self._observation_space.shape
+            out = {a: out[a] if a in out else np.zeros(shape, dtype=np.float32) for a in agents}
         return out
 
     def vehicle_states(self) -> dict[str, list]:

@@ -31,6 +31,10 @@ class RoadFrame:
         self.lanes = lanes
         self.road = road
         self.end_s = end_s
+        # per lane id its row in two columns, so that locate is one gather per column
+        self._row = {lane: k for k, lane in enumerate(lanes)}
+        self._offset = np.array([i.offset for i in lanes.values()], dtype=float)
+        self._road_lane = np.array([i.road_lane for i in lanes.values()], dtype=np.int64)
 
     @classmethod
     def from_net(cls, net_path: Path, target_speeds: np.ndarray) -> RoadFrame:
@@ -63,7 +67,5 @@ class RoadFrame:
 
     def locate(self, lane_ids: list[str], pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Road-frame ``s`` and lane of vehicles on SUMO lanes ``lane_ids`` at ``pos``."""
-        info = [self.lanes[lane] for lane in lane_ids]
-        off = np.fromiter((i.offset for i in info), dtype=float, count=len(info))
-        road_lane = np.fromiter((i.road_lane for i in info), dtype=np.int64, count=len(info))
-        return off + pos, road_lane
+        rows = np.array([self._row[lane] for lane in lane_ids], dtype=np.intp)
+        return self._offset[rows] + pos, self._road_lane[rows]

@@ -300,9 +300,10 @@ class SumoSimulation:
     def read_lanes(self, ids: Sequence[str]) -> tuple[list[str], np.ndarray, np.ndarray]:
         """Lane id, lane position (front bumper, m) and speed (m/s) of ``ids``."""
         v = libsumo.vehicle
-        lanes = [v.getLaneID(i) for i in ids]
-        pos = np.fromiter((v.getLanePosition(i) for i in ids), dtype=float, count=len(ids))
-        speed = np.fromiter((v.getSpeed(i) for i in ids), dtype=float, count=len(ids))
+        get_lane, get_pos, get_speed = v.getLaneID, v.getLanePosition, v.getSpeed
+        lanes = [get_lane(i) for i in ids]
+        pos = np.array([get_pos(i) for i in ids], dtype=float)
+        speed = np.array([get_speed(i) for i in ids], dtype=float)
         return lanes, pos, speed
 
     def following(self, ids: Sequence[str], dist: float) -> tuple[np.ndarray, list[str], np.ndarray, np.ndarray]:

@@ -71,12 +71,17 @@ class Road:
                 return np.array([start, end], dtype=float)
         return np.array([np.nan, np.nan])
 
+    @functools.cached_property
+    def _aux_bounds(self) -> tuple[tuple[float, float], ...]:
+        return tuple((float(a), float(b)) for a, b in np.asarray(self.aux_segments, dtype=float).reshape(-1, 2))
+
     def lane_exists(self, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Whether road-frame ``lane`` exists at position ``s`` (broadcasting)."""
         lane = np.asarray(lane)
-        s = np.asarray(s, dtype=float)[..., None]
-        seg = self.aux_segments.reshape(-1, 2)
-        in_aux = ((s >= seg[:, 0]) & (s <= seg[:, 1])).any(axis=-1)
+        s = np.asarray(s, dtype=float)
+        in_aux = np.zeros(s.shape, dtype=bool)
+        for start, end in self._aux_bounds:  # one range at a time: a few, on a handful of AVs
+            in_aux |= (s >= start) & (s <= end)
         return (lane == MAIN_RIGHT) | (lane == MAIN_LEFT) | ((lane == AUX_LANE) & in_aux)
 
 
