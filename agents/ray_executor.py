@@ -62,7 +62,10 @@ def _remote_run(fn: Callable[[RunSpec], dict], spec: RunSpec) -> dict[str, Any]:
 
     torch.set_num_threads(1)
     result = dict(fn(spec))
+    import ray
+
     result["_node"] = socket.gethostname()
+    result["_node_id"] = ray.get_runtime_context().get_node_id()  # two nodes may share a host
     result["_pid"] = os.getpid()
     return result
 

@@ -61,6 +61,16 @@ def tiny_train_config(scenario: str, **overrides: Any):
     return TrainConfig(**{**fields, **overrides})
 
 
+def tiny_run_specs(root: Path, scenario: str) -> list:
+    """Two tiny training runs (seeds 0 and 1) of one ablation group, under ``root``."""
+    from agents.experiment import RunSpec
+
+    return [
+        RunSpec(f"tiny/ttc/seed_{k}", tiny_train_config(scenario, seed=k), root / "tiny" / "ttc" / f"seed_{k}", 2)
+        for k in (0, 1)
+    ]
+
+
 def blocked_obstacle_case() -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """av_0 at 20 m/s (the lowest target speed) in the right main lane toward a stopped car at
     main + 80 m; av_1 alongside in the left lane blocks the only way around. Returns the

@@ -27,20 +27,11 @@ def local_ray():
     ray.shutdown()
 
 
-def _tiny_specs(root: Path, scenario: str) -> list[ex.RunSpec]:
-    from tests.conftest import tiny_train_config
-
-    return [
-        ex.RunSpec(f"tiny/ttc/seed_{k}", tiny_train_config(scenario, seed=k), root / "tiny" / "ttc" / f"seed_{k}", 2)
-        for k in (0, 1)
-    ]
-
-
 def test_ray_writes_the_tables_the_local_executor_writes(local_ray, tmp_path, write_scenario):
-    from tests.conftest import tiny_scenario_dict
+    from tests.conftest import tiny_run_specs, tiny_scenario_dict
 
     scenario = str(write_scenario(tiny_scenario_dict()))
-    local, remote = _tiny_specs(tmp_path / "local", scenario), _tiny_specs(tmp_path / "ray", scenario)
+    local, remote = tiny_run_specs(tmp_path / "local", scenario), tiny_run_specs(tmp_path / "ray", scenario)
     ex.LocalExecutor(2).map(ex.run_training, local)
     executor = RayExecutor(progress=False)
     results = executor.map(ex.run_training, remote)
