@@ -58,12 +58,11 @@ def start_ray(address: str | None = None, num_cpus: int | None = None) -> tuple[
 
 def _remote_run(fn: Callable[[RunSpec], dict], spec: RunSpec) -> dict[str, Any]:
     """What a Ray worker runs: the training, plus where it ran (for the driver's checks)."""
+    import ray
     import torch
 
     torch.set_num_threads(1)
     result = dict(fn(spec))
-    import ray
-
     result["_node"] = socket.gethostname()
     result["_node_id"] = ray.get_runtime_context().get_node_id()  # two nodes may share a host
     result["_pid"] = os.getpid()

@@ -21,6 +21,7 @@ import numpy as np
 
 import ttc_sumo.env as env_module
 import ttc_sumo.simulation as simulation
+from ttc_sumo.scenario import ScenarioError
 
 PARTS = (
     "reset",
@@ -54,12 +55,17 @@ def main() -> None:
     p.add_argument("--scenario", default="simple")
     p.add_argument("--episodes", type=int, default=300)
     args = p.parse_args()
+    if args.episodes < 1:
+        p.error(f"--episodes must be >= 1, got {args.episodes}")
 
     acc = dict.fromkeys(("sumo", *PARTS), 0.0)
     simulation._sumo_step = _timed(simulation._sumo_step, "sumo", acc)
     for name in PARTS:
         setattr(env_module.RampMergeEnv, name, _timed(getattr(env_module.RampMergeEnv, name), name, acc))
-    env = env_module.RampMergeEnv(args.scenario, obs="ttc", reset="fast")
+    try:
+        env = env_module.RampMergeEnv(args.scenario, obs="ttc", reset="fast")
+    except ScenarioError as exc:
+        p.error(f"--scenario: {exc}")
     rng = np.random.default_rng(0)
 
     def play(episodes: int, first_seed: int) -> tuple[int, int]:
