@@ -16,12 +16,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from agents.reference import Policy, make_policy
-from ttc_sumo.env_config import EnvConfig
-from ttc_sumo.metrics import EPISODE_METRICS, METRIC_FIELDS
-from ttc_sumo.scenario import Scenario, load_scenario
+from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.envs.metrics import EPISODE_METRICS, METRIC_FIELDS
+from ttc_sumo.road.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
-    from ttc_sumo.env import RampMergeEnv
+    from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +39,7 @@ def run_episode(
     on_decision: DecisionHook | None = None,
 ) -> dict[str, float]:
     """One episode reset with ``seed``; returns its metrics. ``trace`` writes a recording."""
-    from ttc_sumo.trace import TraceWriter
+    from ttc_sumo.envs.trace import TraceWriter
 
     obs, _ = env.reset(seed=seed)
     policy.reset(seed)
@@ -132,7 +132,7 @@ def evaluate(
 ) -> Evaluation:
     """Run ``policy`` (a :class:`Policy` or a CLI name such as ``random`` or ``ppo:PATH``) for
     ``episodes`` episodes seeded ``seed + k``. The env's ``av_driver`` is the policy's."""
-    from ttc_sumo.env import RampMergeEnv
+    from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     pol = make_policy(policy) if isinstance(policy, str) else policy

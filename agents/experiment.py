@@ -26,8 +26,8 @@ import numpy as np
 
 from agents.train import TrainConfig
 from ttc_sumo.atomic_files import atomic_path
-from ttc_sumo.env_config import EnvConfig
-from ttc_sumo.metrics import EVAL_FIELDS, FINAL_FIELDS
+from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.envs.metrics import EVAL_FIELDS, FINAL_FIELDS
 
 log = logging.getLogger(__name__)
 

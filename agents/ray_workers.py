@@ -1,7 +1,7 @@
 """The SUMO workers of one training run as Ray actors (``train --worker-backend ray``).
 
 :class:`RayEnvPool` has the interface of :class:`agents.workers.EnvPool`: ``n_workers``
-actors, each a process of its own with one :class:`~ttc_sumo.env.RampMergeEnv` (libsumo: one
+actors, each a process of its own with one :class:`~ttc_sumo.envs.ramp_merge.RampMergeEnv` (libsumo: one
 simulation per process), so that one run can collect from the cores of several machines. The
 actors get the same env arguments and seeds as the worker processes would, so the rollouts
 are the same (tested). Without a running Ray (``RAY_ADDRESS`` or ``ray.init`` before) a local
@@ -23,7 +23,7 @@ class _EnvActor:
         import torch
 
         torch.set_num_threads(1)
-        from ttc_sumo.env import RampMergeEnv
+        from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
         self.env = RampMergeEnv(**env_kwargs)
 

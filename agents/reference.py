@@ -13,8 +13,8 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from ttc_sumo.actions import N_ACTIONS, Action
-from ttc_sumo.trace import Trace
+from ttc_sumo.envs.trace import Trace
+from ttc_sumo.state.actions import N_ACTIONS, Action
 
 
 class Policy(Protocol):
@@ -76,7 +76,7 @@ class SumoPolicy:
 
 
 class TracePolicy:
-    """Plays back the proposed actions of a recorded trace (:mod:`ttc_sumo.trace`)."""
+    """Plays back the proposed actions of a recorded trace (:mod:`ttc_sumo.envs.trace`)."""
 
     name = "trace"
 

@@ -9,10 +9,10 @@ from typing import Any
 
 from agents.evaluate import run_episode
 from agents.reference import Policy
-from ttc_sumo.env import RampMergeEnv
-from ttc_sumo.env_config import EnvConfig
-from ttc_sumo.scenario import Scenario
-from ttc_sumo.trace import Trace, compare_decision
+from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.envs.ramp_merge import RampMergeEnv
+from ttc_sumo.envs.trace import Trace, compare_decision
+from ttc_sumo.road.scenario import Scenario
 
 log = logging.getLogger(__name__)
 

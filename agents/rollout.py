@@ -33,8 +33,8 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.utils import obs_as_tensor
 
 from agents.workers import EnvPool, StepResult
-from ttc_sumo.actions import BRAKE, Action
-from ttc_sumo.metrics import EPISODE_METRICS
+from ttc_sumo.envs.metrics import EPISODE_METRICS
+from ttc_sumo.state.actions import BRAKE, Action
 
 LearnFrom = Literal["executed", "proposed"]
 AgentKey = tuple[int, str]  # (worker, agent id)

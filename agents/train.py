@@ -35,9 +35,9 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 from agents.ppo import SharedPPO, build_model, embed_config
 from agents.rollout import SharedPolicyCollector
 from agents.workers import EnvPool
-from ttc_sumo.env_config import EnvConfig
-from ttc_sumo.metrics import EPISODE_METRICS, EVAL_FIELDS
-from ttc_sumo.scenario import load_scenario
+from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.envs.metrics import EPISODE_METRICS, EVAL_FIELDS
+from ttc_sumo.road.scenario import load_scenario
 
 log = logging.getLogger(__name__)
 #: The env options of a training run unless given: the paper's proposed method.
@@ -49,7 +49,7 @@ _LEGACY_ENV_KEYS = ("obs", "scs", "ttc_threshold", "scs_brake")
 class TrainConfig(BaseModel):
     """Everything that defines a training run (Table 1 defaults).
 
-    ``env`` is the :class:`~ttc_sumo.env_config.EnvConfig` of the training episodes (and of
+    ``env`` is the :class:`~ttc_sumo.envs.config.EnvConfig` of the training episodes (and of
     the evaluations). The flat ``obs`` / ``scs`` / ``ttc_threshold`` / ``scs_brake`` keys of
     older ``config.json`` files (and as keywords) are accepted and moved into ``env``.
     """
@@ -131,7 +131,7 @@ class TrainConfig(BaseModel):
     ) -> SharedPPO:
         """A fresh :class:`SharedPPO` with this config's spaces and hyper-parameters
         (``collector``: where its rollouts come from; needed before ``learn()``)."""
-        from ttc_sumo.actions import N_ACTIONS
+        from ttc_sumo.state.actions import N_ACTIONS
 
         return build_model(
             self.env.observation_space(),
@@ -151,7 +151,7 @@ class TrainConfig(BaseModel):
         )
 
     def env_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`~ttc_sumo.env.RampMergeEnv` for the training episodes."""
+        """Keyword arguments of :class:`~ttc_sumo.envs.ramp_merge.RampMergeEnv` for the training episodes."""
         return {"scenario": load_scenario(self.scenario), "config": self.env}
 
 

@@ -1,7 +1,7 @@
 """A pool of ramp-merge environments: in this process, or one SUMO per subprocess.
 
 libsumo runs one simulation per process, so ``n_workers >= 1`` starts that many worker
-processes (``spawn``), each owning one :class:`~ttc_sumo.env.RampMergeEnv`;
+processes (``spawn``), each owning one :class:`~ttc_sumo.envs.ramp_merge.RampMergeEnv`;
 ``n_workers = 0`` keeps a single env in the calling process (no IPC; the right choice
 when several training runs already share the cores).
 """
@@ -20,7 +20,7 @@ def _worker(conn: Connection, env_kwargs: dict[str, Any]) -> None:
     import torch
 
     torch.set_num_threads(1)
-    from ttc_sumo.env import RampMergeEnv
+    from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
     env = None
     try:
@@ -46,7 +46,7 @@ def _worker(conn: Connection, env_kwargs: dict[str, Any]) -> None:
 
 def scenario_agents(env_kwargs: dict[str, Any]) -> list[str]:
     """The AV ids of the env that ``env_kwargs`` build (without building it)."""
-    from ttc_sumo.scenario import Scenario, load_scenario
+    from ttc_sumo.road.scenario import Scenario, load_scenario
 
     sc = env_kwargs.get("scenario", "simple")
     sc = sc if isinstance(sc, Scenario) else load_scenario(sc)
@@ -70,7 +70,7 @@ class EnvPool:
         self._conns: list[Connection] = []
         self._procs: list[mp.Process] = []
         if self.in_process:
-            from ttc_sumo.env import RampMergeEnv
+            from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
             self._local = RampMergeEnv(**env_kwargs)
         else:

@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from ttc_sumo.env import RampMergeEnv
+from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
 
 def _episode(env: RampMergeEnv, seed: int) -> tuple[int, float]:
@@ -61,7 +61,7 @@ def _timer(spent: list[float]):
 
 def _overhead_share(scenario: str, seeds: list[int]) -> dict[str, float]:
     """Time the TTC/SCS parts inside the very same ttc + scs episodes (instrumented)."""
-    import ttc_sumo.ttc_observation as obs_mod
+    import ttc_sumo.observations.ttc_grid as obs_mod
 
     env = RampMergeEnv(scenario, obs="ttc", scs=True)
     spent = [0.0]

@@ -18,7 +18,7 @@ is reset, seeded, and the reset is timed with the steps).
 An *AV decision* is one controlled vehicle choosing one action: ttc-sumo counts the AVs
 still in the episode at each step (AVs that left do not act); HighwayEnv's controlled
 vehicles all act at every step until the episode ends. ttc-sumo runs with
-``reset="fast"`` (SUMO stays loaded, see :class:`ttc_sumo.env_config.EnvConfig`) and, as a
+``reset="fast"`` (SUMO stays loaded, see :class:`ttc_sumo.envs.config.EnvConfig`) and, as a
 second row, with the default ``reset="reload"``.
 """
 
@@ -51,7 +51,7 @@ def _timed(episode: Callable[[int], int]) -> Runner:
 
 
 def ttc_sumo_runner(scenario: str, reset: str) -> tuple[Runner, Callable[[], None]]:
-    from ttc_sumo.env import RampMergeEnv
+    from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
     env = RampMergeEnv(scenario, obs="ttc", reset=reset)
     rng = np.random.default_rng(0)

@@ -85,7 +85,7 @@ def _wrap(obj: object, name: str, spent: dict[str, float], key: str) -> None:
 
 def breakdown(cfg: TrainConfig, updates: int) -> dict[str, float]:
     """Seconds per part of ``updates`` in-process updates (after a warm-up update)."""
-    import ttc_sumo.simulation as simulation
+    import ttc_sumo.sim.simulation as simulation
 
     pool = EnvPool(cfg.env_kwargs(), n_workers=0)
     try:

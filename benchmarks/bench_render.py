@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ttc_sumo.render import AV_GREEN, ENV_BLUE, OBSTACLE_RED, SCS_ORANGE, TopDownRenderer
+from ttc_sumo.viz.render import AV_GREEN, ENV_BLUE, OBSTACLE_RED, SCS_ORANGE, TopDownRenderer
 
 NET = Path(__file__).resolve().parents[1] / "sumo_nets" / "ramp_merge" / "ramp_merge.net.xml"
 

@@ -3,7 +3,7 @@
     python benchmarks/bench_step_parts.py --scenario simple --episodes 300
 
 Random actions, TTC observations, ``reset="fast"``, one process. Each part of
-:class:`ttc_sumo.env.RampMergeEnv` is wrapped in a ``perf_counter`` timer (a wrapper costs
+:class:`ttc_sumo.envs.ramp_merge.RampMergeEnv` is wrapped in a ``perf_counter`` timer (a wrapper costs
 well under a microsecond, small against the parts) and printed in microseconds per env step and
 as a share of the whole loop; ``sumo`` is libsumo's own ``simulation.step`` (the 10 SUMO steps of
 a decision). Parts nest: ``_simulate`` contains ``sumo`` (but for the reset's insertion step)
@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-import ttc_sumo.env as env_module
-import ttc_sumo.simulation as simulation
-from ttc_sumo.scenario import ScenarioError
+import ttc_sumo.envs.ramp_merge as env_module
+import ttc_sumo.sim.simulation as simulation
+from ttc_sumo.road.scenario import ScenarioError
 
 PARTS = (
     "reset",

@@ -6,7 +6,7 @@ Realistic snapshots are collected by running the real env (``RampMergeEnv(scenar
 obs="kinematic")``, random actions) and keeping, at every decision, the snapshot, the road
 and the AV indices (plus the random actions, used as the proposed actions of the safety
 check). Then, on exactly those inputs, ``ttc_observations`` and ``SafetyCheck.check`` of
-the frozen pre-optimisation copy (``tests/_ttc_reference``) and of ``ttc_sumo`` are timed
+the frozen pre-optimisation copy (``ttc_reference``) and of ``ttc_sumo`` are timed
 (best of ``--repeats`` passes over all snapshots) and the results are compared. Prints
 microseconds per call and the speed-up; the machine may be busy, so only the ratios of
 runs in the same process are meaningful.
@@ -15,24 +15,20 @@ runs in the same process are meaningful.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # for tests._ttc_reference
-
-from tests._ttc_reference import scs as ref_scs  # noqa: E402
-from tests._ttc_reference import ttc_observation as ref_obs  # noqa: E402
-from ttc_sumo import scs as new_scs  # noqa: E402
-from ttc_sumo import ttc_observation as new_obs  # noqa: E402
-from ttc_sumo.actions import N_ACTIONS  # noqa: E402
+from ttc_reference import scs as ref_scs
+from ttc_reference import ttc_observation as ref_obs
+from ttc_sumo.observations import ttc_grid as new_obs
+from ttc_sumo.safety import scs as new_scs
+from ttc_sumo.state.actions import N_ACTIONS
 
 
 def collect(scenario: str, episodes: int, seed0: int = 0) -> list[tuple]:
     """``(snapshot, road, av_indices, proposed)`` at every decision of random-action episodes."""
-    from ttc_sumo.env import RampMergeEnv
+    from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
     env = RampMergeEnv(scenario, obs="kinematic")
     out = []
@@ -110,7 +106,7 @@ def bench(scenario: str, episodes: int, repeats: int, threshold: float) -> None:
 def first_calls() -> None:
     """Time of the first call of each entry point in this process: numba compiles the
     kernels then, or loads them from its on-disk cache (``__pycache__``) if it is warm."""
-    from ttc_sumo.snapshot import Road, TrafficSnapshot
+    from ttc_sumo.state.snapshot import Road, TrafficSnapshot
 
     n = 3
     snap = TrafficSnapshot(

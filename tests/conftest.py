@@ -1,4 +1,4 @@
-"""Shared fixtures: a tiny ramp-merge geometry and scenario builders (real SUMO, no mocks)."""
+"""Shared fixtures (real SUMO, no mocks); the helpers they use are in :mod:`tests.helpers`."""
 
 from __future__ import annotations
 
@@ -19,73 +19,6 @@ if "XDG_CACHE_HOME" not in os.environ:
     os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="ttc_sumo_test_cache_")
     atexit.register(shutil.rmtree, os.environ["XDG_CACHE_HOME"], ignore_errors=True)
 
-TINY_NETWORK = {
-    "upstream_length": 120.0,
-    "ramp_length": 80.0,
-    "accel_length": 60.0,
-    "main_length": 100.0,
-    "decel_length": 80.0,
-    "offramp_length": 40.0,
-    "downstream_length": 60.0,
-}
-
-
-def tiny_scenario_dict(**overrides: Any) -> dict[str, Any]:
-    """A small, fast scenario on the tiny geometry; ``overrides`` replace top-level keys."""
-    data: dict[str, Any] = {
-        "name": "tiny",
-        "network": dict(TINY_NETWORK),
-        "autonomous": {"main": 1, "ramp": 1},
-        "environmental": {"main": 2, "ramp": 0},
-        "time_limit": 40.0,
-    }
-    data.update(overrides)
-    return data
-
-
-def tiny_train_config(scenario: str, **overrides: Any):
-    """A training run of one tiny update (128 transitions) and one short evaluation."""
-    from agents.train import TrainConfig
-
-    fields: dict[str, Any] = dict(
-        scenario=scenario,
-        timesteps=256,
-        n_steps=16,
-        n_envs=8,
-        n_epochs=1,
-        net_arch=[16],
-        n_workers=0,
-        eval_every=128,
-        eval_episodes=1,
-    )
-    return TrainConfig(**{**fields, **overrides})
-
-
-def tiny_run_specs(root: Path, scenario: str) -> list:
-    """Two tiny training runs (seeds 0 and 1) of one ablation group, under ``root``."""
-    from agents.experiment import RunSpec
-
-    return [
-        RunSpec(f"tiny/ttc/seed_{k}", tiny_train_config(scenario, seed=k), root / "tiny" / "ttc" / f"seed_{k}", 2)
-        for k in (0, 1)
-    ]
-
-
-def blocked_obstacle_case() -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """av_0 at 20 m/s (the lowest target speed) in the right main lane toward a stopped car at
-    main + 80 m; av_1 alongside in the left lane blocks the only way around. Returns the
-    scenario mapping and the ``reset`` placements."""
-    sc = tiny_scenario_dict(
-        autonomous={"main": 2, "ramp": 0},
-        environmental={"main": 0, "ramp": 0},
-        obstacles=[{"lane": 0, "position": 80.0}],
-    )
-    placements = [
-        {"kind": "av", "origin": "main", "lane": 0, "pos": 100.0, "speed": 20.0},
-        {"kind": "av", "origin": "main", "lane": 1, "pos": 100.0, "speed": 20.0},
-    ]
-    return sc, placements
-
 
 @pytest.fixture
 def write_scenario(tmp_path: Path):
@@ -102,8 +35,8 @@ def write_scenario(tmp_path: Path):
 @pytest.fixture
 def make_env() -> Iterator:
     """Build RampMergeEnv instances and always close them (libsumo: one per process)."""
-    from ttc_sumo.env import RampMergeEnv
-    from ttc_sumo.scenario import scenario_from_dict
+    from ttc_sumo.envs.ramp_merge import RampMergeEnv
+    from ttc_sumo.road.scenario import scenario_from_dict
 
     made = []
 

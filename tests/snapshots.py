@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ttc_sumo.snapshot import TrafficSnapshot
+from ttc_sumo.state.snapshot import TrafficSnapshot
 
 
 def make_snapshot(*vehicles: dict) -> TrafficSnapshot:

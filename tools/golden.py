@@ -18,6 +18,7 @@ import argparse
 import hashlib
 import json
 import pickle
+import re
 import shutil
 import subprocess
 import sys
@@ -245,13 +246,14 @@ def capture(out: Path) -> None:
         dest = out / "train" / name
         dest.mkdir(parents=True)
         for f in ("metrics.csv", "train_episodes.csv"):
-            shutil.copy(d / f, dest / f)
+            if (d / f).exists():  # no training episode may finish in a tiny run
+                shutil.copy(d / f, dest / f)
         (dest / "weights.sha256").write_text(_weights_digest(d / "model.zip") + "\n")
         print("train", name, flush=True)
     runs = work / "runs"
     shutil.copytree(ROOT / "results" / "runs", runs)
     tables = out / "tables"
-    for args in (["ablation", "--task", "simple"], ["ablation", "--task", "hard"], ["thresholds"]):
+    for args in (["ablation", "--task", "simple"], ["ablation", "--task", "hard"], ["thresholds", "--seeds", "2"]):
         _cli(["experiment", *args, "--report-only", "--runs", str(runs), "--results", str(tables)], work)
     print("tables", flush=True)
     helps = {h: _cli([*([h] if h else []), "--help"], work).stdout for h in HELP}
@@ -261,7 +263,8 @@ def capture(out: Path) -> None:
 
 def _normalised(path: Path) -> bytes:
     data = path.read_bytes()
-    if path.suffix == ".json":
+    if path.suffix == ".json":  # the controllers' paths name the checkout
+        data = re.sub(rb'ppo:[^"]*?/results/controllers/', b"ppo:results/controllers/", data)
         return json.dumps(_drop_volatile(json.loads(data)), sort_keys=True).encode()
     if path.suffix == ".jsonl":
         return b"\n".join(

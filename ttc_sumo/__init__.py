@@ -2,10 +2,12 @@
 
 import gymnasium
 
-from ttc_sumo.scenario import Scenario, ScenarioError, load_scenario
+from ttc_sumo.road.scenario import Scenario, ScenarioError, load_scenario
 
 # 80 decisions: the default ``single`` scenario's time_limit / decision_period (tested).
-gymnasium.register(id="ttc_sumo/RampMerge-v0", entry_point="ttc_sumo.gym_env:RampMergeGymEnv", max_episode_steps=80)
+gymnasium.register(
+    id="ttc_sumo/RampMerge-v0", entry_point="ttc_sumo.envs.gym_env:RampMergeGymEnv", max_episode_steps=80
+)
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "RampMergeEnv", "parallel_env"]
 __version__ = "0.1.0"
@@ -14,7 +16,7 @@ __version__ = "0.1.0"
 def __getattr__(name: str):
     # Lazy: importing the package must not import libsumo (e.g. for `ttc-sumo netgen`).
     if name in ("RampMergeEnv", "parallel_env"):
-        from ttc_sumo import env
+        from ttc_sumo.envs import ramp_merge as env
 
         return env.RampMergeEnv
     raise AttributeError(name)

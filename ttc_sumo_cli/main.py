@@ -24,11 +24,11 @@ from pydantic import ValidationError
 
 import ttc_sumo
 from ttc_sumo.atomic_files import atomic_path
-from ttc_sumo.env_config import EnvConfig
-from ttc_sumo.metrics import METRIC_FIELDS
-from ttc_sumo.network import NetworkError
-from ttc_sumo.scenario import ScenarioError, format_validation_error, load_scenario
-from ttc_sumo.simulation import SimulationError
+from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.envs.metrics import METRIC_FIELDS
+from ttc_sumo.road.network import NetworkError
+from ttc_sumo.road.scenario import ScenarioError, format_validation_error, load_scenario
+from ttc_sumo.sim.simulation import SimulationError
 
 log = logging.getLogger("ttc_sumo")
 #: The defaults of the env options' flags come from EnvConfig.
@@ -159,7 +159,7 @@ def _evaluate(args: argparse.Namespace, scenario: str, policy: str, config: EnvC
     episodes are printed and written (``"interrupted": true``) before the interruption goes on."""
     from agents.evaluate import Evaluation, evaluate, mean_metrics
     from agents.reference import make_policy
-    from ttc_sumo.scenario import load_scenario as load
+    from ttc_sumo.road.scenario import load_scenario as load
 
     _check_outputs(args)
     sc, pol = load(scenario), make_policy(policy)
@@ -403,8 +403,8 @@ def _experiment_methods(args: argparse.Namespace) -> tuple[str, ...]:
 def cmd_replay(args: argparse.Namespace) -> int:
     from agents.reference import Policy, TracePolicy, make_policy
     from agents.replay import TraceMismatch, replay_episode
-    from ttc_sumo.scenario import Scenario
-    from ttc_sumo.trace import Trace, read_trace
+    from ttc_sumo.envs.trace import Trace, read_trace
+    from ttc_sumo.road.scenario import Scenario
 
     _check_outputs(args)
     policy: Policy
@@ -469,7 +469,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from ttc_sumo.report import build_report
+    from ttc_sumo.viz.report import build_report
 
     check_output_dir("--out", args.out)
     for path in build_report(args.dirs, args.out):
@@ -478,7 +478,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_netgen(args: argparse.Namespace) -> int:
-    from ttc_sumo.network import build_ramp_net
+    from ttc_sumo.road.network import build_ramp_net
 
     check_output_dir("--out", args.out)
     scenario = load_scenario(args.scenario)
@@ -543,7 +543,7 @@ def _reset_arg(p: argparse.ArgumentParser) -> None:
 
 def _output_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gui", action="store_true", help="watch in sumo-gui (needs a display)")
-    p.add_argument("--save-trace", metavar="PATH", help="record every decision (see ttc_sumo.trace)")
+    p.add_argument("--save-trace", metavar="PATH", help="record every decision (see ttc_sumo.envs.trace)")
     p.add_argument(
         "--sumo-output", metavar="DIR", help="SUMO tripinfo, fcd, collision and ssm (TTC/DRAC/PET) output per episode"
     )

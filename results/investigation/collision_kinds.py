@@ -17,9 +17,9 @@ import json
 from collections import Counter
 from pathlib import Path
 
-from ttc_sumo.actions import BRAKE, Action
-from ttc_sumo.report import read_collisions
-from ttc_sumo.trace import read_trace
+from ttc_sumo.envs.trace import read_trace
+from ttc_sumo.state.actions import BRAKE, Action
+from ttc_sumo.viz.report import read_collisions
 
 
 def _kind(vid: str) -> str:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ttc_sumo.trace import read_trace
+from ttc_sumo.envs.trace import read_trace
 
 EDGES = ("onramp", "accel", "upstream", "main", "decel", "offramp")
 

@@ -1,0 +1,412 @@
+"""The fail-safe shield: hand-worked cases of its math, a property test, and real SUMO.
+
+Numbers: dt = 0.1 s, decel 4.5 m/s^2 (0.45 m/s per step), accel 2.6 (0.26 m/s per step).
+SUMO's Euler braking distance from v is brake_gap(v) = dt (n v - 0.45 n (n + 1) / 2) with
+n = int(v / 0.45): brake_gap(20) = 0.1 (44 * 20 - 0.45 * 44 * 45 / 2) = 43.45 m,
+brake_gap(25) = 0.1 (55 * 25 - 0.45 * 55 * 56 / 2) = 68.2 m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.helpers import blocked_obstacle_case, tiny_scenario_dict
+from tests.snapshots import make_snapshot
+from ttc_sumo.kernels.failsafe import (
+    brake_gap,
+    braking_min_gap,
+    idm_secure_gap,
+    max_safe_speed,
+    next_speed,
+    safe_next_speeds,
+    secure_gap,
+)
+from ttc_sumo.safety.base import Following
+from ttc_sumo.safety.scs import SafetyCheck
+from ttc_sumo.safety.shield import Shield
+from ttc_sumo.state.actions import BRAKE, Action
+from ttc_sumo.state.snapshot import Road
+
+DT, DECEL, ACCEL = 0.1, 4.5, 2.6
+MARGIN = 0.5
+# acceleration lane [300, 450] ends in a barrier; deceleration lane [750, 900]
+ROAD = Road(
+    np.array([[100.0, 450.0], [750.0, 1000.0]]),
+    np.array([450.0]),
+    np.array([20.0, 25.0, 30.0]),
+    adjacent=np.array([[300.0, 450.0], [750.0, 900.0]]),
+)
+LEFT, IDLE, RIGHT, FASTER, SLOWER = (int(a) for a in Action)
+
+
+def car(**kw) -> dict:
+    return {"accel": ACCEL, "decel": DECEL, **kw}
+
+
+def shield() -> Shield:
+    return Shield(DT, 10, margin=MARGIN, barrier_clearance=1.0)
+
+
+def test_sumo_euler_kinematics_by_hand():
+    assert brake_gap(20.0, DECEL, DT, 0.0) == pytest.approx(43.45)
+    assert brake_gap(25.0, DECEL, DT, 0.0) == pytest.approx(68.2)
+    assert brake_gap(20.0, DECEL, DT, 1.0) == pytest.approx(43.45 + 20.0)  # + speed * tau
+    assert next_speed(20.0, 30.0, ACCEL, DECEL, DT) == pytest.approx(20.26)
+    assert next_speed(20.0, 0.0, ACCEL, DECEL, DT) == pytest.approx(19.55)
+    assert next_speed(0.2, 0.0, ACCEL, DECEL, DT) == 0.0
+    # Krauss: max(0, brake_gap(v_f, b_f, tau) - brake_gap(v_l, max(b_f, b_l))) = 20 + 43.45 - 43.45
+    assert secure_gap(20.0, 20.0, DECEL, DECEL, 1.0, DT) == pytest.approx(20.0)
+    assert secure_gap(20.0, 30.0, DECEL, DECEL, 1.0, DT) == 0.0
+    # IDM: v tau + v (v - v_l) / (2 sqrt(a b)) = 20 + 20 * 10 / (2 * sqrt(11.7))
+    assert idm_secure_gap(20.0, 10.0, ACCEL, DECEL, 1.0) == pytest.approx(20.0 + 200.0 / (2 * np.sqrt(11.7)))
+
+
+def test_a_leader_braking_to_a_stop_between_decisions():
+    # Ego at 25 m/s wants to keep 25; the leader 20 m/s is braking. After one step at v1 the
+    # ego must still stop behind it: v1 * 0.1 + brake_gap(v1) < gap + brake_gap(20) - 0.5
+    # (the leader's one braking step and brake_gap(19.55) add up to brake_gap(20) = 43.45).
+    def speeds(gap: float) -> float:
+        f = Following(
+            *(np.array([x]) for x in (gap, 25.0, ACCEL, DECEL, 25.0, 20.0, DECEL)),
+            np.array([False]),
+            np.array([np.inf]),
+        )
+        return float(shield().supervise(f)[0])
+
+    # 40 m: 2.5 + 68.2 = 70.7 < 40 + 43.45 - 0.5 = 82.95, so no braking
+    assert speeds(40.0) == 25.0
+    # 10 m: even full braking (24.55: 2.455 + 65.745 = 68.2) overshoots 52.95: full braking
+    assert speeds(10.0) == pytest.approx(24.55)
+    # 26 m: 68.2 < 68.95 < 70.7, so the least braking lies in between, to 0.01 m/s
+    v = speeds(26.0)
+    assert 24.55 < v < 25.0
+
+    def keeps(v1: float) -> bool:
+        return v1 * DT + brake_gap(v1, DECEL, DT, 0.0) < 26.0 + 43.45 - MARGIN
+
+    assert keeps(v) and not keeps(v + 0.02)
+
+
+def test_decision_plan_against_a_slower_leader():
+    # Ego at 20 m/s (lowest target), leader 18.1 m ahead at 19 m/s: IDLE is admissible (the
+    # leader is predicted at 19 m/s; after any step the ego can still stop behind it, and
+    # after the first even if it brakes now: 2.0 + 43.45 = 45.45 < 18.1 + brake_gap(19) = 58.2).
+    # FASTER (25) is not: after 1 s at ~22.6 m/s it could no longer stop behind it.
+    snap = make_snapshot(car(s=100.0, lane=1, speed=20.0, av=True, ti=0), car(s=123.1, lane=1, speed=19.0))
+    res = shield().check(snap, ROAD, {0: IDLE})
+    assert res.executed == {0: IDLE} and not res.replacements
+    res = shield().check(snap, ROAD, {0: FASTER})
+    (rec,) = res.replacements
+    assert (rec.proposed, rec.chosen, rec.kind) == (FASTER, IDLE, "replaced")
+
+
+def test_no_admissible_action_falls_back_to_braking():
+    # 1 m behind a car at the same 20 m/s, at the lowest target speed (SLOWER = IDLE): if the
+    # car brakes now, one more step at 20 m/s is too much: 2.0 + 43.45 > 1 + 43.45 - 0.5.
+    # Both side lanes are taken by cars beside it. At 25 m/s SLOWER would do (it starts
+    # braking at once: 2.455 + 65.745 = 68.2 < 2 + 68.2 - 0.5).
+    snap = make_snapshot(
+        car(s=100.0, lane=1, speed=20.0, av=True, ti=0),
+        car(s=106.0, lane=1, speed=20.0),
+        car(s=101.0, lane=2, speed=20.0),
+    )
+    res = shield().check(snap, ROAD, {0: IDLE})
+    assert res.executed == {0: BRAKE} and res.replacements[0].kind == "fallback"
+    faster = make_snapshot(
+        car(s=100.0, lane=1, speed=25.0, av=True, ti=1),
+        car(s=107.0, lane=1, speed=25.0),
+        car(s=101.0, lane=2, speed=25.0),
+    )
+    assert shield().check(faster, ROAD, {0: IDLE}).executed == {0: SLOWER}
+
+
+def test_a_cut_in_with_a_high_ttc_but_a_violated_secure_gap():
+    # Ego in lane 1 at 25 m/s wants to go left in front of a car at 30 m/s, 40 m behind
+    # (bumper to bumper). Its TTC is high: 40 m / 5 m/s = 8 s at constant speeds, >= 4 s
+    # when it accelerates, so the paper's SCS (3 s) lets the change happen. But the car's
+    # Krauss secure gap is brake_gap(30.26, tau 1) - brake_gap(25) = 130.5 - 68.2 = 62.3 m,
+    # more than the 40 - 2.5 (minGap) it would have: the shield refuses the change.
+    snap = make_snapshot(car(s=300.0, lane=1, speed=25.0, av=True, ti=1), car(s=255.0, lane=2, speed=30.0))
+    scs = SafetyCheck(3.0).check(snap, ROAD, {0: LEFT})
+    assert scs.executed == {0: LEFT} and not scs.replacements
+    res = shield().check(snap, ROAD, {0: LEFT})
+    (rec,) = res.replacements
+    assert rec.proposed == LEFT and rec.chosen != LEFT and rec.kind == "replaced"
+    # 100 m behind, the secure gap is kept and the change goes ahead
+    far = make_snapshot(car(s=300.0, lane=1, speed=25.0, av=True, ti=1), car(s=195.0, lane=2, speed=30.0))
+    assert shield().check(far, ROAD, {0: LEFT}).executed == {0: LEFT}
+
+
+def test_a_ramp_av_at_the_end_of_the_acceleration_lane():
+    # Standing 2 m before the end (s 448 of 450; the wall stands 1 m before it): IDLE (back to
+    # 20 m/s) would reach the wall, so the shield merges it left (toward the exit) if it can.
+    alone = make_snapshot(car(s=448.0, lane=0, speed=0.0, av=True, ti=0))
+    res = shield().check(alone, ROAD, {0: IDLE})
+    assert res.executed == {0: LEFT}
+    # A car at 30 m/s 30 m back in lane 1 needs ~98.5 m + 30 m (tau) behind a standing AV:
+    # the AV keeps waiting (the fail-safe: hold at 0).
+    busy = make_snapshot(car(s=448.0, lane=0, speed=0.0, av=True, ti=0), car(s=413.0, lane=1, speed=30.0))
+    res = shield().check(busy, ROAD, {0: IDLE})
+    assert res.executed == {0: BRAKE} and res.replacements[0].kind == "fallback"
+    # Between decisions a ramp AV 30 m before the end at 20 m/s brakes: 2.0 + 43.45 > 30 - 1.5
+    f = Following(
+        *(np.array([x]) for x in (np.inf, 20.0, ACCEL, DECEL, 20.0, 0.0, DECEL)), np.array([False]), np.array([30.0])
+    )
+    assert shield().supervise(f)[0] == pytest.approx(19.55)
+
+
+def test_no_lane_change_into_the_acceleration_lane_past_its_wall():
+    # In lane 1 at s 449.6, 0.4 m before the end of the acceleration lane (its wall stands at
+    # 449): changing right there could never stop in time (seed 1091 of the hard reference
+    # runs did so before this check). 80 m before the end at 20 m/s it may: 1 s at 20 m/s, then
+    # 43.45 m of braking, stops 15 m before the wall; 50 m before the end it may not.
+    late = make_snapshot(car(s=449.6, lane=1, speed=2.6, av=True, ti=0))
+    assert shield().check(late, ROAD, {0: RIGHT}).executed != {0: RIGHT}
+    early = make_snapshot(car(s=370.0, lane=1, speed=20.0, av=True, ti=0))
+    assert shield().check(early, ROAD, {0: RIGHT}).executed == {0: RIGHT}
+    closer = make_snapshot(car(s=400.0, lane=1, speed=20.0, av=True, ti=0))
+    assert shield().check(closer, ROAD, {0: RIGHT}).executed != {0: RIGHT}
+
+
+def test_no_lane_change_beside_a_car_that_may_change_into_the_same_lane():
+    # Ego in lane 2 at 22.6 m/s wants right into lane 1 (s 417), beside a ramp car standing
+    # at the end of the acceleration lane (lane 0, s 450). SUMO decides the ramp car's merge
+    # without the ego in lane 1: both may arrive in lane 1 in the same step (hard seed 41,
+    # t = 14.2 s), and the ego could not stop in 28 m (1 s at ~22.6 m/s, then ~57 m braking).
+    snap = make_snapshot(car(s=417.0, lane=2, speed=22.6, av=True, ti=1), car(s=450.0, lane=0, speed=0.0))
+    assert shield().check(snap, ROAD, {0: RIGHT}).executed != {0: RIGHT}
+    # 150 m back it may: it would stop behind the ramp car if the car did merge
+    far = make_snapshot(car(s=300.0, lane=2, speed=22.6, av=True, ti=1), car(s=450.0, lane=0, speed=0.0))
+    assert shield().check(far, ROAD, {0: RIGHT}).executed == {0: RIGHT}
+
+
+def test_no_change_into_the_exit_lane_that_would_start_past_its_end():
+    # In lane 1 at s 897 at 30 m/s, 3 m before the end of the deceleration lane (900): SUMO
+    # moves the AV first (3 m: to the end, where its route does not go on in lane 1), so a
+    # change right would leave it standing at the end of the exit lane (simple seed 82).
+    late = make_snapshot(car(s=897.0, lane=1, speed=30.0, av=True, ti=2))
+    assert shield().check(late, ROAD, {0: RIGHT}).executed != {0: RIGHT}
+    early = make_snapshot(car(s=880.0, lane=1, speed=30.0, av=True, ti=2))
+    assert shield().check(early, ROAD, {0: RIGHT}).executed == {0: RIGHT}
+
+
+def test_the_obstacle():
+    # A stopped car 45 m ahead at 20 m/s: stopping now takes 43.45 m, so IDLE (20 m/s for 1 s)
+    # is not admissible; SLOWER keeps 20 (the lowest target) and is not either; a free left
+    # lane is the closest admissible action.
+    snap = make_snapshot(car(s=500.0, lane=1, speed=20.0, av=True, ti=0), dict(s=550.0, lane=1, static=True))
+    assert shield().check(snap, ROAD, {0: IDLE}).executed == {0: LEFT}
+    blocked = make_snapshot(
+        car(s=500.0, lane=1, speed=20.0, av=True, ti=0),
+        dict(s=550.0, lane=1, static=True),
+        car(s=501.0, lane=2, speed=20.0),
+    )
+    assert shield().check(blocked, ROAD, {0: IDLE}).executed == {0: BRAKE}
+
+
+def test_an_av_that_needs_the_exit_prefers_a_lane_toward_it():
+    # In the deceleration section in lane 1 behind a stopped car: left and right are both
+    # admissible, right leads to the exit.
+    snap = make_snapshot(car(s=780.0, lane=1, speed=20.0, av=True, ti=0), dict(s=830.0, lane=1, static=True))
+    assert shield().check(snap, ROAD, {0: IDLE}).executed == {0: RIGHT}
+
+
+def test_priority_and_broadcast_two_avs_do_not_swap_or_merge_into_each_other():
+    # Side by side: av 0 proposes right into lane 1 where av 1 is, av 1 left into lane 2.
+    snap = make_snapshot(
+        car(s=300.0, lane=2, speed=20.0, av=True, ti=0), car(s=302.0, lane=1, speed=20.0, av=True, ti=0)
+    )
+    res = shield().check(snap, ROAD, {0: RIGHT, 1: LEFT})
+    assert res.executed[0] != RIGHT and res.executed[1] != LEFT
+    # one behind the other in lane 1, both want lane 2: the riskier is resolved first and
+    # the other does not change into it
+    snap = make_snapshot(
+        car(s=300.0, lane=1, speed=25.0, av=True, ti=1), car(s=306.0, lane=1, speed=25.0, av=True, ti=1)
+    )
+    res = shield().check(snap, ROAD, {0: LEFT, 1: LEFT})
+    assert list(res.executed.values()).count(LEFT) <= 1
+
+
+def test_invariant_is_kept_by_induction_on_random_scenes():
+    # Where the fail-safe exists now and the leader brakes at its decel (the worst case),
+    # the shield's next speed leaves no contact after the step and the fail-safe still exists.
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(3000):
+        v, vl = rng.uniform(0, 35), rng.uniform(0, 35)
+        b, bl = rng.choice([3.0, 4.5, 7.5]), rng.choice([3.0, 4.5, 7.5])
+        gap = rng.uniform(0.6, 120)
+        static = rng.random() < 0.1
+        if braking_min_gap(0.0, v, b, gap, 0.0 if static else vl, bl, static, DT) <= MARGIN:
+            continue  # the invariant does not hold: nothing is promised
+        checked += 1
+        desired = next_speed(v, rng.uniform(0, 40), ACCEL, b, DT)
+        v1 = safe_next_speeds(
+            *(np.array([x]) for x in (gap, v, ACCEL, b, desired, vl, bl)),
+            np.array([static]),
+            np.array([np.inf]),
+            DT,
+            MARGIN,
+            0.01,
+        )[0]
+        assert max(v - b * DT, 0) - 1e-9 <= v1 <= desired + 1e-9
+        vl1 = 0.0 if static else max(vl - bl * DT, 0.0)
+        gap1 = gap + vl1 * DT - v1 * DT
+        assert gap1 > 0
+        assert braking_min_gap(0.0, v1, b, gap1, vl1, bl, static, DT) > MARGIN - 1e-9
+    assert checked > 1000
+
+
+def test_max_safe_speed_is_the_desired_one_when_nothing_is_ahead():
+    none = np.zeros(0)
+    assert (
+        max_safe_speed(0.0, 20.0, ACCEL, DECEL, 20.26, none, none, none, none.astype(bool), DT, MARGIN, 0.01) == 20.26
+    )
+
+
+def test_bad_inputs_are_refused():
+    snap = make_snapshot(car(s=100.0, lane=1, speed=20.0, av=True))
+    with pytest.raises(ValueError, match="unknown action 7"):
+        shield().check(snap, ROAD, {0: 7})
+    with pytest.raises(IndexError, match="out of range"):
+        shield().check(snap, ROAD, {3: IDLE})
+    with pytest.raises(ValueError, match="steps_per_decision"):
+        Shield(0.1, 0)
+
+
+# -- real SUMO -------------------------------------------------------------------------
+
+
+@pytest.mark.sumo
+def test_secure_gap_is_sumos_own(make_env):
+    """Our Krauss and IDM formulas give what libsumo's vehicle.getSecureGap computes."""
+    for model in ("krauss", "idm"):
+        sc = tiny_scenario_dict(environmental={"main": 2, "ramp": 0, "model": model})
+        env = make_env(sc)
+        env.reset(seed=0)
+        worst = 0.0
+        for v in np.linspace(0.0, 35.0, 15):
+            for vl in np.linspace(0.0, 35.0, 15):
+                for bl in (4.5, 9.0):
+                    sumo = env.sim.secure_gap("env_0", float(v), float(vl), bl)
+                    ours = (
+                        idm_secure_gap(v, vl, ACCEL, DECEL, 1.0)
+                        if model == "idm"
+                        else secure_gap(v, vl, bl, DECEL, 1.0, DT)
+                    )
+                    worst = max(worst, abs(sumo - ours))
+        assert worst < 1e-9, model
+        env.close()
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_random_policy_with_the_shield_on_hard_does_not_crash(make_env):
+    env = make_env("hard", obs="ttc", safety="shield")
+    rng = np.random.default_rng(3)
+    totals = {"collisions": 0, "interventions": 0, "fallbacks": 0, "brakings": 0}
+    kinds = set()
+    for seed in range(3):
+        env.reset(seed=seed)
+        while env.agents:
+            _, _, _, _, infos = env.step({a: int(rng.integers(5)) for a in env.agents})
+            for info in infos.values():
+                assert isinstance(info["braked_steps"], int)
+                assert isinstance(info["scs"], dict)
+                if info["scs"]:
+                    kinds.add(info["scs"]["kind"])
+                    assert info["scs"]["chosen"] == info["executed_action"]
+        m = next(iter(infos.values()))["episode_metrics"]
+        for k in totals:
+            totals[k] += m[k]
+    assert totals["collisions"] == 0, totals
+    assert totals["interventions"] > 0 and kinds <= {"replaced", "fallback"} and "replaced" in kinds
+
+
+@pytest.mark.sumo
+def test_idle_ramp_av_merges_instead_of_hitting_the_barrier(make_env):
+    # Without a safety layer an idle ramp AV hits the barrier; with the shield it merges.
+    sc = tiny_scenario_dict(autonomous={"main": 0, "ramp": 1}, environmental={"main": 0, "ramp": 0})
+    placements = [{"kind": "av", "origin": "ramp", "lane": 0, "pos": 30.0, "speed": 20.0}]
+    outcomes = {}
+    for safety in ("none", "shield"):
+        env = make_env(sc, obs="ttc", safety=safety)
+        env.reset(seed=0, options={"placements": placements})
+        while env.agents:
+            _, _, _, _, infos = env.step({"av_0": IDLE})
+        outcomes[safety] = infos["av_0"]["outcome"], infos["av_0"]["episode_metrics"]
+        env.close()
+    assert outcomes["none"][0] == "crashed" and outcomes["none"][1]["barrier"] == 1
+    outcome, metrics = outcomes["shield"]
+    assert outcome != "crashed" and metrics["barrier"] == 0 and metrics["interventions"] >= 1
+
+
+@pytest.mark.sumo
+def test_the_shield_stops_an_av_that_the_paper_scs_cannot_save(make_env):
+    # The setting of test_env's scs-brake case (blocked_obstacle_case), both AVs IDLE.
+    sc, placements = blocked_obstacle_case()
+    env = make_env(sc, obs="ttc", safety="shield")
+    env.reset(seed=0, options={"placements": placements})
+    while env.agents:
+        _, _, _, _, infos = env.step({a: IDLE for a in env.agents})
+    m = infos["av_0"]["episode_metrics"]
+    assert m["collisions"] == 0 and m["interventions"] >= 1
+
+
+@pytest.mark.sumo
+def test_sumo_safety_layer_keeps_random_avs_from_crashing(make_env):
+    env = make_env("hard", obs="ttc", safety="sumo")
+    rng = np.random.default_rng(5)
+    crashes = 0
+    for seed in range(2):
+        env.reset(seed=seed)
+        while env.agents:
+            _, _, _, _, infos = env.step({a: int(rng.integers(5)) for a in env.agents})
+        crashes += next(iter(infos.values()))["episode_metrics"]["collisions"]
+    assert crashes == 0
+
+
+def test_bad_safety_configurations_are_one_clear_error():
+    from ttc_sumo.envs.config import EnvConfig
+
+    with pytest.raises(ValueError, match="cannot wrap av_driver='sumo'"):
+        EnvConfig(safety="shield", av_driver="sumo")
+    with pytest.raises(ValueError, match="safety"):
+        EnvConfig(safety="bogus")
+
+
+def test_cli_safety_errors_are_one_line(capsys):
+    from ttc_sumo_cli.main import main
+
+    assert main(["run", "--policy", "sumo", "--safety", "shield", "--episodes", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--safety shield" in err and "sumo" in err
+    assert main(["run", "--safety", "shield", "--scs", "--episodes", "1"]) == 2
+    assert "only one" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--safety", "bogus"])
+    assert exc.value.code == 2
+
+
+@pytest.mark.sumo
+def test_shield_interventions_are_in_the_trace_and_replay_exactly(tmp_path):
+    from agents.reference import RandomPolicy, TracePolicy
+    from agents.replay import replay_episode
+    from ttc_sumo.envs.config import EnvConfig
+    from ttc_sumo.envs.trace import read_trace
+    from ttc_sumo.road.scenario import Scenario
+
+    path = tmp_path / "ep.jsonl"
+    config = EnvConfig(obs="ttc", safety="shield")
+    first = replay_episode("hard", RandomPolicy(), 11, config, save_trace=path, record=tmp_path / "frames")
+    trace = read_trace(path)
+    assert trace.config == config and first.frames
+    kinds = {r["kind"] for d in trace.decisions for r in d["scs"].values()}
+    assert "replaced" in kinds and all("braked" in d for d in trace.decisions)
+    # brakings counts the AV decisions with braking between decisions; the trace lists them
+    assert first.metrics["brakings"] == sum(len(d["braked"]) for d in trace.decisions)
+    again = replay_episode(
+        Scenario.model_validate(trace.header["scenario"]), TracePolicy(trace), 11, trace.config, expected=trace
+    )
+    assert again.metrics == first.metrics

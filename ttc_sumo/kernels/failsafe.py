@@ -1,0 +1,578 @@
+"""Fail-safe braking math of the shield (:mod:`ttc_sumo.safety.shield`), at SUMO-step resolution.
+
+Pure and compiled (numba), no SUMO calls. Time advances in SUMO steps of ``dt`` seconds
+with SUMO's default Euler update, which the AVs (speed mode 6) and the background
+vehicles follow exactly (checked against libsumo):
+
+* speed: ``v[j] = clamp(v_cmd, v[j-1] - decel * dt, v[j-1] + accel * dt)``, never below 0;
+* position: ``x[j] = x[j-1] + v[j] * dt`` (the new speed moves the vehicle).
+
+A **fail-safe** of an ego vehicle is braking in its lane at its own ``decel`` to a
+standstill. It *exists* toward a vehicle ahead if, with that vehicle braking at its own
+``decel`` from the same moment on (a static obstacle or a wall never moves), the
+bumper-to-bumper gap stays above ``margin`` until both stand (:func:`braking_min_gap`).
+Full braking is the worst a leader can do within its ``decel``: its position is then the
+lowest possible at every later time.
+
+* **The invariant** (:func:`max_safe_speed`, between decisions): the next speed must keep
+  the fail-safe toward the leader braking *from now*. Full braking always keeps it when
+  it held a step before, so the invariant is kept by induction whatever the leader does
+  within its ``decel``.
+* **A plan** (:func:`plan_min_gap`, at a decision): the ego drives its action's speeds over
+  the period while the others drive their predicted speeds (planned AVs their plans,
+  background vehicles their current speed); at every step the fail-safe from that step
+  must exist, and after the first step even toward the leader braking from now (the
+  plan cannot react before it). Deviations of the traffic from the prediction are what
+  the invariant catches between decisions.
+
+SUMO-driven followers need a gap that their own car-following model accepts:
+:func:`secure_gap` is SUMO's ``MSCFModel::getSecureGap`` (Krauss and every model that does
+not override it) with ``brakeGap`` for Euler updates, :func:`idm_secure_gap` IDM's
+override; both match libsumo's ``vehicle.getSecureGap`` exactly (tested).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Bound on the steps of a simulated braking manoeuvre (a guard against a zero decel).
+_MAX_STEPS = 100_000
+
+
+@njit(cache=True)
+def next_speed(v: float, v_cmd: float, accel: float, decel: float, dt: float) -> float:
+    """SUMO's next speed (speed mode 6) after commanding ``v_cmd`` at speed ``v``."""
+    lo = max(v - decel * dt, 0.0)
+    hi = v + accel * dt
+    return min(max(v_cmd, lo), hi)
+
+
+@njit(cache=True)
+def plan_speeds(v: float, v_target: float, accel: float, decel: float, dt: float, out: np.ndarray) -> None:
+    """Fill ``out`` (one entry per step) with the speeds of driving toward ``v_target``."""
+    for j in range(out.size):
+        v = next_speed(v, v_target, accel, decel, dt)
+        out[j] = v
+
+
+@njit(cache=True)
+def brake_gap(speed: float, decel: float, dt: float, headway: float) -> float:
+    """SUMO's ``MSCFModel::brakeGapEuler``: distance (m) to stand still from ``speed`` braking
+    at ``decel`` per step, plus ``speed * headway``."""
+    if speed <= 0.0:
+        return 0.0
+    reduction = decel * dt
+    steps = int(speed / reduction)
+    return dt * (steps * speed - reduction * steps * (steps + 1) / 2.0) + speed * headway
+
+
+@njit(cache=True)
+def secure_gap(speed: float, leader_speed: float, leader_decel: float, decel: float, headway: float, dt: float):
+    """SUMO's ``MSCFModel::getSecureGap``: the gap (bumper to bumper minus the follower's
+    ``minGap``) that a follower at ``speed`` with ``decel`` and ``headway`` (tau) needs
+    behind a leader at ``leader_speed`` that may brake at ``leader_decel``."""
+    max_decel = max(decel, leader_decel)
+    return max(0.0, brake_gap(speed, decel, dt, headway) - brake_gap(leader_speed, max_decel, dt, 0.0))
+
+
+@njit(cache=True)
+def idm_secure_gap(speed: float, leader_speed: float, accel: float, decel: float, headway: float) -> float:
+    """SUMO's ``MSCFModel_IDM::getSecureGap``: IDM's dynamic desired gap without ``s0``."""
+    return max(0.0, speed * headway + speed * (speed - leader_speed) / (2.0 * np.sqrt(accel * decel)))
+
+
+@njit(cache=True)
+def braking_min_gap(
+    ego_front: float,
+    ego_speed: float,
+    ego_decel: float,
+    lead_rear: float,
+    lead_speed: float,
+    lead_decel: float,
+    lead_static: bool,
+    dt: float,
+) -> float:
+    """Smallest gap (m), now included, while the ego brakes at ``ego_decel`` and the leader
+    at ``lead_decel`` (a static one stays) until both stand.
+
+    Closed form when the leader brakes at least as hard as the ego (the gap then shrinks
+    monotonically, or first grows and then shrinks: the minimum is now or at the end);
+    otherwise stepped (their paths may come closest mid-way)."""
+    ego_stop = ego_front + brake_gap(ego_speed, ego_decel, dt, 0.0)
+    if lead_static:
+        return min(lead_rear - ego_front, lead_rear - ego_stop)
+    if lead_decel >= ego_decel:
+        return min(lead_rear - ego_front, lead_rear + brake_gap(lead_speed, lead_decel, dt, 0.0) - ego_stop)
+    xe, ve, xl, vl = ego_front, ego_speed, lead_rear, lead_speed
+    best = xl - xe
+    for _ in range(_MAX_STEPS):
+        ve = max(ve - ego_decel * dt, 0.0)
+        vl = max(vl - lead_decel * dt, 0.0)
+        xe += ve * dt
+        xl += vl * dt
+        best = min(best, xl - xe)
+        if ve <= 0.0:
+            break  # a standing ego behind a leader that never moves backward: the gap only grows
+    return best
+
+
+@njit(cache=True)
+def plan_min_gap(
+    ego_front: float,
+    ego_speed: float,
+    ego_prefix: np.ndarray,
+    ego_decel: float,
+    lead_rear: float,
+    lead_speed: float,
+    lead_prefix: np.ndarray,
+    lead_planned: bool,
+    lead_decel: float,
+    lead_static: bool,
+    dt: float,
+) -> float:
+    """Smallest gap (m) over the fail-safes of a plan (see the module docstring): the ego
+    drives ``ego_prefix`` (one speed per step); the leader its ``lead_prefix`` if
+    ``lead_planned``, else its current speed (static: stands). From every step on both may
+    brake; after the first step also toward the leader braking from now."""
+    v1 = ego_prefix[0]
+    l1 = 0.0 if lead_static else max(lead_speed - lead_decel * dt, 0.0)
+    best = braking_min_gap(ego_front + v1 * dt, v1, ego_decel, lead_rear + l1 * dt, l1, lead_decel, lead_static, dt)
+    xe, xl, vl = ego_front, lead_rear, 0.0 if lead_static else lead_speed
+    for j in range(ego_prefix.size):
+        ve = ego_prefix[j]
+        xe += ve * dt
+        if not lead_static:
+            vl = lead_prefix[j] if lead_planned else vl
+            xl += vl * dt
+        best = min(best, braking_min_gap(xe, ve, ego_decel, xl, vl, lead_decel, lead_static, dt))
+    return best
+
+
+@njit(cache=True)
+def max_safe_speed(
+    ego_front: float,
+    ego_speed: float,
+    ego_accel: float,
+    ego_decel: float,
+    v_desired: float,
+    lead_rear: np.ndarray,
+    lead_speed: np.ndarray,
+    lead_decel: np.ndarray,
+    lead_static: np.ndarray,
+    dt: float,
+    margin: float,
+    tol: float,
+) -> float:
+    """The highest next speed in ``[v - decel * dt, v_desired]`` after which the fail-safe
+    toward every leader braking from now still exists (the least braking that keeps or
+    restores the invariant; ``tol`` m/s resolution); full braking if none does."""
+    lowest = max(ego_speed - ego_decel * dt, 0.0)
+    v_desired = max(min(v_desired, ego_speed + ego_accel * dt), lowest)
+    n = lead_rear.size
+    rear1 = np.empty(n)
+    speed1 = np.empty(n)
+    for k in range(n):
+        speed1[k] = 0.0 if lead_static[k] else max(lead_speed[k] - lead_decel[k] * dt, 0.0)
+        rear1[k] = lead_rear[k] + speed1[k] * dt
+
+    def ok(v1: float) -> bool:
+        for k in range(n):
+            g = braking_min_gap(
+                ego_front + v1 * dt, v1, ego_decel, rear1[k], speed1[k], lead_decel[k], lead_static[k], dt
+            )
+            if g <= margin:
+                return False
+        return True
+
+    if ok(v_desired):
+        return v_desired
+    if not ok(lowest):
+        return lowest
+    lo, hi = lowest, v_desired
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _sumo_follower_ok(
+    fol_front: float,
+    fol_speed: float,
+    fol_accel: float,
+    fol_decel: float,
+    fol_max_speed: float,
+    fol_min_gap: float,
+    fol_idm: bool,
+    ego_rear: float,
+    ego_first: float,
+    ego_decel: float,
+    headway: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """A SUMO-driven new follower after the ego's lane change, one step on (the follower at
+    its most, accelerating): the net gap (bumper gap minus its ``minGap``) covers its own
+    model's secure gap, and it keeps a fail-safe of its own (one step late) toward the ego."""
+    vf = min(fol_speed + fol_accel * dt, fol_max_speed)
+    front = fol_front + vf * dt
+    rear = ego_rear + ego_first * dt
+    gap = rear - front
+    if fol_idm:
+        need = idm_secure_gap(vf, ego_first, fol_accel, fol_decel, headway)
+    else:
+        need = secure_gap(vf, ego_first, ego_decel, fol_decel, headway, dt)
+    if gap - fol_min_gap < need:
+        return False
+    late = front + vf * dt  # it reacts one step late
+    return braking_min_gap(late, vf, fol_decel, rear, ego_first, ego_decel, False, dt) > margin
+
+
+@njit(cache=True)
+def _new_follower_ok(
+    j: int,
+    rear: float,
+    ve: float,
+    prefix: np.ndarray,
+    be: float,
+    s: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    max_speed: np.ndarray,
+    min_gap: np.ndarray,
+    idm: np.ndarray,
+    planned: np.ndarray,
+    plan_prefix: np.ndarray,
+    headway: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """Vehicle ``j`` behind the ego in the lane it changes into keeps its gap: a planned AV
+    its own plan's fail-safes toward the ego, a SUMO-driven one :func:`_sumo_follower_ok`."""
+    if planned[j]:
+        return plan_min_gap(s[j], speed[j], plan_prefix[j], decel[j], rear, ve, prefix, True, be, False, dt) > margin
+    return _sumo_follower_ok(
+        s[j], speed[j], accel[j], decel[j], max_speed[j], min_gap[j], idm[j], rear, prefix[0], be, headway, dt, margin
+    )
+
+
+@njit(cache=True)
+def _walls_ok(
+    front: float,
+    ve: float,
+    prefix: np.ndarray,
+    be: float,
+    barriers: np.ndarray,
+    clearance: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """The plan's fail-safes toward the walls ``clearance`` before every lane-0 barrier the
+    ego has not passed (one it is already beyond the wall of is a failure)."""
+    for b in barriers:
+        if front <= b:
+            g = plan_min_gap(front, ve, prefix, be, b - clearance, 0.0, prefix, False, 0.0, True, dt)
+            if g <= margin:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _first_step_clear(
+    j: int,
+    front: float,
+    v1: float,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    decel: np.ndarray,
+    is_static: np.ndarray,
+    dt: float,
+    margin: float,
+) -> bool:
+    """A lane change's first step is still driven in the old lane: no contact with vehicle
+    ``j`` ahead there (braking, the worst case), though the ego leaves before it would
+    have to stop behind it."""
+    lead = 0.0 if is_static[j] else max(speed[j] - decel[j] * dt, 0.0)
+    return s[j] - length[j] + lead * dt - (front + v1 * dt) > margin
+
+
+@njit(cache=True)
+def candidate_admissible(
+    e: int,
+    lane_from: int,
+    lane_to: int,
+    prefix: np.ndarray,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    max_speed: np.ndarray,
+    is_static: np.ndarray,
+    min_gap: np.ndarray,
+    idm: np.ndarray,
+    lane0: np.ndarray,
+    lane1: np.ndarray,
+    planned: np.ndarray,
+    resolved: np.ndarray,
+    plan_prefix: np.ndarray,
+    barriers: np.ndarray,
+    clearance: float,
+    exit_end: float,
+    headway: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """Whether ego ``e`` may drive ``prefix`` (its speeds over the decision period) moving
+    from road-frame ``lane_from`` to ``lane_to`` at the end of the first step (SUMO moves,
+    then changes lanes): :func:`plan_min_gap` toward every vehicle ahead in ``lane_to`` and
+    its walls, the first step behind everything in ``lane_from``, and after a lane change
+    no overlap and the new followers' gaps (:func:`_new_follower_ok`). A SUMO-driven vehicle
+    in the lane beyond ``lane_to`` counts as in ``lane_to`` for a lane change: it may move
+    into it in the same step (e.g. a ramp car waiting at the end of the acceleration lane
+    while the ego moves from the left lane to the right one). A change into the exit lane
+    must start before the first step would carry the ego past ``exit_end``, the end of the
+    deceleration lane: SUMO moves it first, and its route does not go on in a main lane.
+
+    The world: ``lane0`` every vehicle's lane now, ``lane1`` after the first step under the
+    broadcast plans; a ``planned`` vehicle drives its ``plan_prefix`` row, final if
+    ``resolved``, else proposed (an unresolved AV counts in its current lane: its change
+    is checked against this plan when its turn comes); ``is_static`` vehicles never move,
+    nor do the walls ``clearance`` before the lane-0 ``barriers``.
+    """
+    front, rear, ve, be = s[e], s[e] - length[e], speed[e], decel[e]
+    change = lane_to != lane_from
+    beyond = 2 * lane_to - lane_from  # the lane on the far side of the target lane
+    for j in range(s.size):
+        if j == e:
+            continue
+        j_rear = s[j] - length[j]
+        ahead = j_rear - front > 0.0
+        if (
+            change
+            and lane0[j] == lane_from
+            and ahead
+            and not _first_step_clear(j, front, prefix[0], s, length, speed, decel, is_static, dt, margin)
+        ):
+            return False
+        # where j drives after the first step: its final lane once resolved; an unresolved AV
+        # may still be refused its change, so it counts where it is; a SUMO-driven vehicle
+        # beyond the target lane may change into it in the same step (SUMO decides its
+        # change without the ego there), so it counts in the target lane too
+        lane_j = lane1[j] if resolved[j] or not planned[j] else lane0[j]
+        if lane_j != lane_to and not (change and not planned[j] and lane_j == beyond and not is_static[j]):
+            continue
+        if ahead:
+            g = plan_min_gap(
+                front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], planned[j], decel[j], is_static[j], dt
+            )
+            if g <= margin:
+                return False
+        elif rear - s[j] <= 0.0:
+            return False  # overlapping it in that lane
+        elif change and not is_static[j]:  # a follower in its own lane keeps its own distance
+            if not _new_follower_ok(
+                j, rear, ve, prefix, be, s, speed, accel, decel, max_speed, min_gap, idm, planned, plan_prefix,
+                headway, dt, margin,
+            ):  # fmt: skip
+                return False
+    return lane_to != 0 or (
+        _walls_ok(front, ve, prefix, be, barriers, clearance, dt, margin)
+        and (not change or front > exit_end or front + prefix[0] * dt < exit_end - margin)
+    )
+
+
+@njit(cache=True)
+def safe_next_speeds(
+    gap: np.ndarray,
+    ego_speed: np.ndarray,
+    ego_accel: np.ndarray,
+    ego_decel: np.ndarray,
+    desired: np.ndarray,
+    lead_speed: np.ndarray,
+    lead_decel: np.ndarray,
+    lead_static: np.ndarray,
+    wall_gap: np.ndarray,
+    dt: float,
+    margin: float,
+    tol: float,
+) -> np.ndarray:
+    """Per AV, the highest next speed up to ``desired`` after which its fail-safe toward its
+    leader (bumper ``gap`` m ahead; ``inf``: none) and its wall (``wall_gap`` m; ``inf``:
+    none) still exists (:func:`max_safe_speed`)."""
+    m = gap.size
+    out = np.empty(m)
+    rear = np.empty(2)
+    spd = np.empty(2)
+    dec = np.empty(2)
+    stat = np.empty(2, dtype=np.bool_)
+    for k in range(m):
+        n = 0
+        if np.isfinite(gap[k]):
+            rear[n], spd[n], dec[n], stat[n] = gap[k], lead_speed[k], lead_decel[k], lead_static[k]
+            n += 1
+        if np.isfinite(wall_gap[k]):
+            rear[n], spd[n], dec[n], stat[n] = wall_gap[k], 0.0, 0.0, True
+            n += 1
+        out[k] = max_safe_speed(
+            0.0,
+            ego_speed[k],
+            ego_accel[k],
+            ego_decel[k],
+            desired[k],
+            rear[:n],
+            spd[:n],
+            dec[:n],
+            stat[:n],
+            dt,
+            margin,
+            tol,
+        )
+    return out
+
+
+@njit(cache=True)
+def _can_change(lane: int, target: int, s: float, adjacent: np.ndarray) -> bool:
+    """Whether a vehicle at ``s`` in road-frame ``lane`` can change to the next lane ``target``:
+    the main lanes always; lane 0 and 1 only where they run side by side (``adjacent``:
+    :attr:`ttc_sumo.state.snapshot.Road.adjacent_ranges`)."""
+    if abs(target - lane) != 1 or min(lane, target) < 0 or max(lane, target) > 2:
+        return False
+    if min(lane, target) == 1:
+        return True
+    for r in range(adjacent.shape[0]):
+        if adjacent[r, 0] <= s <= adjacent[r, 1]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def shield_candidates(
+    avs: np.ndarray,
+    s: np.ndarray,
+    lane: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    max_speed: np.ndarray,
+    target_index: np.ndarray,
+    target_speeds: np.ndarray,
+    adjacent: np.ndarray,
+    lane_delta: np.ndarray,
+    speed_delta: np.ndarray,
+    stops: np.ndarray,
+    dt: float,
+    steps: int,
+):
+    """Every AV's plan for every action (the tables of :mod:`ttc_sumo.state.actions`): its lane after
+    the first step (a change that cannot happen there keeps the lane, as the env executes
+    it), target index, target speed and speeds per step. Shapes ``(m, A)`` and ``(m, A, steps)``."""
+    m, n_act = avs.size, lane_delta.size
+    last = target_speeds.size - 1
+    lane_to = np.empty((m, n_act), dtype=np.int64)
+    tindex = np.empty((m, n_act), dtype=np.int64)
+    vt = np.empty((m, n_act))
+    prefix = np.empty((m, n_act, steps))
+    for k in range(m):
+        i = avs[k]
+        ln = lane[i]
+        ti = min(max(target_index[i], 0), last)
+        for a in range(n_act):
+            tgt = ln + lane_delta[a]
+            lane_to[k, a] = tgt if lane_delta[a] != 0 and _can_change(ln, tgt, s[i], adjacent) else ln
+            tindex[k, a] = min(max(ti + speed_delta[a], 0), last)
+            vt[k, a] = 0.0 if stops[a] else min(target_speeds[tindex[k, a]], max_speed[i])
+            plan_speeds(speed[i], vt[k, a], accel[i], decel[i], dt, prefix[k, a])
+    return lane_to, tindex, vt, prefix
+
+
+@njit(cache=True)
+def _rank_key(k: int, a: int, a0: int, lane_from: int, goal: int, lane_to, tindex, vt):
+    """Sort key of replacing ``a0`` by ``a``: away from the exit last, then the lane and speed
+    steps from ``a0``, toward the exit first, faster first, lower index."""
+    toward = np.sign(abs(lane_to[k, a] - goal) - abs(lane_from - goal))
+    dist = abs((lane_to[k, a] - lane_from) - (lane_to[k, a0] - lane_from)) + abs(tindex[k, a] - tindex[k, a0])
+    return (1 if toward > 0 else 0, dist, toward, -vt[k, a], a)
+
+
+@njit(cache=True)
+def shield_resolve(
+    order: np.ndarray,
+    avs: np.ndarray,
+    prop: np.ndarray,
+    goal: np.ndarray,
+    lane_to: np.ndarray,
+    tindex: np.ndarray,
+    vt: np.ndarray,
+    prefix: np.ndarray,
+    n_policy_actions: int,
+    fallback: int,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    max_speed: np.ndarray,
+    is_static: np.ndarray,
+    min_gap: np.ndarray,
+    idm: np.ndarray,
+    lane0: np.ndarray,
+    barriers: np.ndarray,
+    clearance: float,
+    exit_end: float,
+    headway: float,
+    dt: float,
+    margin: float,
+):
+    """The shield's decision (:meth:`ttc_sumo.safety.shield.Shield.check`) on arrays: AVs at rows
+    ``avs`` propose ``prop``; positions ``order`` (into ``avs``) are resolved in turn against
+    the broadcast plans. Returns ``(executed, kind)``; ``kind`` 0 kept, 1 replaced, 2 fallback."""
+    n, m = s.size, avs.size
+    lane1 = lane0.copy()
+    planned = np.zeros(n, dtype=np.bool_)
+    resolved = np.zeros(n, dtype=np.bool_)
+    plan_prefix = np.zeros((n, prefix.shape[2]))
+    for k in range(m):
+        i = avs[k]
+        lane1[i] = lane_to[k, prop[k]]
+        planned[i] = True
+        plan_prefix[i] = prefix[k, prop[k]]
+    executed = prop.copy()
+    kind = np.zeros(m, dtype=np.int64)
+    for q in range(m):
+        k = order[q]
+        i = avs[k]
+        a0 = prop[k]
+        chosen = -1
+        if candidate_admissible(
+            i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, max_speed, is_static,
+            min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end, headway, dt,
+            margin,
+        ):  # fmt: skip
+            chosen = a0
+        else:
+            for a in range(n_policy_actions):
+                if a == a0 or not candidate_admissible(
+                    i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, max_speed, is_static,
+                    min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end,
+                    headway, dt, margin,
+                ):  # fmt: skip
+                    continue
+                if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt) < _rank_key(
+                    k, chosen, a0, lane0[i], goal[k], lane_to, tindex, vt
+                ):
+                    chosen = a
+            kind[k] = 1 if chosen >= 0 else 2
+            if chosen < 0:
+                chosen = fallback
+        executed[k] = chosen
+        lane1[i] = lane_to[k, chosen]
+        plan_prefix[i] = prefix[k, chosen]
+        resolved[i] = True
+    return executed, kind

@@ -1,0 +1,109 @@
+"""Safety layers between the policy and SUMO: the protocol, their results, and the registry.
+
+A safety layer sees the road-frame :class:`~ttc_sumo.state.snapshot.TrafficSnapshot` of a
+decision and the AVs' proposed actions, and returns the actions to execute
+(:meth:`SafetyLayer.check`). A layer that also acts *between* decisions, at every SUMO
+step, implements :meth:`Supervisor.supervise` too (the env then reads the traffic every
+SUMO step for it). The shipped layers, by their ``--safety`` names:
+
+* ``none`` -- no layer;
+* ``scs`` / ``scs-brake`` -- the paper's safety check system (:mod:`ttc_sumo.safety.scs`), the
+  second with a safety-only BRAKE;
+* ``shield`` -- the fail-safe shield (:mod:`ttc_sumo.safety.shield`);
+* ``sumo`` -- not an object: SUMO's own safety for the AVs (safe speed, lane changes that
+  respect the others' gaps), set up by the env.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+
+from ttc_sumo.state.snapshot import Road, TrafficSnapshot
+
+#: How a layer changed an action at a decision: ``replaced`` by another admissible
+#: action, or ``fallback``: no action was admissible and the fail-safe runs.
+ReplacementKind = Literal["replaced", "fallback"]
+
+
+@dataclass(frozen=True)
+class Replacement:
+    """One action replaced by a safety layer (TTCs at the moment of the decision)."""
+
+    av_index: int
+    proposed: int
+    chosen: int
+    ttc_before: float
+    ttc_after: float
+    kind: ReplacementKind = "replaced"
+
+
+@dataclass(frozen=True)
+class SafetyResult:
+    """Outcome of a safety check.
+
+    Attributes:
+        executed: AV index -> action to execute.
+        replacements: records of the replaced actions, in priority order.
+        ttc: AV index -> TTC of its executed action given every AV's final plan.
+        initial_ttc: AV index -> TTC of its proposed action given all proposed plans.
+        order: AV indices in priority order (riskiest first).
+    """
+
+    executed: dict[int, int]
+    replacements: list[Replacement] = field(default_factory=list)
+    ttc: dict[int, float] = field(default_factory=dict)
+    initial_ttc: dict[int, float] = field(default_factory=dict)
+    order: tuple[int, ...] = ()
+
+    @property
+    def replaced(self) -> dict[int, Replacement]:
+        """Replacement records keyed by AV index."""
+        return {r.av_index: r for r in self.replacements}
+
+
+@runtime_checkable
+class SafetyLayer(Protocol):
+    """Anything that can veto/replace proposed actions of the AVs of a snapshot."""
+
+    def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SafetyResult:
+        """Return the actions to execute for ``proposed`` (AV snapshot index -> action)."""
+        ...
+
+
+@dataclass(frozen=True)
+class Following:
+    """What each supervised AV has ahead at one SUMO step (parallel arrays, one entry per AV).
+
+    Attributes:
+        gap: bumper-to-bumper gap (m) to its leader in its lane; ``inf`` if none.
+        speed, accel, decel: the AV's speed (m/s) and its vType accel/decel (m/s^2).
+        desired: the speed (m/s) its command would give it at the next step.
+        lead_speed, lead_decel, lead_static: the leader's speed, vType decel, and whether
+            it is a static obstacle.
+        barrier_gap: distance (m) from its front to the end of its lane where that end is a
+            barrier (the acceleration lane); ``inf`` otherwise.
+    """
+
+    gap: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    decel: np.ndarray
+    desired: np.ndarray
+    lead_speed: np.ndarray
+    lead_decel: np.ndarray
+    lead_static: np.ndarray
+    barrier_gap: np.ndarray
+
+
+@runtime_checkable
+class Supervisor(Protocol):
+    """A safety layer that also acts at every SUMO step between decisions."""
+
+    def supervise(self, following: Following) -> np.ndarray:
+        """Next-step speeds, one per AV of ``following``; an entry below ``desired`` is a
+        braking command."""
+        ...

@@ -1,0 +1,200 @@
+"""The fail-safe shield (``--safety shield``): a safety layer that keeps every AV able to stop.
+
+**Invariant.** At every SUMO step every AV keeps a fail-safe manoeuvre: braking in its
+lane at its own ``decel`` to a standstill without touching anything ahead, even if that
+vehicle brakes at its own vType ``decel`` from now on; static obstacles and the end of the
+acceleration lane (``barrier_clearance`` before it, so that a waiting AV is not counted as
+a barrier hit) are walls. The math is in :mod:`ttc_sumo.kernels.failsafe`, at SUMO-step resolution
+with SUMO's own update rule.
+
+**At a decision** (:meth:`Shield.check`), AVs are resolved in the paper's priority order
+(the TTC of their proposed plans, lowest first, as the SCS orders them) with V2V
+broadcast: the plans of resolved AVs are final, the others' are their proposed ones (an
+unresolved AV counts in its lane and in the one it proposes). An action is *admissible*
+if, executed for the whole decision period step by step, the fail-safe exists at every
+step; a lane change also needs it in the target lane toward the new leader, and the new
+follower must keep its gap: a planned AV its own fail-safe toward the AV, a SUMO-driven
+vehicle the secure gap of its own car-following model (SUMO's ``getSecureGap`` formula for
+Krauss or IDM) and a gap in which it stops braking at its ``decel``. The proposed action
+stays if admissible; otherwise the admissible action closest to it that does not lead
+away from the exit wins (ties: one toward the exit, then the faster one); if none is
+admissible, the fail-safe itself (``BRAKE``, a ``fallback``).
+
+**Between decisions** (:meth:`Shield.supervise`, every SUMO step), an AV whose next step
+would break the invariant (a car cut in, a leader braked harder than it may) gets the
+least braking that keeps it (RSS's proper response), at most its ``decel``.
+
+A ramp AV that cannot merge therefore stops before the end of the acceleration lane (the
+wall) and changes lanes when a gap admits it; it waits at most until the episode's time
+limit, and then counts as a timeout.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from ttc_sumo.kernels.failsafe import safe_next_speeds, shield_candidates, shield_resolve
+from ttc_sumo.safety.base import Following, Replacement, SafetyResult
+from ttc_sumo.safety.scs import risk_order
+from ttc_sumo.state.actions import BRAKE, LANE_DELTA, N_ACTIONS, SPEED_DELTA, STOPS
+from ttc_sumo.state.snapshot import MAIN_RIGHT, Road, TrafficSnapshot
+
+#: Default gap (m) kept above contact in every fail-safe check.
+DEFAULT_MARGIN = 0.5
+#: Default distance (m) before the end of the acceleration lane that counts as its wall
+#: (the env calls an AV whose front comes within 1 m of the end a barrier hit).
+DEFAULT_BARRIER_CLEARANCE = 1.0
+#: SUMO's default ``tau`` (s): our vTypes do not set it.
+SUMO_HEADWAY = 1.0
+_KINDS = {1: "replaced", 2: "fallback"}
+
+
+class Shield:
+    """The fail-safe safety layer (see the module docstring).
+
+    Args:
+        step_length: SUMO step (s).
+        steps_per_decision: SUMO steps between two decisions.
+        margin: gap (m) kept above contact in every check.
+        barrier_clearance: the wall of the acceleration lane stands this far (m) before its end.
+        headway: SUMO-driven followers' ``tau`` (s).
+        speed_tol: resolution (m/s) of the least braking between decisions.
+    """
+
+    name = "shield"
+
+    def __init__(
+        self,
+        step_length: float,
+        steps_per_decision: int,
+        *,
+        margin: float = DEFAULT_MARGIN,
+        barrier_clearance: float = DEFAULT_BARRIER_CLEARANCE,
+        headway: float = SUMO_HEADWAY,
+        speed_tol: float = 0.01,
+    ) -> None:
+        if step_length <= 0 or steps_per_decision < 1:
+            raise ValueError(
+                f"need step_length > 0 and steps_per_decision >= 1, got {step_length}, {steps_per_decision}"
+            )
+        if margin < 0 or barrier_clearance < 0 or speed_tol <= 0:
+            raise ValueError("margin and barrier_clearance must be >= 0 and speed_tol > 0")
+        self.dt = float(step_length)
+        self.steps = int(steps_per_decision)
+        self.margin = float(margin)
+        self.barrier_clearance = float(barrier_clearance)
+        self.headway = float(headway)
+        self.speed_tol = float(speed_tol)
+
+    def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SafetyResult:
+        """Resolve the proposed actions (AV snapshot index -> action) in priority order."""
+        prop = _validated(proposed, len(snap))
+        if not prop:
+            return SafetyResult(executed={})
+        # The paper's priority order: the TTC of the proposed plans.
+        initial, order = risk_order(snap, road, prop)
+        avs = np.array(sorted(prop), dtype=np.int64)
+        position = {int(i): k for k, i in enumerate(avs)}
+        cols = _columns(snap)
+        s, lane, speed = cols["s"], cols["lane"], cols["speed"]
+        lane_to, tindex, vt, prefix = shield_candidates(
+            avs,
+            s,
+            lane,
+            speed,
+            cols["accel"],
+            cols["decel"],
+            cols["max_speed"],
+            np.ascontiguousarray(snap.target_index, dtype=np.int64),
+            np.ascontiguousarray(road.target_speeds, dtype=float),
+            np.ascontiguousarray(road.adjacent_ranges, dtype=float).reshape(-1, 2),
+            LANE_DELTA,
+            SPEED_DELTA,
+            STOPS,
+            self.dt,
+            self.steps,
+        )
+        exit_start = road.exit_range[0]
+        goal = np.where(np.isfinite(exit_start) & (s[avs] >= exit_start), 0, MAIN_RIGHT).astype(np.int64)
+        executed_a, kind = shield_resolve(
+            np.array([position[i] for i in order], dtype=np.int64),
+            avs,
+            np.array([prop[int(i)] for i in avs], dtype=np.int64),
+            goal,
+            lane_to,
+            tindex,
+            vt,
+            prefix,
+            N_ACTIONS,
+            BRAKE,
+            s,
+            cols["length"],
+            speed,
+            cols["accel"],
+            cols["decel"],
+            cols["max_speed"],
+            cols["is_static"],
+            cols["min_gap"],
+            cols["idm"],
+            lane,
+            np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
+            self.barrier_clearance,
+            float(road.exit_range[1]) if np.isfinite(road.exit_range[1]) else -np.inf,
+            self.headway,
+            self.dt,
+            self.margin,
+        )
+        executed = {int(i): int(a) for i, a in zip(avs, executed_a, strict=True)}
+        changed = [int(avs[k]) for k in np.flatnonzero(kind)]
+        final = risk_order(snap, road, executed)[0] if changed else dict(initial)
+        records = [
+            Replacement(i, prop[i], executed[i], initial[i], final[i], _KINDS[int(kind[position[i]])])
+            for i in order
+            if i in changed
+        ]
+        return SafetyResult(executed=executed, replacements=records, ttc=final, initial_ttc=initial, order=order)
+
+    def supervise(self, following: Following) -> np.ndarray:
+        """The least braking of each AV that keeps its fail-safe (see the module docstring)."""
+        f = following
+        if f.gap.size == 0:
+            return np.zeros(0)
+        return safe_next_speeds(
+            *(np.ascontiguousarray(a, dtype=float) for a in (f.gap, f.speed, f.accel, f.decel, f.desired)),
+            np.ascontiguousarray(f.lead_speed, dtype=float),
+            np.ascontiguousarray(f.lead_decel, dtype=float),
+            np.ascontiguousarray(f.lead_static, dtype=bool),
+            np.ascontiguousarray(f.barrier_gap, dtype=float) - self.barrier_clearance,
+            self.dt,
+            self.margin,
+            self.speed_tol,
+        )
+
+
+def _validated(proposed: Mapping[int, int], n: int) -> dict[int, int]:
+    out = {}
+    for i, a in proposed.items():
+        if not 0 <= int(a) < N_ACTIONS:
+            raise ValueError(f"unknown action {a}")
+        if not -n <= int(i) < n:
+            raise IndexError(f"AV index {i} out of range for a snapshot of {n} vehicles")
+        out[int(i) % n] = int(a)
+    return out
+
+
+def _columns(snap: TrafficSnapshot) -> dict[str, np.ndarray]:
+    n = len(snap)
+    return {
+        "s": np.ascontiguousarray(snap.s, dtype=float),
+        "length": np.ascontiguousarray(snap.length, dtype=float),
+        "lane": np.ascontiguousarray(snap.lane, dtype=np.int64),
+        "speed": np.ascontiguousarray(snap.speed, dtype=float),
+        "accel": np.ascontiguousarray(snap.accel, dtype=float),
+        "decel": np.ascontiguousarray(snap.decel, dtype=float),
+        "max_speed": np.ascontiguousarray(snap.max_speed, dtype=float),
+        "is_static": np.ascontiguousarray(snap.is_static, dtype=bool),
+        "min_gap": np.ascontiguousarray(snap.min_gap if snap.min_gap is not None else np.full(n, 2.5), dtype=float),
+        "idm": np.ascontiguousarray(snap.idm if snap.idm is not None else np.zeros(n, dtype=bool), dtype=bool),
+    }

@@ -1,0 +1,69 @@
+"""Every vehicle as read from SUMO at one decision: one frozen frame per step."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+
+class VehicleParams(NamedTuple):
+    """A vehicle's physical parameters and role, fixed for an episode (``min_gap`` and
+    ``idm``: how SUMO drives it when it does, see :class:`~ttc_sumo.state.snapshot.TrafficSnapshot`)."""
+
+    length: float
+    accel: float
+    decel: float
+    max_speed: float
+    is_av: bool
+    is_static: bool
+    min_gap: float = 2.5
+    idm: bool = False
+
+
+@dataclass(frozen=True)
+class VehicleFrame:
+    """Parallel arrays over the vehicles in SUMO at one decision (SUMO's id order).
+
+    Attributes:
+        ids: SUMO vehicle ids; ``index`` maps an id to its row.
+        lanes: SUMO lane ids; ``pos`` lane positions (front bumper, m); ``speed`` (m/s).
+        s, road_lane: road-frame position and lane (see :mod:`ttc_sumo.state.snapshot`).
+        xy, heading: Cartesian front-bumper position ``(n, 2)`` and heading (rad, 0 = +x,
+            counter-clockwise); only read when an observation or the renderer needs them.
+    """
+
+    ids: tuple[str, ...] = ()
+    lanes: tuple[str, ...] = ()
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    road_lane: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    xy: np.ndarray | None = None
+    heading: np.ndarray | None = None
+    index: Mapping[str, int] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "index", {vid: i for i, vid in enumerate(self.ids)})
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Cartesian velocity ``(n, 2)`` (needs ``heading``)."""
+        if self.heading is None:
+            raise ValueError("this frame was read without positions (xy, heading)")
+        return self.speed[:, None] * np.stack([np.cos(self.heading), np.sin(self.heading)], axis=1)
+
+    def lane_of(self, vid: str) -> str | None:
+        """SUMO lane of ``vid``; None if it is not in the simulation."""
+        i = self.index.get(vid)
+        return None if i is None else self.lanes[i]
+
+    def speed_of(self, vid: str) -> float:
+        """Speed of ``vid``; 0 if it is not in the simulation."""
+        i = self.index.get(vid)
+        return 0.0 if i is None else float(self.speed[i])
