@@ -37,6 +37,7 @@ from agents.rollout import SharedPolicyCollector
 from agents.workers import EnvPool
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.metrics import EPISODE_METRICS, EVAL_FIELDS
+from ttc_sumo.envs.migrations import migrate_env_options
 from ttc_sumo.road.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -88,7 +89,7 @@ class TrainConfig(BaseModel):
             raise ValueError(f"give the env options either in env or as {', '.join(_LEGACY_ENV_KEYS)}, not both")
         data = dict(data)
         legacy = {k: data.pop(k) for k in _LEGACY_ENV_KEYS if k in data}
-        data["env"] = {"obs": DEFAULT_TRAIN_ENV.obs, "scs": DEFAULT_TRAIN_ENV.scs, **legacy}
+        data["env"] = migrate_env_options({"obs": DEFAULT_TRAIN_ENV.obs, "scs": DEFAULT_TRAIN_ENV.scs, **legacy})
         return data
 
     @model_validator(mode="after")

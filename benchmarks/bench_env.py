@@ -63,7 +63,7 @@ def _overhead_share(scenario: str, seeds: list[int]) -> dict[str, float]:
     """Time the TTC/SCS parts inside the very same ttc + scs episodes (instrumented)."""
     import ttc_sumo.observations.ttc_grid as obs_mod
 
-    env = RampMergeEnv(scenario, obs="ttc", scs=True)
+    env = RampMergeEnv(scenario, obs="ttc", safety="scs")
     spent = [0.0]
     timed = _timer(spent)
     env.safety.check = timed(env.safety.check)
@@ -87,7 +87,7 @@ def _shield_share(scenario: str, seeds: list[int]) -> dict[str, float]:
     env = RampMergeEnv(scenario, obs="ttc", safety="shield")
     check, between = [0.0], [0.0]
     env.safety.check = _timer(check)(env.safety.check)
-    env._supervise = _timer(between)(env._supervise)
+    env._supervision.step = _timer(between)(env._supervision.step)
     try:
         runs = [_episode(env, s) for s in seeds]
     finally:

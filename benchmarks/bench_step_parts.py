@@ -6,8 +6,8 @@ Random actions, TTC observations, ``reset="fast"``, one process. Each part of
 :class:`ttc_sumo.envs.ramp_merge.RampMergeEnv` is wrapped in a ``perf_counter`` timer (a wrapper costs
 well under a microsecond, small against the parts) and printed in microseconds per env step and
 as a share of the whole loop; ``sumo`` is libsumo's own ``simulation.step`` (the 10 SUMO steps of
-a decision). Parts nest: ``_simulate`` contains ``sumo`` (but for the reset's insertion step)
-and ``_read_frame``; ``step`` contains all but ``reset``.
+a decision). Parts nest: ``_simulate`` contains ``sumo`` (but for the reset's insertion step),
+``_read`` and the outcomes; ``step`` contains all but ``reset``.
 """
 
 from __future__ import annotations
@@ -19,21 +19,23 @@ from typing import Any
 
 import numpy as np
 
-import ttc_sumo.envs.ramp_merge as env_module
 import ttc_sumo.sim.simulation as simulation
+from ttc_sumo.envs.actuation import Actuation
+from ttc_sumo.envs.outcomes import Outcomes
+from ttc_sumo.envs.ramp_merge import RampMergeEnv
 from ttc_sumo.road.scenario import ScenarioError
 
-PARTS = (
-    "reset",
-    "step",
-    "_apply_safety",
-    "_apply_actions",
-    "_simulate",
-    "_read_frame",
-    "_observe",
-    "_reward_terms",
-    "_detect_arrivals_and_barrier",
-    "_reroute_missed",
+PARTS: tuple[tuple[type, str], ...] = (
+    (RampMergeEnv, "reset"),
+    (RampMergeEnv, "step"),
+    (RampMergeEnv, "_apply_safety"),
+    (Actuation, "apply"),
+    (RampMergeEnv, "_simulate"),
+    (RampMergeEnv, "_read"),
+    (RampMergeEnv, "_observe"),
+    (RampMergeEnv, "_conclude"),
+    (Outcomes, "conclude"),
+    (Outcomes, "reroute_missed"),
 )
 
 
@@ -58,12 +60,12 @@ def main() -> None:
     if args.episodes < 1:
         p.error(f"--episodes must be >= 1, got {args.episodes}")
 
-    acc = dict.fromkeys(("sumo", *PARTS), 0.0)
+    acc = dict.fromkeys(("sumo", *(f"{cls.__name__}.{name}" for cls, name in PARTS)), 0.0)
     simulation._sumo_step = _timed(simulation._sumo_step, "sumo", acc)
-    for name in PARTS:
-        setattr(env_module.RampMergeEnv, name, _timed(getattr(env_module.RampMergeEnv, name), name, acc))
+    for cls, name in PARTS:
+        setattr(cls, name, _timed(getattr(cls, name), f"{cls.__name__}.{name}", acc))
     try:
-        env = env_module.RampMergeEnv(args.scenario, obs="ttc", reset="fast")
+        env = RampMergeEnv(args.scenario, obs="ttc", reset="fast")
     except ScenarioError as exc:
         p.error(f"--scenario: {exc}")
     rng = np.random.default_rng(0)

@@ -40,9 +40,10 @@ def collect(scenario: str, episodes: int, seed0: int = 0) -> list[tuple]:
                 actions = {a: int(rng.integers(N_ACTIONS)) for a in env.agents}
                 # Kept as the env made it (fresh arrays every decision; some are strided columns).
                 snap = env.snapshot()
-                idx = [env._index[a] for a in env.agents]
-                proposed = {env._index[a]: actions[a] for a in env.agents}
-                out.append((snap, env.frame.road, np.array(idx), proposed))
+                row = {vid: i for i, vid in enumerate(snap.ids)}
+                idx = [row[a] for a in env.agents if a in row]
+                proposed = {row[a]: actions[a] for a in env.agents if a in row}
+                out.append((snap, env.road, np.array(idx), proposed))
                 env.step(actions)
     finally:
         env.close()
@@ -106,7 +107,8 @@ def bench(scenario: str, episodes: int, repeats: int, threshold: float) -> None:
 def first_calls() -> None:
     """Time of the first call of each entry point in this process: numba compiles the
     kernels then, or loads them from its on-disk cache (``__pycache__``) if it is warm."""
-    from ttc_sumo.state.snapshot import Road, TrafficSnapshot
+    from ttc_sumo.road.geometry import Road
+    from ttc_sumo.state.snapshot import TrafficSnapshot
 
     n = 3
     snap = TrafficSnapshot(

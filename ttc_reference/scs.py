@@ -41,7 +41,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ttc_reference.ttc_observation import candidate_ttc
-from ttc_sumo.state.snapshot import Road, TrafficSnapshot
+from ttc_sumo.road.geometry import Road
+from ttc_sumo.state.snapshot import TrafficSnapshot
 
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = 0, 1, 2, 3, 4
 N_ACTIONS = 5

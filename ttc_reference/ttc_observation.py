@@ -41,7 +41,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ttc_reference.ttc import pair_ttc
-from ttc_sumo.state.snapshot import Road, TrafficSnapshot
+from ttc_sumo.road.geometry import Road
+from ttc_sumo.state.snapshot import TrafficSnapshot
 
 DEFAULT_HORIZON = 10.0
 DEFAULT_BIN_WIDTH = 1.0

@@ -26,6 +26,7 @@ import ttc_sumo
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.metrics import METRIC_FIELDS
+from ttc_sumo.envs.migrations import migrate_env_options
 from ttc_sumo.road.network import NetworkError
 from ttc_sumo.road.scenario import ScenarioError, format_validation_error, load_scenario
 from ttc_sumo.sim.simulation import SimulationError
@@ -249,7 +250,8 @@ def _flag_config(args: argparse.Namespace, obs: str, default: EnvConfig = ENV_DE
     else:
         scs = default.scs if args.scs is None else args.scs
         brake = (scs and default.scs_brake) if args.scs_brake is None else args.scs_brake
-        config = env_config(obs=obs, scs=scs, scs_brake=brake, ttc_threshold=threshold, reset=reset)
+        safety = migrate_env_options({"scs": scs, "scs_brake": brake})["safety"]
+        config = env_config(obs=obs, safety=safety, ttc_threshold=threshold, reset=reset)
     if args.ttc_threshold is not None and not config.scs:
         raise ValueError(
             f"--ttc-threshold is the SCS's threshold and does nothing with --safety {config.safety}; "

@@ -46,7 +46,7 @@ def test_rgb_array_frames_have_the_right_shape_and_move(make_env):
 
 def test_trace_round_trip_is_exact_and_a_changed_trace_is_caught(tmp_path):
     trace_path = tmp_path / "ep.jsonl"
-    first = replay_episode("simple", RandomPolicy(), seed=12, obs="ttc", scs=True, save_trace=trace_path)
+    first = replay_episode("simple", RandomPolicy(), seed=12, obs="ttc", safety="scs", save_trace=trace_path)
     trace = read_trace(trace_path)
     assert trace.header["seed"] == 12 and trace.header["env"]["safety"] == "scs" and trace.config.scs
     assert len(trace.decisions) == first.decisions and trace.episode == first.metrics
@@ -54,7 +54,12 @@ def test_trace_round_trip_is_exact_and_a_changed_trace_is_caught(tmp_path):
     from ttc_sumo.road.scenario import Scenario
 
     again = replay_episode(
-        Scenario.model_validate(trace.header["scenario"]), TracePolicy(trace), 12, obs="ttc", scs=True, expected=trace
+        Scenario.model_validate(trace.header["scenario"]),
+        TracePolicy(trace),
+        12,
+        obs="ttc",
+        safety="scs",
+        expected=trace,
     )
     assert again.metrics == first.metrics and again.decisions == first.decisions
     trace.decisions[3]["vehicles"]["speed"][0] += 0.5
@@ -64,7 +69,7 @@ def test_trace_round_trip_is_exact_and_a_changed_trace_is_caught(tmp_path):
             TracePolicy(trace),
             12,
             obs="ttc",
-            scs=True,
+            safety="scs",
             expected=trace,
         )
     # the CLI reports the exact reproduction

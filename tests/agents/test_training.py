@@ -139,7 +139,7 @@ def test_collector_stores_a_safety_brake_as_slower(write_scenario):
         obstacles=[{"lane": 0, "position": 60.0}],
         time_limit=20.0,
     )
-    pool = EnvPool({"scenario": path, "obs": "ttc", "scs": True, "ttc_threshold": 5.0, "scs_brake": True}, n_workers=0)
+    pool = EnvPool({"scenario": path, "obs": "ttc", "safety": "scs-brake", "ttc_threshold": 5.0}, n_workers=0)
     executed: list[int] = []
     step = pool.step
 
@@ -208,8 +208,7 @@ def test_collector_comes_in_through_the_constructor_and_load(write_scenario, tmp
 def _cfg(path, **kw):
     base = dict(
         scenario=path,
-        obs="ttc",
-        scs=True,
+        env={"obs": "ttc", "safety": "scs"},
         timesteps=512,
         seed=1,
         n_steps=16,

@@ -20,9 +20,9 @@ from ttc_sumo_cli.main import main
 pytestmark = pytest.mark.sumo
 
 
-@pytest.mark.parametrize(("obs", "scs"), [("kinematic", False), ("ttc", True)])
-def test_parallel_api(make_env, obs, scs):
-    env = make_env("simple", obs=obs, scs=scs)
+@pytest.mark.parametrize(("obs", "safety"), [("kinematic", "none"), ("ttc", "scs")])
+def test_parallel_api(make_env, obs, safety):
+    env = make_env("simple", obs=obs, safety=safety)
     parallel_api_test(env, num_cycles=200)
 
 
@@ -114,10 +114,10 @@ def test_scs_brake_without_the_scs_is_refused(capsys):
     from agents.train import TrainConfig
     from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
-    with pytest.raises(ValueError, match="scs_brake extends the built-in safety check"):
-        RampMergeEnv("simple", obs="ttc", scs=False, scs_brake=True)
-    with pytest.raises(ValueError, match="set scs=True"):
-        TrainConfig(scs=False, scs_brake=True)
+    with pytest.raises(ValueError, match="scs\n  Extra inputs are not permitted"):
+        RampMergeEnv("simple", obs="ttc", scs=True)  # one spelling: safety="scs"
+    with pytest.raises(ValueError, match="scs_brake extends the safety check"):
+        TrainConfig(scs=False, scs_brake=True)  # the flat keys of old config.json files
     assert main(["run", "--scenario", "simple", "--no-scs", "--scs-brake", "--episodes", "1"]) == 2
     assert "--scs-brake extends the SCS: drop --no-scs" in capsys.readouterr().err
 

@@ -231,7 +231,7 @@ def test_idm_background_traffic_is_selectable(make_env):
 
 
 def test_scs_records_replacements_in_infos_and_metrics(make_env):
-    env = make_env("hard", obs="ttc", scs=True)
+    env = make_env("hard", obs="ttc", safety="scs")
     rng = np.random.default_rng(0)
     env.reset(seed=1)
     seen = 0
@@ -253,7 +253,7 @@ def test_scs_brake_stops_an_av_that_the_paper_scs_cannot_save(make_env):
     sc, placements = blocked_obstacle_case()
     outcomes = {}
     for brake in (False, True):
-        env = make_env(sc, obs="ttc", scs=True, ttc_threshold=5.0, scs_brake=brake)
+        env = make_env(sc, obs="ttc", safety="scs-brake" if brake else "scs", ttc_threshold=5.0)
         history, metrics, last = run(env, lambda a, i: Action.IDLE, options={"placements": placements})
         executed = [info["executed_action"] for _, _, infos in history for a, info in infos.items() if a == "av_0"]
         outcomes[brake] = (last["av_0"]["outcome"], executed, metrics)

@@ -18,9 +18,10 @@ import pytest
 from ttc_reference import scs as ref_scs
 from ttc_reference import ttc_observation as ref_obs
 from ttc_sumo.observations import ttc_grid as new_obs
+from ttc_sumo.road.geometry import Road
 from ttc_sumo.safety import scs as new_scs
 from ttc_sumo.state.actions import N_ACTIONS
-from ttc_sumo.state.snapshot import Road, TrafficSnapshot
+from ttc_sumo.state.snapshot import TrafficSnapshot
 
 N_SCENES = 300
 TARGET_SPEEDS = np.array([20.0, 25.0, 30.0])

@@ -19,7 +19,7 @@ from ttc_sumo.observations.ttc_grid import (
     ttc_observations,
     ttc_values,
 )
-from ttc_sumo.state.snapshot import Road
+from ttc_sumo.road.geometry import Road
 
 INF = np.inf
 # Acceleration lane on [0, 200] ending in a barrier at 200; deceleration lane on

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from tests.snapshots import make_snapshot
+from ttc_sumo.road.geometry import Road
+from ttc_sumo.safety.base import SafetyLayer
 from ttc_sumo.safety.scs import (
-    BRAKE,
     FASTER,
     IDLE,
     LANE_LEFT,
@@ -17,13 +18,12 @@ from ttc_sumo.safety.scs import (
     SLOWER,
     NoSafety,
     SafetyCheck,
-    SafetyLayer,
     action_ttc,
     plan_for_action,
     plans_ttc,
 )
-from ttc_sumo.state.actions import N_ACTIONS, N_ALL_ACTIONS
-from ttc_sumo.state.snapshot import Road, TrafficSnapshot
+from ttc_sumo.state.actions import BRAKE, N_ACTIONS, N_ALL_ACTIONS
+from ttc_sumo.state.snapshot import TrafficSnapshot
 
 INF = math.inf
 # Two main lanes only (no auxiliary lane anywhere): lane 0 never exists.

@@ -22,11 +22,11 @@ from ttc_sumo.kernels.failsafe import (
     safe_next_speeds,
     secure_gap,
 )
+from ttc_sumo.road.geometry import Road
 from ttc_sumo.safety.base import Following
 from ttc_sumo.safety.scs import SafetyCheck
 from ttc_sumo.safety.shield import Shield
 from ttc_sumo.state.actions import BRAKE, Action
-from ttc_sumo.state.snapshot import Road
 
 DT, DECEL, ACCEL = 0.1, 4.5, 2.6
 MARGIN = 0.5

@@ -1,9 +1,10 @@
 """The environment's options as one frozen, validated model (:class:`EnvConfig`).
 
 The env takes it, :class:`agents.train.TrainConfig` nests it, trace headers store it and
-the CLI builds it from its flags; a new option (a new safety layer, say) is one field here.
-It holds what changes the episodes' dynamics or observations, not how they are watched
-(sumo-gui, rendering, output files are arguments of the env itself).
+the CLI builds its flags from it; a new option is one field here. It holds what changes the
+episodes' dynamics or observations, not how they are watched (sumo-gui, rendering, output
+files are arguments of the env itself). ``obs`` and ``safety`` are names of the registries
+:data:`~ttc_sumo.observations.OBSERVATIONS` and :data:`~ttc_sumo.safety.SAFETY_LAYERS`.
 """
 
 from __future__ import annotations
@@ -11,80 +12,71 @@ from __future__ import annotations
 from typing import Any, Literal
 
 from gymnasium import spaces
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-ObsType = Literal["kinematic", "ttc", "ttc_goal"]
+from ttc_sumo.envs.migrations import migrate_env_options
+from ttc_sumo.observations import OBSERVATIONS
+from ttc_sumo.registry import Registry
+from ttc_sumo.safety import SAFETY_LAYERS, SafetyLayerType
+
 AvDriver = Literal["policy", "sumo"]
-SafetyName = Literal["none", "scs", "scs-brake", "sumo", "shield"]
 ResetMode = Literal["reload", "fast"]
-#: Safety layers that wrap the paper's safety check system.
-SCS_LAYERS = ("scs", "scs-brake")
-
-_BRAKE_NEEDS_SCS = (
-    "scs_brake extends the built-in safety check: set scs=True (--scs) or drop scs_brake "
-    "(a custom safety layer: pass SafetyCheck(brake=True) as safety instead)"
-)
 
 
-def legacy_safety(data: dict[str, Any]) -> dict[str, Any]:
-    """Map the flat ``scs`` / ``scs_brake`` booleans (env keywords, traces and training
-    configs written before :class:`EnvConfig`) to ``safety``; other keys pass through."""
-    if "scs" not in data and "scs_brake" not in data:
-        return data
-    data = dict(data)
-    scs, brake = bool(data.pop("scs", False)), bool(data.pop("scs_brake", False))
-    if brake and not scs:
-        raise ValueError(_BRAKE_NEEDS_SCS)
-    name = "scs-brake" if brake else "scs" if scs else "none"
-    if data.get("safety", name) != name:
-        raise ValueError(f"safety={data['safety']!r} contradicts scs={scs}, scs_brake={brake}: give only one")
-    data["safety"] = name
-    return data
+def _registered(registry: Registry, name: str) -> str:
+    registry.get(name)  # UnknownName (a ValueError) lists the choices
+    return name
 
 
 class EnvConfig(BaseModel):
     """What defines an episode's dynamics and the AVs' observations.
 
-    Attributes:
-        obs: ``"kinematic"`` (the paper's 16 x 5 baseline), ``"ttc"`` (the 3 x 3 x 10 TTC grid)
-            or ``"ttc_goal"`` (the TTC grid plus route features; see :mod:`ttc_sumo.observations`).
-        av_driver: ``"policy"`` (actions drive the AVs, SUMO's safety off) or ``"sumo"``
-            (SUMO's Krauss/LC2013 drive them with safety on: the rule-based baseline).
-        safety: the safety layer between the policy and SUMO (see :mod:`ttc_sumo.safety.base`):
-            ``"none"``, ``"scs"`` (the paper's safety check system), ``"scs-brake"`` (the
-            SCS that may also brake to a standstill; not in the paper), ``"shield"`` (the
-            fail-safe shield, :mod:`ttc_sumo.safety.shield`) or ``"sumo"`` (SUMO's own safety for
-            the AVs). The flat booleans ``scs`` / ``scs_brake`` are accepted as input and
-            mapped to ``none`` / ``scs`` / ``scs-brake``.
-        ttc_threshold: SCS threshold (s): an AV whose TTC is below it is re-examined.
-        ttc_horizon, ttc_bin_width: TTC look-ahead and bin width (s) of the TTC
-            observation and the SCS.
-        reset: how ``reset`` starts an episode. ``"reload"`` (default, every committed
-            result): SUMO reloads the network with a seed drawn from the episode's seed, so
-            ``reset(seed=s)`` gives the same episode in any process and at any point of a
-            run. ``"fast"``: SUMO stays loaded and the vehicles are replaced (~1 ms instead
-            of ~6); the start state is the same as with ``"reload"`` for every seed, but
-            SUMO's own random streams (the background drivers' dawdling, speed factors) go
-            on from the previous episode. The same sequence of seeds and actions then gives
-            the same episodes in any process, and an env's first episode equals the reload
-            one; a later episode alone is not reproducible by its seed. SUMO has no cheaper
-            way to reseed a loaded simulation (README, "Fast reset").
+    Each field's ``description`` is its one-line documentation (and the help of its CLI flag).
+    On ``reset``: ``"reload"`` (default, every committed result) reloads SUMO with a seed drawn
+    from the episode's seed, so ``reset(seed=s)`` gives the same episode in any process and at
+    any point of a run. ``"fast"`` keeps SUMO loaded and replaces the vehicles (~1 ms instead of
+    ~6); the start state is the same as with ``"reload"`` for every seed, but SUMO's own random
+    streams (the background drivers' dawdling, speed factors) go on from the previous episode.
+    The same sequence of seeds and actions then gives the same episodes in any process, and an
+    env's first episode equals the reload one; a later episode alone is not reproducible by its
+    seed. SUMO has no cheaper way to reseed a loaded simulation (docs/env.md, "Fast reset").
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    obs: ObsType = "kinematic"
-    av_driver: AvDriver = "policy"
-    safety: SafetyName = "none"
-    ttc_threshold: float = Field(3.0, gt=0)
-    ttc_horizon: float = Field(10.0, gt=0)
-    ttc_bin_width: float = Field(1.0, gt=0)
-    reset: ResetMode = "reload"
+    obs: str = Field(
+        "kinematic",
+        description="observation: kinematic (the paper's 16 x 5 baseline), ttc (the 3 x 3 x 10 TTC grid), "
+        "ttc_goal (TTC grid + route features), or a registered one",
+    )
+    av_driver: AvDriver = Field(
+        "policy",
+        description="policy: the actions drive the AVs, SUMO's safety off; sumo: SUMO's Krauss/LC2013 drive them "
+        "with safety on (the rule-based baseline)",
+    )
+    safety: str = Field(
+        "none",
+        description="safety layer between the policy and SUMO: none, scs (the paper's), scs-brake, sumo "
+        "(SUMO's own safety), shield (fail-safe), or a registered one",
+    )
+    ttc_threshold: float = Field(3.0, gt=0, description="SCS threshold, s: an AV whose TTC is below it is re-examined")
+    ttc_horizon: float = Field(10.0, gt=0, description="TTC look-ahead, s, of the TTC observation and the SCS")
+    ttc_bin_width: float = Field(1.0, gt=0, description="TTC bin width, s, of the TTC observation")
+    reset: ResetMode = Field(
+        "reload",
+        description="reload: SUMO reloads per episode, every episode reproducible by its seed; fast: SUMO stays "
+        "loaded (~5x cheaper resets), reproducible as a whole sequence only (docs/env.md, 'Fast reset')",
+    )
 
-    @model_validator(mode="before")
+    @field_validator("obs")
     @classmethod
-    def _legacy_flags(cls, data: Any) -> Any:
-        return legacy_safety(data) if isinstance(data, dict) else data
+    def _known_obs(cls, v: str) -> str:
+        return _registered(OBSERVATIONS, v)
+
+    @field_validator("safety")
+    @classmethod
+    def _known_safety(cls, v: str) -> str:
+        return _registered(SAFETY_LAYERS, v)
 
     @model_validator(mode="after")
     def _consistent(self) -> EnvConfig:
@@ -97,25 +89,31 @@ class EnvConfig(BaseModel):
             )
         return self
 
+    @classmethod
+    def from_saved(cls, data: dict[str, Any]) -> EnvConfig:
+        """An ``EnvConfig`` from a file's options, old spellings included (:mod:`~ttc_sumo.envs.migrations`)."""
+        return cls.model_validate(migrate_env_options(data))
+
+    @property
+    def layer(self) -> SafetyLayerType:
+        """The registry entry of :attr:`safety`."""
+        return SAFETY_LAYERS.get(self.safety)
+
     @property
     def scs(self) -> bool:
-        """Whether the paper's safety check system wraps the actions."""
-        return self.safety in SCS_LAYERS
+        """Whether the paper's safety check system wraps the actions (the ``scs`` field of ``--json``)."""
+        return self.safety in ("scs", "scs-brake")
 
     @property
     def scs_brake(self) -> bool:
-        """Whether the SCS may also choose the safety-only BRAKE."""
+        """Whether the SCS may also choose the safety-only BRAKE (the ``scs_brake`` field of ``--json``)."""
         return self.safety == "scs-brake"
 
     def observation_space(self) -> spaces.Box:
         """The observation space of one AV (no SUMO needed)."""
-        from ttc_sumo.observations import observation_space
-
-        return observation_space(self)
+        return OBSERVATIONS.get(self.obs).space(self)
 
     def describe_safety(self) -> str:
         """One word for logs and tables: ``scs(threshold=3.0)``, ``scs(threshold=3.0, brake)``,
         ``no-scs``, ``shield``, ``sumo-safety``."""
-        if self.scs:
-            return f"scs(threshold={self.ttc_threshold}{', brake' if self.scs_brake else ''})"
-        return {"none": "no-scs", "sumo": "sumo-safety"}.get(self.safety, self.safety)
+        return self.layer.label(self)

@@ -18,7 +18,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ttc_sumo.envs.config import ObsType
 from ttc_sumo.envs.ramp_merge import RampMergeEnv
 from ttc_sumo.road.scenario import Scenario
 
@@ -38,7 +37,7 @@ class RampMergeGymEnv(gym.Env[np.ndarray, int]):
     def __init__(
         self,
         scenario: Scenario | str | Path = "single",
-        obs: ObsType = "kinematic",
+        obs: str = "kinematic",
         render_mode: str | None = None,
         **env_kwargs: Any,
     ) -> None:

@@ -51,6 +51,17 @@ class EpisodeMetrics:
         self.speed_samples += 1
         self.mean_speed = self.speed_sum / self.speed_samples
 
+    def count_outcome(self, result: str | None, truncated: bool) -> None:
+        """Count one AV's outcome at a decision (``None``: it drives on; timed out if ``truncated``)."""
+        if result == "crashed":
+            self.collisions += 1
+        elif result == "arrived":
+            self.arrivals += 1
+        elif result == "missed":
+            self.missed += 1
+        elif truncated:
+            self.timeouts += 1
+
     def as_dict(self) -> dict[str, float]:
         d = asdict(self)
         del d["speed_sum"], d["speed_samples"]

@@ -16,7 +16,7 @@ Format ``ttc-sumo-trace/2``: JSON Lines, one object per line.
 * last line ``{"episode": <metrics>}``.
 
 Format ``ttc-sumo-trace/1`` (before :class:`EnvConfig`) is read too: its header's ``env``
-had the flat ``scs`` / ``scs_brake`` booleans, which :class:`EnvConfig` maps to ``safety``.
+had the flat ``scs`` / ``scs_brake`` booleans, which :mod:`ttc_sumo.envs.migrations` maps to ``safety``.
 
 Replaying resets the same env with the same seed and feeds the recorded *proposed*
 actions (the safety layer decides again, deterministically), comparing every decision's
@@ -124,7 +124,7 @@ class Trace:
     @property
     def config(self) -> EnvConfig:
         """The env options it was recorded with."""
-        return EnvConfig.model_validate(self.header["env"])
+        return EnvConfig.from_saved(self.header["env"])
 
 
 def read_trace(path: str | Path) -> Trace:

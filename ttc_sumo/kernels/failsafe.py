@@ -441,7 +441,7 @@ def safe_next_speeds(
 def _can_change(lane: int, target: int, s: float, adjacent: np.ndarray) -> bool:
     """Whether a vehicle at ``s`` in road-frame ``lane`` can change to the next lane ``target``:
     the main lanes always; lane 0 and 1 only where they run side by side (``adjacent``:
-    :attr:`ttc_sumo.state.snapshot.Road.adjacent_ranges`)."""
+    :attr:`ttc_sumo.road.geometry.Road.adjacent_ranges`)."""
     if abs(target - lane) != 1 or min(lane, target) < 0 or max(lane, target) > 2:
         return False
     if min(lane, target) == 1:

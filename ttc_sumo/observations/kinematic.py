@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from ttc_sumo.observations.base import OBSERVATIONS, ObservationInput, ObservationSettings
+
 FEATURES = ("presence", "x", "y", "vx", "vy")
 #: Rows of the observation: the AV itself and its 15 nearest vehicles (the paper's 16 x 5).
 ROWS = 16
@@ -68,3 +70,22 @@ def kinematic_observations(
         out[:, 1 : 1 + m] = np.where(present[..., None], rel, 0.0)
     np.clip(out, -1.0, 1.0, out=out)
     return out
+
+
+class KinematicObservation:
+    """``kinematic``: the paper's baseline ``(16, 5)`` (see the module docstring)."""
+
+    description = "the paper's baseline: the AV and its 15 nearest vehicles, (16, 5)"
+    needs_positions = True
+    kernel_modules: tuple[str, ...] = ()
+
+    def space(self, settings: ObservationSettings) -> spaces.Box:
+        return observation_space()
+
+    def observe(self, inp: ObservationInput) -> np.ndarray:
+        r = inp.readings
+        assert r.xy is not None, "kinematic observations need readings with positions"
+        return kinematic_observations(r.xy, r.velocity, r.s, inp.ego, rows=ROWS, road_length=inp.lane_map.end_s)
+
+
+OBSERVATIONS.register("kinematic", KinematicObservation())

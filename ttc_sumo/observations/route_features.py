@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ttc_sumo.state.snapshot import AUX_LANE, N_ROAD_LANES, Road
+from ttc_sumo.road.geometry import AUX_LANE, N_ROAD_LANES, Road
 
 ROUTE_FEATURES = ("to_diverge", "to_exit_end", "lane_0", "lane_1", "lane_2", "in_accel", "to_accel_end")
 #: Metres that map to 1.0 (the default road is 1.1 km long, its diverge 750 m from the start).

@@ -41,8 +41,11 @@ from collections.abc import Sequence
 import numpy as np
 from gymnasium import spaces
 
+from ttc_sumo.kernels import ttc as ttc_kernels
 from ttc_sumo.kernels.ttc import observation_kernel, observation_ttc_kernel
-from ttc_sumo.state.snapshot import Road, TrafficSnapshot
+from ttc_sumo.observations.base import OBSERVATIONS, ObservationInput, ObservationSettings
+from ttc_sumo.road.geometry import Road
+from ttc_sumo.state.snapshot import TrafficSnapshot, snapshot_columns
 
 DEFAULT_HORIZON = 10.0
 DEFAULT_BIN_WIDTH = 1.0
@@ -80,25 +83,6 @@ def _kernel_args(snap: TrafficSnapshot, road: Road, idx: np.ndarray) -> tuple:
     s, lane = cols[0], cols[2]
     exists = road.lane_exists(lane[idx][:, None] + LANE_OFFSETS[None, :], s[idx][:, None])
     return (*cols, idx, np.ascontiguousarray(exists, dtype=bool))
-
-
-def snapshot_columns(snap: TrafficSnapshot, road: Road) -> tuple[np.ndarray, ...]:
-    """The snapshot and road columns every compiled kernel takes, contiguous and typed:
-    s, length, lane, speed, accel, decel, max_speed, is_static, target_index,
-    target_speeds, barriers."""
-    return (
-        np.ascontiguousarray(snap.s, dtype=float),
-        np.ascontiguousarray(snap.length, dtype=float),
-        np.ascontiguousarray(snap.lane, dtype=np.int64),
-        np.ascontiguousarray(snap.speed, dtype=float),
-        np.ascontiguousarray(snap.accel, dtype=float),
-        np.ascontiguousarray(snap.decel, dtype=float),
-        np.ascontiguousarray(snap.max_speed, dtype=float),
-        np.ascontiguousarray(snap.is_static, dtype=bool),
-        np.ascontiguousarray(snap.target_index, dtype=np.int64),
-        np.ascontiguousarray(road.target_speeds, dtype=float),
-        np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
-    )
 
 
 def ttc_values_many(
@@ -154,3 +138,21 @@ def ttc_grid(
 def observation_space(horizon: float = DEFAULT_HORIZON, bin_width: float = DEFAULT_BIN_WIDTH) -> spaces.Box:
     """``Box(0, 1, (3, 3, n_bins))`` float32 of one AV."""
     return spaces.Box(0.0, 1.0, (3, 3, n_bins(horizon, bin_width)), dtype=np.float32)
+
+
+class TtcGridObservation:
+    """``ttc``: the paper's ``(3, 3, n_bins)`` one-hot TTC grid (see the module docstring)."""
+
+    description = "the paper's TTC grid: 3 circumstances x 3 lanes x one-hot TTC bins, (3, 3, 10)"
+    needs_positions = False
+    kernel_modules = (ttc_kernels.__file__,)
+
+    def space(self, settings: ObservationSettings) -> spaces.Box:
+        return observation_space(settings.ttc_horizon, settings.ttc_bin_width)
+
+    def observe(self, inp: ObservationInput) -> np.ndarray:
+        s = inp.settings
+        return ttc_observations(inp.snapshot(), inp.lane_map.road, inp.ego, s.ttc_horizon, s.ttc_bin_width)
+
+
+OBSERVATIONS.register("ttc", TtcGridObservation())

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import sumolib
 
+from ttc_sumo.road.geometry import AUX_LANE, Road
 from ttc_sumo.road.network import check_net_roles
-from ttc_sumo.state.snapshot import AUX_LANE, Road
 
 
 @dataclass(frozen=True)
@@ -24,8 +24,8 @@ class LaneInfo:
     length: float
 
 
-class RoadFrame:
-    """Lane table and :class:`~ttc_sumo.state.snapshot.Road` of a ramp-merge net."""
+class LaneMap:
+    """Lane table and :class:`~ttc_sumo.road.geometry.Road` of a ramp-merge net."""
 
     def __init__(self, lanes: dict[str, LaneInfo], road: Road, end_s: float) -> None:
         self.lanes = lanes
@@ -37,7 +37,7 @@ class RoadFrame:
         self._road_lane = np.array([i.road_lane for i in lanes.values()], dtype=np.int64)
 
     @classmethod
-    def from_net(cls, net_path: Path, target_speeds: np.ndarray) -> RoadFrame:
+    def from_net(cls, net_path: Path, target_speeds: np.ndarray) -> LaneMap:
         check_net_roles(net_path)
         net = sumolib.net.readNet(str(net_path))
         offsets: dict[str, float] = {}

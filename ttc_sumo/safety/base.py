@@ -1,4 +1,4 @@
-"""Safety layers between the policy and SUMO: the protocol, their results, and the registry.
+"""Safety layers between the policy and SUMO: the protocols, their results, and the registry.
 
 A safety layer sees the road-frame :class:`~ttc_sumo.state.snapshot.TrafficSnapshot` of a
 decision and the AVs' proposed actions, and returns the actions to execute
@@ -11,18 +11,30 @@ SUMO step for it). The shipped layers, by their ``--safety`` names:
   second with a safety-only BRAKE;
 * ``shield`` -- the fail-safe shield (:mod:`ttc_sumo.safety.shield`);
 * ``sumo`` -- not an object: SUMO's own safety for the AVs (safe speed, lane changes that
-  respect the others' gaps), set up by the env.
+  respect the others' gaps), set up by the env (:mod:`ttc_sumo.safety.sumo_safety`).
+
+Every choice of ``EnvConfig.safety`` and ``--safety`` is a :class:`SafetyLayerType` in
+:data:`SAFETY_LAYERS`. A layer of your own is a class with ``check`` (and ``supervise`` if it
+acts between decisions) plus one registration::
+
+    from ttc_sumo.safety import SAFETY_LAYERS, SafetyLayerType
+
+    SAFETY_LAYERS.register(
+        "keep", SafetyLayerType("keeps every action", build=lambda ctx: KeepEverything(), label=lambda s: "keep")
+    )
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
-from ttc_sumo.state.snapshot import Road, TrafficSnapshot
+from ttc_sumo.registry import Registry
+from ttc_sumo.road.geometry import Road
+from ttc_sumo.state.snapshot import TrafficSnapshot
 
 #: How a layer changed an action at a decision: ``replaced`` by another admissible
 #: action, or ``fallback``: no action was admissible and the fail-safe runs.
@@ -107,3 +119,50 @@ class Supervisor(Protocol):
         """Next-step speeds, one per AV of ``following``; an entry below ``desired`` is a
         braking command."""
         ...
+
+
+class SafetySettings(Protocol):
+    """The options a safety layer may read (an :class:`~ttc_sumo.envs.config.EnvConfig`)."""
+
+    @property
+    def ttc_threshold(self) -> float: ...
+
+    @property
+    def ttc_horizon(self) -> float: ...
+
+
+@dataclass(frozen=True)
+class LayerContext:
+    """What a layer is built from: the scenario's timing and the env's options."""
+
+    step_length: float
+    steps_per_decision: int
+    settings: SafetySettings
+
+
+@dataclass(frozen=True)
+class SafetyLayerType:
+    """One choice of ``--safety``.
+
+    Attributes:
+        description: one line for ``--help`` and the docs.
+        build: the layer object for an env (``None``: no object, e.g. ``none`` and ``sumo``).
+        label: the short description of logs, frame titles and tables (e.g. ``scs(threshold=3.0)``).
+        uses_threshold: whether ``ttc_threshold`` (``--ttc-threshold``) means something to it.
+        sumo_guarded: the AVs drive under SUMO's own safety instead (no layer object).
+        kernel_modules: files of the compiled kernel modules it runs.
+    """
+
+    description: str
+    build: Callable[[LayerContext], SafetyLayer | None]
+    label: Callable[[SafetySettings], str]
+    uses_threshold: bool = False
+    sumo_guarded: bool = False
+    kernel_modules: tuple[str, ...] = ()
+
+
+SAFETY_LAYERS: Registry[SafetyLayerType] = Registry("safety layer")
+"""Every safety layer by name: ``none``, ``scs``, ``scs-brake``, ``sumo``, ``shield``."""
+SAFETY_LAYERS.register(
+    "none", SafetyLayerType("no layer: the policy's actions as they are", lambda ctx: None, lambda s: "no-scs")
+)

@@ -38,13 +38,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ttc_sumo.kernels import ttc as ttc_kernels
 from ttc_sumo.kernels.ttc import choose_action, plans_ttc_kernel, safety_check_kernel
-from ttc_sumo.observations.ttc_grid import snapshot_columns
-from ttc_sumo.safety.base import Replacement, SafetyResult
-from ttc_sumo.safety.base import SafetyLayer as SafetyLayer  # re-exported: it lived here before ttc_sumo.safety.base
+from ttc_sumo.road.geometry import Road
+from ttc_sumo.safety.base import SAFETY_LAYERS, Replacement, SafetyLayerType, SafetyResult, SafetySettings
 from ttc_sumo.state.actions import ACTION_STEPS, ACTION_TABLE, N_ACTIONS, N_ALL_ACTIONS, Action
-from ttc_sumo.state.actions import BRAKE as BRAKE  # re-exported, like the int action values below
-from ttc_sumo.state.snapshot import Road, TrafficSnapshot
+from ttc_sumo.state.snapshot import TrafficSnapshot, snapshot_columns
 
 #: The actions as plain ints, for callers of the safety check (defined in ttc_sumo.state.actions).
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = (int(a) for a in Action)
@@ -318,3 +317,23 @@ def risk_order(
     avs = sorted(prop)
     initial_a, order_a, *_ = _run_kernel(snap, road, prop, avs, N_ALL_ACTIONS, 0.0, horizon)
     return dict(zip(avs, initial_a.tolist(), strict=True)), tuple(avs[k] for k in order_a.tolist())
+
+
+def _label(settings: SafetySettings, brake: bool) -> str:
+    return f"scs(threshold={settings.ttc_threshold}{', brake' if brake else ''})"
+
+
+for _name, _brake, _text in (
+    ("scs", False, "the paper's TTC safety check system (SCS)"),
+    ("scs-brake", True, "the SCS that may also brake to a standstill (not in the paper)"),
+):
+    SAFETY_LAYERS.register(
+        _name,
+        SafetyLayerType(
+            _text,
+            build=lambda ctx, b=_brake: SafetyCheck(ctx.settings.ttc_threshold, ctx.settings.ttc_horizon, brake=b),
+            label=lambda s, b=_brake: _label(s, b),
+            uses_threshold=True,
+            kernel_modules=(ttc_kernels.__file__,),
+        ),
+    )

@@ -35,11 +35,13 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ttc_sumo.kernels import failsafe
 from ttc_sumo.kernels.failsafe import safe_next_speeds, shield_candidates, shield_resolve
-from ttc_sumo.safety.base import Following, Replacement, SafetyResult
+from ttc_sumo.road.geometry import MAIN_RIGHT, Road
+from ttc_sumo.safety.base import SAFETY_LAYERS, Following, Replacement, SafetyLayerType, SafetyResult
 from ttc_sumo.safety.scs import risk_order
 from ttc_sumo.state.actions import BRAKE, LANE_DELTA, N_ACTIONS, SPEED_DELTA, STOPS
-from ttc_sumo.state.snapshot import MAIN_RIGHT, Road, TrafficSnapshot
+from ttc_sumo.state.snapshot import TrafficSnapshot
 
 #: Default gap (m) kept above contact in every fail-safe check.
 DEFAULT_MARGIN = 0.5
@@ -198,3 +200,14 @@ def _columns(snap: TrafficSnapshot) -> dict[str, np.ndarray]:
         "min_gap": np.ascontiguousarray(snap.min_gap if snap.min_gap is not None else np.full(n, 2.5), dtype=float),
         "idm": np.ascontiguousarray(snap.idm if snap.idm is not None else np.zeros(n, dtype=bool), dtype=bool),
     }
+
+
+SAFETY_LAYERS.register(
+    "shield",
+    SafetyLayerType(
+        "the fail-safe shield: every AV keeps a way to stop at every SUMO step (beyond the paper)",
+        build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision),
+        label=lambda s: "shield",
+        kernel_modules=(failsafe.__file__,),
+    ),
+)

@@ -71,3 +71,14 @@ def next_target_index(index: int, action: int, n_speeds: int) -> int:
 def closest_target_index(speed: float, target_speeds: np.ndarray) -> int:
     """Index of the target speed nearest to ``speed`` (ties: the lower one)."""
     return int(np.argmin(np.abs(np.asarray(target_speeds) - speed)))
+
+
+def checked_action(agent: str, action: object) -> int:
+    """``action`` as a policy action index; ValueError naming ``agent`` if it is not one."""
+    try:
+        a = int(action)  # type: ignore[call-overload]
+    except (TypeError, ValueError):
+        raise ValueError(f"action for {agent} must be an int in 0..{N_ACTIONS - 1}, got {action!r}") from None
+    if not 0 <= a < N_ACTIONS or a != action:
+        raise ValueError(f"action for {agent} must be an int in 0..{N_ACTIONS - 1}, got {action!r}")
+    return a

@@ -24,7 +24,7 @@ class VehicleParams(NamedTuple):
 
 
 @dataclass(frozen=True)
-class VehicleFrame:
+class VehicleReadings:
     """Parallel arrays over the vehicles in SUMO at one decision (SUMO's id order).
 
     Attributes:
@@ -67,3 +67,8 @@ class VehicleFrame:
         """Speed of ``vid``; 0 if it is not in the simulation."""
         i = self.index.get(vid)
         return 0.0 if i is None else float(self.speed[i])
+
+    def road_lane_changed(self, before: VehicleReadings, vid: str) -> bool:
+        """Whether ``vid`` is in another road-frame lane than in ``before`` (False if it is in neither)."""
+        i, j = before.index.get(vid), self.index.get(vid)
+        return i is not None and j is not None and int(before.road_lane[i]) != int(self.road_lane[j])

@@ -1,0 +1,111 @@
+"""How an AV leaves the episode: it ``arrived`` (entered the off-ramp), ``crashed`` (physical
+contact, as collider or victim, or its front reached the end of the acceleration lane) or
+``missed`` the exit (it would pass the end of the deceleration lane in a main lane: rerouted
+downstream and driven on by SUMO). Every AV that left is handed to SUMO or removed."""
+
+from __future__ import annotations
+
+from ttc_sumo.envs.metrics import EpisodeMetrics
+from ttc_sumo.road.lanes import LaneMap
+from ttc_sumo.road.scenario import Scenario
+from ttc_sumo.sim.simulation import SumoSimulation
+from ttc_sumo.state.readings import VehicleReadings
+
+BARRIER_TOLERANCE = 1.0  # m: an AV's front this close to the acceleration lane's end has hit it
+CRASHED, ARRIVED, MISSED = "crashed", "arrived", "missed"
+
+
+class Outcomes:
+    """Decides and carries out the AVs' outcomes (see the module docstring).
+
+    Args:
+        sim: the SUMO adapter.
+        lane_map: the net's lanes in the road frame.
+        scenario: the scenario (decision period, AV acceleration).
+        barrier_crashes: an AV at the end of the acceleration lane has crashed (policy AVs
+            without SUMO's safety: SUMO would hold them there with an emergency stop).
+    """
+
+    def __init__(self, sim: SumoSimulation, lane_map: LaneMap, scenario: Scenario, barrier_crashes: bool) -> None:
+        self.sim = sim
+        self.lane_map = lane_map
+        self.period = scenario.decision_period
+        self.av_accel = scenario.autonomous.vehicle.accel
+        self.barrier_crashes = barrier_crashes
+
+    def reroute_missed(
+        self, agents: list[str], readings: VehicleReadings, planned_lane: dict[str, int], outcome: dict[str, str]
+    ) -> list[str]:
+        """An AV in a main lane of ``decel`` that may reach the lane's end before the next
+        decision has missed the exit: send it downstream under SUMO's control.
+
+        An AV that is leaving the exit lane by its planned change is handed to SUMO only
+        after the first step of the decision, once its (immediate) change has happened: given
+        to SUMO still in the exit lane, with a route that does not continue there, SUMO may not
+        find the gap to change in time and stops it dead at the lane's end (hard seed 20000011:
+        the AV behind crashed into it). Returns those AVs (for :meth:`hand_over`)."""
+        changing: list[str] = []
+        for vid in agents:
+            lane_id = readings.lane_of(vid)
+            if lane_id is None:
+                continue
+            info = self.lane_map.lanes[lane_id]
+            if info.edge != "decel" or planned_lane.get(vid, info.index) == 0:
+                continue
+            i = readings.index[vid]
+            reach = readings.speed[i] * self.period + 0.5 * self.av_accel * self.period**2 + 1.0
+            if info.length - readings.pos[i] <= reach:
+                self.sim.set_route(vid, ("decel", "downstream"))
+                if info.index == 0:
+                    changing.append(vid)
+                else:
+                    self.sim.set_sumo_driven(vid)
+                outcome[vid] = MISSED
+        return changing
+
+    def hand_over(self, changing: list[str]) -> None:
+        """Give the rerouted AVs that changed out of the exit lane to SUMO (after the first step)."""
+        present = set(self.sim.vehicle_ids())
+        for vid in changing:
+            if vid in present:
+                self.sim.set_sumo_driven(vid)
+
+    def collide(
+        self, pairs: list[tuple[str, str]], agents: set[str], outcome: dict[str, str], obstacles: tuple[str, ...]
+    ) -> None:
+        """SUMO's collisions of one step: the AVs involved crashed; every vehicle involved is
+        removed, except static obstacles."""
+        for pair in pairs:
+            for vid in pair:
+                if vid in agents and vid not in outcome:
+                    outcome[vid] = CRASHED
+                if vid not in obstacles:
+                    self.sim.remove(vid)
+
+    def conclude(
+        self, agents: list[str], readings: VehicleReadings, outcome: dict[str, str], metrics: EpisodeMetrics
+    ) -> None:
+        """After the period: AVs gone from SUMO crashed (a collision it reported), AVs on the
+        off-ramp arrived (SUMO drives them off), AVs at the barrier crashed."""
+        for vid in agents:
+            if vid in outcome:
+                continue
+            i = readings.index.get(vid)
+            if i is None:  # removed by a collision that SUMO reported
+                outcome[vid] = CRASHED
+                continue
+            info = self.lane_map.lanes[readings.lanes[i]]
+            if info.edge == "offramp":
+                outcome[vid] = ARRIVED
+                self.sim.set_sumo_driven(vid)
+            elif self._at_barrier(info.edge, info.index, info.length, float(readings.pos[i])):
+                outcome[vid] = CRASHED
+                metrics.barrier += 1
+                self.sim.remove(vid)
+
+    def _at_barrier(self, edge: str, index: int, length: float, pos: float) -> bool:
+        # A policy AV cannot stop (its lowest target speed is > 0) and SUMO halts it at the lane
+        # end with an emergency stop: it hit the barrier. An AV under SUMO's safety (SUMO-driven
+        # or guarded) brakes in time and waits there for a gap: no crash. The shield stops its
+        # AVs before BARRIER_TOLERANCE.
+        return self.barrier_crashes and edge == "accel" and index == 0 and pos >= length - BARRIER_TOLERANCE
