@@ -59,21 +59,29 @@ class FixedAgentSet(BaseParallelWrapper):
             raise RuntimeError("the episode is over: call reset()")
         live = set(self.env.agents)
         obs, rewards, terms, truncs, infos = self.env.step({a: act for a, act in actions.items() if a in live})
-        full_infos = {a: infos.get(a, {}) for a in self.agents}
         over = not self.env.agents
-        if over:
-            truncated = {a: bool(truncs.get(a, False)) for a in self.agents}
-            metrics = next((i[EPISODE_METRICS] for i in infos.values() if EPISODE_METRICS in i), None)
-            if metrics is not None:
-                full_infos = {a: {**full_infos[a], EPISODE_METRICS: metrics} for a in self.agents}
-        else:
-            truncated = dict.fromkeys(self.agents, False)
+        truncated = self._truncated(truncs) if over else dict.fromkeys(self.agents, False)
         terminated = {a: over and not truncated[a] for a in self.agents}
+        full_infos = self._full_infos(infos, over)
         full_rewards = {a: float(rewards.get(a, 0.0)) for a in self.agents}
         full_obs = self._full(obs)
         if over:
             self.agents = []
         return full_obs, full_rewards, terminated, truncated, full_infos
+
+    def _truncated(self, truncs: dict[str, bool]) -> dict[str, bool]:
+        """At the episode's end: truncated for the AVs the env truncated, terminated for the others."""
+        return {a: bool(truncs.get(a, False)) for a in self.agents}
+
+    def _full_infos(self, infos: dict[str, dict], over: bool) -> dict[str, dict]:
+        """Every AV's info (empty once it has left); at the episode's end each carries its metrics."""
+        full_infos = {a: infos.get(a, {}) for a in self.agents}
+        if not over:
+            return full_infos
+        metrics = next((i[EPISODE_METRICS] for i in infos.values() if EPISODE_METRICS in i), None)
+        if metrics is None:
+            return full_infos
+        return {a: {**full_infos[a], EPISODE_METRICS: metrics} for a in self.agents}
 
     def _full(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {a: obs[a] if a in obs else self._zero[a] for a in self.env.possible_agents}

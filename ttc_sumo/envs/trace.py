@@ -148,23 +148,49 @@ def read_trace(path: str | Path) -> Trace:
 
 def compare_decision(recorded: dict, vehicles: dict, infos: dict, rewards: dict) -> str | None:
     """The first difference between a recorded decision and a replayed one, or None."""
-    k = recorded["decision"]
-    if recorded["vehicles"] != vehicles:
+    diff = (
+        _vehicles_diff(recorded["vehicles"], vehicles)
+        or _executed_diff(recorded, infos)
+        or _scs_diff(recorded, infos)
+        or _braked_diff(recorded, infos)
+        or _rewards_diff(recorded, rewards)
+    )
+    return None if diff is None else f"decision {recorded['decision']}: {diff}"
+
+
+def _vehicles_diff(recorded: dict, vehicles: dict) -> str | None:
+    if recorded != vehicles:
         for key in ("ids", "lane", "pos", "speed", "s"):
-            if recorded["vehicles"][key] != vehicles[key]:
-                return f"decision {k}: vehicle {key} differ: recorded {recorded['vehicles'][key]} vs {vehicles[key]}"
+            if recorded[key] != vehicles[key]:
+                return f"vehicle {key} differ: recorded {recorded[key]} vs {vehicles[key]}"
+    return None
+
+
+def _executed_diff(recorded: dict, infos: dict) -> str | None:
     executed = {a: infos[a]["executed_action"] for a in sorted(infos)}
     if recorded["executed"] != executed:
-        return f"decision {k}: executed actions differ: recorded {recorded['executed']} vs {executed}"
+        return f"executed actions differ: recorded {recorded['executed']} vs {executed}"
+    return None
+
+
+def _scs_diff(recorded: dict, infos: dict) -> str | None:
     scs = scs_records(infos)
     if any("kind" not in r for r in recorded["scs"].values()):  # ttc-sumo-trace/1 records had no kind
         scs = {a: {f: v for f, v in r.items() if f != "kind"} for a, r in scs.items()}
     if recorded["scs"] != scs:
-        return f"decision {k}: safety-check records differ: recorded {recorded['scs']} vs {scs}"
+        return f"safety-check records differ: recorded {recorded['scs']} vs {scs}"
+    return None
+
+
+def _braked_diff(recorded: dict, infos: dict) -> str | None:
     braked = braked_steps(infos)
     if recorded.get("braked", braked) != braked:
-        return f"decision {k}: braking between decisions differs: recorded {recorded['braked']} vs {braked}"
+        return f"braking between decisions differs: recorded {recorded['braked']} vs {braked}"
+    return None
+
+
+def _rewards_diff(recorded: dict, rewards: dict) -> str | None:
     got = {a: round(float(r), 9) for a, r in sorted(rewards.items())}
     if recorded["rewards"] != got:
-        return f"decision {k}: rewards differ: recorded {recorded['rewards']} vs {got}"
+        return f"rewards differ: recorded {recorded['rewards']} vs {got}"
     return None

@@ -131,12 +131,9 @@ class SumoSimulation:
     def start(self, seed: int, extra_args: Sequence[str] = ()) -> None:
         """Start SUMO (or reload it, which is much cheaper) with ``seed`` and, for this run
         only, ``extra_args`` (e.g. per-episode output files)."""
-        global _owner
         if _owner is not None and _owner is not self:
             _owner._taken_over()
-        for path in [self.net, *self.route_files]:
-            if not path.exists():
-                raise SimulationError(f"SUMO input file not found: {path}")
+        self._check_inputs()
         args = self._args(seed) + list(extra_args)
         if not self._checked:
             self._preflight(self._args(seed, gui=False))
@@ -144,20 +141,29 @@ class SumoSimulation:
             if self._running:
                 libsumo.load(args)
             else:
-                if self.gui and not os.environ.get("DISPLAY"):
-                    raise SimulationError(
-                        "gui=True needs a display: set DISPLAY or run under Xvfb (xvfb-run ttc-sumo ...)"
-                    )
-                binary = sumo_binary("sumo-gui" if self.gui else "sumo")
-                libsumo.start([binary, *args])
-                self._running = True
-                self._evicted = False
-                _owner = self
+                self._launch(args)
         except NetworkError as exc:
             raise SimulationError(str(exc)) from None
         except libsumo.TraCIException as exc:
             self._running = False
             raise SimulationError(f"SUMO failed to start with net {self.net}: {exc}") from None
+
+    def _check_inputs(self) -> None:
+        """Raise :class:`SimulationError` naming the first net or route file that is missing."""
+        for path in [self.net, *self.route_files]:
+            if not path.exists():
+                raise SimulationError(f"SUMO input file not found: {path}")
+
+    def _launch(self, args: list[str]) -> None:
+        """Start a new SUMO (``sumo`` or ``sumo-gui``) with ``args``; this simulation owns it."""
+        global _owner
+        if self.gui and not os.environ.get("DISPLAY"):
+            raise SimulationError("gui=True needs a display: set DISPLAY or run under Xvfb (xvfb-run ttc-sumo ...)")
+        binary = sumo_binary("sumo-gui" if self.gui else "sumo")
+        libsumo.start([binary, *args])
+        self._running = True
+        self._evicted = False
+        _owner = self
 
     def clear(self) -> None:
         """Remove every vehicle at once without reloading: the network, SUMO's clock and its

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw
@@ -109,6 +110,31 @@ def _dashes(line: np.ndarray, dash: float, gap: float) -> list[np.ndarray]:
     return out
 
 
+def _road_lanes(net: Any) -> tuple[list[tuple[np.ndarray, float]], list[np.ndarray]]:
+    """The drawn lanes of a sumolib net, as ``(shape (k,2), width)``, and the separators
+    between them (left boundaries of all but the leftmost lane of each edge); internal
+    edges and lanes with fewer than two shape points are left out."""
+    lanes_out: list[tuple[np.ndarray, float]] = []
+    separators: list[np.ndarray] = []
+    for edge in net.getEdges():
+        if edge.getFunction() == "internal":
+            continue
+        lanes = sorted(edge.getLanes(), key=lambda lane: lane.getIndex())
+        for i, lane in enumerate(lanes):
+            shape = np.asarray(lane.getShape(), dtype=float)
+            if len(shape) < 2:
+                continue
+            lanes_out.append((shape, float(lane.getWidth())))
+            if i < len(lanes) - 1:
+                separators.append(_offset_polyline(shape, 0.5 * float(lane.getWidth())))
+    return lanes_out, separators
+
+
+def _junction_shapes(net: Any) -> list[np.ndarray]:
+    """The polygons (at least three points) of a sumolib net's junctions."""
+    return [np.asarray(node.getShape(), dtype=float) for node in net.getNodes() if len(node.getShape()) >= 3]
+
+
 class TopDownRenderer:
     """Render top-down RGB frames of one SUMO net.
 
@@ -144,22 +170,8 @@ class TopDownRenderer:
         self.net_file = Path(net_file)
         net = sumolib.net.readNet(str(self.net_file))
 
-        self._lanes: list[tuple[np.ndarray, float]] = []  # (shape (k,2), width)
-        self._separators: list[np.ndarray] = []  # left boundaries of all but the leftmost lane
-        for edge in net.getEdges():
-            if edge.getFunction() == "internal":
-                continue
-            lanes = sorted(edge.getLanes(), key=lambda lane: lane.getIndex())
-            for i, lane in enumerate(lanes):
-                shape = np.asarray(lane.getShape(), dtype=float)
-                if len(shape) < 2:
-                    continue
-                self._lanes.append((shape, float(lane.getWidth())))
-                if i < len(lanes) - 1:
-                    self._separators.append(_offset_polyline(shape, 0.5 * float(lane.getWidth())))
-        self._junctions = [
-            np.asarray(node.getShape(), dtype=float) for node in net.getNodes() if len(node.getShape()) >= 3
-        ]
+        self._lanes, self._separators = _road_lanes(net)
+        self._junctions = _junction_shapes(net)
         self._lane_quads = [q for shape, w in self._lanes for q in _lane_polygons(shape, w)]
 
         pts = self._lane_quads + self._junctions

@@ -77,13 +77,18 @@ def _iter_root_children(path: Path, root_tag: str, child_tags: tuple[str, ...], 
             if depth == 1:
                 if elem.tag in child_tags:
                     yield elem
-                elem.clear()
-                while elem.getprevious() is not None:
-                    del elem.getparent()[0]
+                _release(elem)
     except etree.XMLSyntaxError as err:
         raise ValueError(f"{path}: not a SUMO {what} file (XML error: {err})") from err
     if depth != 0:  # pragma: no cover - iterparse raises on truncated input
         raise ValueError(f"{path}: truncated {what} file")
+
+
+def _release(elem: Any) -> None:
+    """Clear a finished child of the root and drop it and its earlier siblings from the tree."""
+    elem.clear()
+    while elem.getprevious() is not None:
+        del elem.getparent()[0]
 
 
 def read_ssm(path: str | Path) -> list[dict[str, Any]]:
@@ -426,12 +431,17 @@ def _summary_row(
     row["drac_max"] = float(d["drac"].max()) if d["drac"].size else _NAN
     row[f"drac_gt_{drac_threshold:g}"] = int((d["drac"] > drac_threshold).sum())
     row["pet_min"] = float(d["pet"].min()) if d["pet"].size else _NAN
-    trips = d["trips"]
-    if trips is None:
-        row.update(trips="", mean_duration=_NAN, mean_time_loss=_NAN)
-    else:
-        row["trips"] = len(trips)
-        row["mean_duration"] = float(np.nanmean([t["duration"] for t in trips])) if trips else _NAN
-        row["mean_time_loss"] = float(np.nanmean([t["timeLoss"] for t in trips])) if trips else _NAN
+    row.update(_trip_columns(d["trips"]))
     row["collisions"] = "" if d["crashes"] is None else len(d["crashes"])
     return row
+
+
+def _trip_columns(trips: list[dict[str, Any]] | None) -> dict[str, Any]:
+    """The summary's trip columns: blank without a tripinfo file, NaN means when it has no trips."""
+    if trips is None:
+        return {"trips": "", "mean_duration": _NAN, "mean_time_loss": _NAN}
+    return {
+        "trips": len(trips),
+        "mean_duration": float(np.nanmean([t["duration"] for t in trips])) if trips else _NAN,
+        "mean_time_loss": float(np.nanmean([t["timeLoss"] for t in trips])) if trips else _NAN,
+    }
