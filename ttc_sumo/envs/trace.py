@@ -30,9 +30,12 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from ttc_sumo.envs.config import EnvConfig
+
+if TYPE_CHECKING:
+    from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
 FORMAT = "ttc-sumo-trace/2"
 READABLE_FORMATS = ("ttc-sumo-trace/1", FORMAT)
@@ -41,7 +44,7 @@ READABLE_FORMATS = ("ttc-sumo-trace/1", FORMAT)
 class TraceWriter:
     """Writes one episode's trace as it happens."""
 
-    def __init__(self, path: str | Path, env, seed: int, policy: str) -> None:
+    def __init__(self, path: str | Path, env: RampMergeEnv, seed: int, policy: str) -> None:
         from ttc_sumo import __version__
 
         if env.config.reset == "fast" and env.episode_index > 0:
@@ -67,7 +70,7 @@ class TraceWriter:
     def _write(self, obj: dict) -> None:
         self._f.write(json.dumps(obj, separators=(",", ":")) + "\n")
 
-    def decision(self, env, vehicles: dict, actions: dict[str, int], rewards: dict, infos: dict) -> None:
+    def decision(self, env: RampMergeEnv, vehicles: dict, actions: dict[str, int], rewards: dict, infos: dict) -> None:
         self._write(
             {
                 "decision": self._k,

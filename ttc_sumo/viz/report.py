@@ -21,12 +21,15 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from lxml import etree
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 TTC_THRESHOLDS = (1.5, 3.0)
 """TTC thresholds (s) of the conflict-count chart: below 1.5 s is serious, below 3 s a conflict."""
@@ -56,7 +59,7 @@ def _span(values: str | None) -> np.ndarray:
     return np.array([_num(v) for v in values.split()], dtype=float)
 
 
-def _iter_root_children(path: Path, root_tag: str, child_tags: tuple[str, ...], what: str):
+def _iter_root_children(path: Path, root_tag: str, child_tags: tuple[str, ...], what: str) -> Iterator[Any]:
     """Stream ``child_tags`` elements of a file whose root must be ``root_tag``.
 
     Each yielded element is cleared (with its earlier siblings) after use, so memory stays
@@ -242,7 +245,9 @@ def _ssm_files(run_dir: Path) -> list[Path]:
     return found
 
 
-def _read_beside_ssm(run_dir: Path, name: str, read) -> list[dict[str, Any]] | None:
+def _read_beside_ssm(
+    run_dir: Path, name: str, read: Callable[[Path], Iterable[dict[str, Any]]]
+) -> list[dict[str, Any]] | None:
     """Records of every ``name`` file next to the run's ssm files; None if there is none."""
     paths = [p for p in dict.fromkeys(f.parent / name for f in _ssm_files(run_dir)) if p.is_file()]
     return [r for p in paths for r in read(p)] if paths else None
@@ -261,7 +266,7 @@ def _fmt(v: Any) -> Any:
     return v
 
 
-def _note_empty(ax, text: str = "no conflicts") -> None:
+def _note_empty(ax: Axes, text: str = "no conflicts") -> None:
     ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=12, color="0.4")
 
 
@@ -370,6 +375,16 @@ def _plot_ttc_distribution(
     return path
 
 
+def _ttc_below(threshold: float) -> Callable[[dict[str, Any]], int]:
+    """Counts a run's conflicts whose min TTC is below ``threshold``."""
+    return lambda d: int((d["ttc"] < threshold).sum())
+
+
+def _drac_above(threshold: float) -> Callable[[dict[str, Any]], int]:
+    """Counts a run's conflicts whose DRAC is above ``threshold``."""
+    return lambda d: int((d["drac"] > threshold).sum())
+
+
 def _plot_conflict_counts(
     data: dict[str, dict[str, Any]], path: Path, ttc_thresholds: Sequence[float], drac_threshold: float
 ) -> Path:
@@ -378,9 +393,10 @@ def _plot_conflict_counts(
     from matplotlib.ticker import MaxNLocator
 
     labels = list(data)
-    groups = [(f"TTC < {t:g} s", lambda d, t=t: int((d["ttc"] < t).sum())) for t in ttc_thresholds]
+    groups: list[tuple[str, Callable[[dict[str, Any]], int]]]
+    groups = [(f"TTC < {t:g} s", _ttc_below(t)) for t in ttc_thresholds]
     if any(d["drac"].size for d in data.values()):
-        groups.append((f"DRAC > {drac_threshold:g} m/s²", lambda d: int((d["drac"] > drac_threshold).sum())))
+        groups.append((f"DRAC > {drac_threshold:g} m/s²", _drac_above(drac_threshold)))
     fig = Figure(figsize=(max(6.0, 1.5 + 1.6 * len(labels)), 4), layout="constrained")
     ax = fig.subplots()
     x = np.arange(len(labels))
