@@ -21,12 +21,15 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from lxml import etree
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 TTC_THRESHOLDS = (1.5, 3.0)
 """TTC thresholds (s) of the conflict-count chart: below 1.5 s is serious, below 3 s a conflict."""
@@ -56,7 +59,7 @@ def _span(values: str | None) -> np.ndarray:
     return np.array([_num(v) for v in values.split()], dtype=float)
 
 
-def _iter_root_children(path: Path, root_tag: str, child_tags: tuple[str, ...], what: str):
+def _iter_root_children(path: Path, root_tag: str, child_tags: tuple[str, ...], what: str) -> Iterator[Any]:
     """Stream ``child_tags`` elements of a file whose root must be ``root_tag``.
 
     Each yielded element is cleared (with its earlier siblings) after use, so memory stays
@@ -77,13 +80,18 @@ def _iter_root_children(path: Path, root_tag: str, child_tags: tuple[str, ...], 
             if depth == 1:
                 if elem.tag in child_tags:
                     yield elem
-                elem.clear()
-                while elem.getprevious() is not None:
-                    del elem.getparent()[0]
+                _release(elem)
     except etree.XMLSyntaxError as err:
         raise ValueError(f"{path}: not a SUMO {what} file (XML error: {err})") from err
     if depth != 0:  # pragma: no cover - iterparse raises on truncated input
         raise ValueError(f"{path}: truncated {what} file")
+
+
+def _release(elem: Any) -> None:
+    """Clear a finished child of the root and drop it and its earlier siblings from the tree."""
+    elem.clear()
+    while elem.getprevious() is not None:
+        del elem.getparent()[0]
 
 
 def read_ssm(path: str | Path) -> list[dict[str, Any]]:
@@ -237,7 +245,9 @@ def _ssm_files(run_dir: Path) -> list[Path]:
     return found
 
 
-def _read_beside_ssm(run_dir: Path, name: str, read) -> list[dict[str, Any]] | None:
+def _read_beside_ssm(
+    run_dir: Path, name: str, read: Callable[[Path], Iterable[dict[str, Any]]]
+) -> list[dict[str, Any]] | None:
     """Records of every ``name`` file next to the run's ssm files; None if there is none."""
     paths = [p for p in dict.fromkeys(f.parent / name for f in _ssm_files(run_dir)) if p.is_file()]
     return [r for p in paths for r in read(p)] if paths else None
@@ -256,7 +266,7 @@ def _fmt(v: Any) -> Any:
     return v
 
 
-def _note_empty(ax, text: str = "no conflicts") -> None:
+def _note_empty(ax: Axes, text: str = "no conflicts") -> None:
     ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=12, color="0.4")
 
 
@@ -365,6 +375,16 @@ def _plot_ttc_distribution(
     return path
 
 
+def _ttc_below(threshold: float) -> Callable[[dict[str, Any]], int]:
+    """Counts a run's conflicts whose min TTC is below ``threshold``."""
+    return lambda d: int((d["ttc"] < threshold).sum())
+
+
+def _drac_above(threshold: float) -> Callable[[dict[str, Any]], int]:
+    """Counts a run's conflicts whose DRAC is above ``threshold``."""
+    return lambda d: int((d["drac"] > threshold).sum())
+
+
 def _plot_conflict_counts(
     data: dict[str, dict[str, Any]], path: Path, ttc_thresholds: Sequence[float], drac_threshold: float
 ) -> Path:
@@ -373,9 +393,10 @@ def _plot_conflict_counts(
     from matplotlib.ticker import MaxNLocator
 
     labels = list(data)
-    groups = [(f"TTC < {t:g} s", lambda d, t=t: int((d["ttc"] < t).sum())) for t in ttc_thresholds]
+    groups: list[tuple[str, Callable[[dict[str, Any]], int]]]
+    groups = [(f"TTC < {t:g} s", _ttc_below(t)) for t in ttc_thresholds]
     if any(d["drac"].size for d in data.values()):
-        groups.append((f"DRAC > {drac_threshold:g} m/s²", lambda d: int((d["drac"] > drac_threshold).sum())))
+        groups.append((f"DRAC > {drac_threshold:g} m/s²", _drac_above(drac_threshold)))
     fig = Figure(figsize=(max(6.0, 1.5 + 1.6 * len(labels)), 4), layout="constrained")
     ax = fig.subplots()
     x = np.arange(len(labels))
@@ -426,12 +447,17 @@ def _summary_row(
     row["drac_max"] = float(d["drac"].max()) if d["drac"].size else _NAN
     row[f"drac_gt_{drac_threshold:g}"] = int((d["drac"] > drac_threshold).sum())
     row["pet_min"] = float(d["pet"].min()) if d["pet"].size else _NAN
-    trips = d["trips"]
-    if trips is None:
-        row.update(trips="", mean_duration=_NAN, mean_time_loss=_NAN)
-    else:
-        row["trips"] = len(trips)
-        row["mean_duration"] = float(np.nanmean([t["duration"] for t in trips])) if trips else _NAN
-        row["mean_time_loss"] = float(np.nanmean([t["timeLoss"] for t in trips])) if trips else _NAN
+    row.update(_trip_columns(d["trips"]))
     row["collisions"] = "" if d["crashes"] is None else len(d["crashes"])
     return row
+
+
+def _trip_columns(trips: list[dict[str, Any]] | None) -> dict[str, Any]:
+    """The summary's trip columns: blank without a tripinfo file, NaN means when it has no trips."""
+    if trips is None:
+        return {"trips": "", "mean_duration": _NAN, "mean_time_loss": _NAN}
+    return {
+        "trips": len(trips),
+        "mean_duration": float(np.nanmean([t["duration"] for t in trips])) if trips else _NAN,
+        "mean_time_loss": float(np.nanmean([t["timeLoss"] for t in trips])) if trips else _NAN,
+    }
