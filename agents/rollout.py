@@ -12,7 +12,7 @@ whole segments:
   is bootstrapped the SB3 way: ``reward += gamma * V(next observation)``.
 
 So every stored transition is one an AV really made, and advantages are exactly those of
-per-AV GAE. Which action is stored with SCS on is ``learn_from`` (see README): the
+per-AV GAE. Which action is stored with SCS on is ``learn_from`` (docs/training.md): the
 ``executed`` one (default: the reward and the next state are its consequences; its
 log-probability under the behaviour policy is recomputed) or the ``proposed`` one. The
 safety-only BRAKE (``scs_brake``), outside the policy's action space, is stored as SLOWER,

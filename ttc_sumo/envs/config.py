@@ -68,7 +68,7 @@ class EnvConfig(BaseModel):
             on from the previous episode. The same sequence of seeds and actions then gives
             the same episodes in any process, and an env's first episode equals the reload
             one; a later episode alone is not reproducible by its seed. SUMO has no cheaper
-            way to reseed a loaded simulation (README, "Fast reset").
+            way to reseed a loaded simulation (docs/env.md, "Fast reset").
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)

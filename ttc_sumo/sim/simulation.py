@@ -7,7 +7,7 @@ raises, naming the fix) until it is started again, which takes SUMO back. Nothin
 the wrong simulation; two envs used in turn at episode boundaries (each ``reset`` reloads)
 work, interleaving their steps does not. Use subprocess-based vector envs for parallelism.
 
-Collision options (chosen for AV training; see the README):
+Collision options (chosen for AV training; see docs/env.md, "Collision options"):
 
 * ``--collision.mingap-factor 0``: only physical contact (gap < 0) is a collision, not a
   gap below ``minGap`` (SUMO's default).
