@@ -1,0 +1,123 @@
+"""The README is a short front door, the manual in docs/ is linked correctly, docs/cli.md is the CLI's
+own --help, and the README's test command is the one CI runs. Fast: no SUMO."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DOCS = sorted((ROOT / "docs").glob("*.md"))
+MAX_README_LINES = 250
+#: ``[text](target)``, also images; the text may hold backticks but no brackets.
+LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
+HEADING = re.compile(r"^(#{1,6})\s+(.+?)\s*#*\s*$")
+
+
+def _cli_reference():
+    spec = importlib.util.spec_from_file_location("cli_reference", ROOT / "tools" / "cli_reference.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _prose_lines(text: str) -> list[str]:
+    """The lines outside fenced code blocks (their ``#`` comments are no headings, links no links)."""
+    lines, fence = [], None
+    for line in text.splitlines():
+        stripped = line.lstrip()
+        marker = stripped[:3]
+        if marker in ("```", "~~~"):
+            if fence is None:
+                fence = marker
+            elif marker == fence:
+                fence = None
+            continue
+        if fence is None:
+            lines.append(line)
+    return lines
+
+
+def slug(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation dropped, spaces to hyphens."""
+    text = re.sub(r"\[([^\]]*)\]\([^)]*\)", r"\1", heading)  # a link in a heading: its text
+    text = re.sub(r"[^\w\- ]", "", text.lower())
+    return text.replace(" ", "-")
+
+
+def anchors(path: Path) -> set[str]:
+    """Every heading anchor of a Markdown file, duplicates numbered as GitHub does (``-1``, ...)."""
+    seen: dict[str, int] = {}
+    found = set()
+    for line in _prose_lines(path.read_text(encoding="utf-8")):
+        match = HEADING.match(line)
+        if match is None:
+            continue
+        base = slug(match.group(2))
+        count = seen.get(base, 0)
+        seen[base] = count + 1
+        found.add(base if count == 0 else f"{base}-{count}")
+    return found
+
+
+def test_slug_is_githubs():
+    assert slug("The fail-safe shield and SUMO's own safety (beyond the paper)") == (
+        "the-fail-safe-shield-and-sumos-own-safety-beyond-the-paper"
+    )
+    assert slug("Resets, and HighwayEnv side by side") == "resets-and-highwayenv-side-by-side"
+    assert slug("`ttc-sumo run`") == "ttc-sumo-run"
+    assert slug("What is here") == "what-is-here"
+
+
+def test_cli_reference_is_up_to_date():
+    ref = _cli_reference()
+    made = ref.generated_with(ref.OUT.read_text(encoding="utf-8")) if ref.OUT.exists() else None
+    if made is not None and made != ref.python_version():
+        pytest.skip(f"docs/cli.md was made with Python {made}; argparse lays help out differently on this one")
+    message = ref.check()
+    assert message is None, message
+
+
+def test_cli_reference_lists_every_subcommand():
+    ref = _cli_reference()
+    text = ref.render()
+    from ttc_sumo_cli.main import build_parser
+
+    for name in ref._subcommands(build_parser()):
+        assert f"\n## ttc-sumo {name}\n\n```text\nusage: ttc-sumo {name}" in text, name
+
+
+def test_readme_is_short():
+    n = len(README.read_text(encoding="utf-8").splitlines())
+    assert n <= MAX_README_LINES, f"README.md has {n} lines (at most {MAX_README_LINES}): move detail into docs/"
+
+
+@pytest.mark.parametrize("doc", [README, *DOCS], ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(doc):
+    broken = []
+    for line in _prose_lines(doc.read_text(encoding="utf-8")):
+        for target in LINK.findall(line):
+            if re.match(r"^[a-z][a-z0-9+.-]*:", target):  # http:, https:, mailto:
+                continue
+            path, _, anchor = target.partition("#")
+            file = (doc.parent / path).resolve() if path else doc
+            if not file.exists():
+                broken.append(f"{target}: no such file")
+            elif anchor and file.suffix == ".md" and anchor not in anchors(file):
+                broken.append(f"{target}: no heading #{anchor} in {file.relative_to(ROOT)}")
+    assert not broken, f"{doc.relative_to(ROOT)}: " + "; ".join(broken)
+
+
+def test_readme_test_command_is_cis():
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    cmd = re.search(r"^cmd='(.*)'$", ci, re.MULTILINE)
+    assert cmd is not None, ".ci/run has no cmd='...' line"
+    lines = README.read_text(encoding="utf-8").splitlines()
+    assert "<!-- test-command -->" in lines, "README.md lost its <!-- test-command --> marker"
+    at = lines.index("<!-- test-command -->")
+    assert lines[at + 1] == "```bash", "the marker must be followed by a ```bash block"
+    assert lines[at + 2] == cmd.group(1), "README's test command differs from .ci/run's"
