@@ -71,7 +71,7 @@ def run_episodes(
 ) -> list[dict[str, float]]:
     """Episode ``k`` is reset with seed ``seed + k`` (so any one episode can be replayed);
     with ``trace_dir`` its recording is ``trace_dir/episode_<k>.jsonl``."""
-    if policy.av_driver != env.av_driver:
+    if policy.av_driver != env.config.av_driver:
         raise ValueError(f"policy '{policy.name}' needs an env with av_driver='{policy.av_driver}'")
     results = []
     for k in range(episodes):

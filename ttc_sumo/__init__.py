@@ -3,14 +3,14 @@
 import gymnasium
 
 from ttc_sumo.road.scenario import Scenario, ScenarioError, load_scenario
+from ttc_sumo.version import __version__
 
 # 80 decisions: the default ``single`` scenario's time_limit / decision_period (tested).
 gymnasium.register(
     id="ttc_sumo/RampMerge-v0", entry_point="ttc_sumo.envs.gym_env:RampMergeGymEnv", max_episode_steps=80
 )
 
-__all__ = ["Scenario", "ScenarioError", "load_scenario", "RampMergeEnv", "parallel_env"]
-__version__ = "0.1.0"
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "RampMergeEnv", "parallel_env", "__version__"]
 
 
 def __getattr__(name: str):

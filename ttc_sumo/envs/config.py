@@ -90,6 +90,13 @@ class EnvConfig(BaseModel):
         return self
 
     @classmethod
+    def with_options(cls, config: EnvConfig | None = None, **options: Any) -> EnvConfig:
+        """``config`` (default: the defaults) with the fields ``options`` on top, validated."""
+        if config is not None and not isinstance(config, EnvConfig):
+            raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}; pass options as keywords")
+        return cls.model_validate({**(config or cls()).model_dump(), **options})
+
+    @classmethod
     def from_saved(cls, data: dict[str, Any]) -> EnvConfig:
         """An ``EnvConfig`` from a file's options, old spellings included (:mod:`~ttc_sumo.envs.migrations`)."""
         return cls.model_validate(migrate_env_options(data))

@@ -13,19 +13,19 @@ from pettingzoo import ParallelEnv
 
 from ttc_sumo.envs.actuation import Actuation, av_params
 from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.envs.decision import Decision, settle
 from ttc_sumo.envs.episode import Episode
 from ttc_sumo.envs.metrics import EPISODE_METRICS, EpisodeMetrics
 from ttc_sumo.envs.outcomes import Outcomes
-from ttc_sumo.envs.rewards import reward_terms
 from ttc_sumo.kernels.cache import announce_first_compilation
-from ttc_sumo.observations import OBSERVATIONS, ObservationInput
+from ttc_sumo.observations import OBSERVATIONS, observe_agents
 from ttc_sumo.road.geometry import Road
 from ttc_sumo.road.lanes import LaneMap
-from ttc_sumo.road.network import NetworkFiles, ensure_ramp_net
 from ttc_sumo.road.scenario import Scenario, load_scenario
 from ttc_sumo.road.spawn import check_start_capacity, custom_starts, random_starts, start_edges
 from ttc_sumo.road.traffic import write_route_file
 from ttc_sumo.safety import LayerContext, SafetyLayer, Supervisor
+from ttc_sumo.safety.base import check_agents
 from ttc_sumo.safety.supervision import StepSupervision
 from ttc_sumo.sim.outputs import episode_output_args
 from ttc_sumo.sim.simulation import SumoSimulation
@@ -42,50 +42,46 @@ Infos = dict[str, dict[str, Any]]
 class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     """Multi-AV ramp merging on SUMO through libsumo (the full contract: docs/env.md).
 
-    The road: a two-lane main road, an on-ramp joining through an acceleration lane that
-    ends in a barrier, then a deceleration lane feeding the off-ramp, the goal of every AV
-    (:mod:`ttc_sumo.road.network`). Background traffic is SUMO's (Krauss or IDM, LC2013).
+    The road: a two-lane main road, an on-ramp joining through an acceleration lane that ends in
+    a barrier, then a deceleration lane feeding the off-ramp, every AV's goal (:mod:`ttc_sumo.road.network`).
+    Background traffic is SUMO's (Krauss or IDM, LC2013).
 
     Action Space:
-        ``Discrete(5)`` per AV, highway-env's DiscreteMetaAction indices (:mod:`ttc_sumo.state.actions`).
-        A missing action counts as IDLE. With ``av_driver="sumo"`` SUMO drives the AVs and
-        actions are ignored.
+        ``Discrete(5)`` per AV, highway-env's DiscreteMetaAction indices (:mod:`ttc_sumo.state.actions`);
+        a missing action counts as IDLE. With ``av_driver="sumo"`` SUMO drives the AVs instead.
 
     Observation Space:
         That of ``config.obs`` in :data:`~ttc_sumo.observations.OBSERVATIONS` (``kinematic``
         ``Box(-1, 1, (16, 5))``, ``ttc`` ``Box(0, 1, (3, 3, 10))``, ``ttc_goal`` ``Box(0, 1, (97,))``).
 
     Safety:
-        ``config.safety`` names a layer of :data:`~ttc_sumo.safety.SAFETY_LAYERS`; its replacements
-        are ``info[agent]["scs"]`` (proposed, chosen, ttc_before, ttc_after, kind; ``{}`` when the
-        action was kept), ``info[agent]["executed_action"]`` what ran, ``braked_steps`` the SUMO
-        steps a supervising layer braked the AV; the metrics count ``interventions``.
+        ``config.safety`` names a layer of :data:`~ttc_sumo.safety.SAFETY_LAYERS`. ``info[agent]``:
+        ``scs`` its replacement record (proposed, chosen, ttc_before, ttc_after, kind; ``{}`` if
+        kept), ``executed_action``, ``braked_steps`` (SUMO steps a supervising layer braked it).
 
     Rewards:
-        Per AV and decision, the sum of the terms of :class:`~ttc_sumo.road.scenario.RewardWeights`
-        (:func:`~ttc_sumo.envs.rewards.reward_terms`), each in ``info[agent]["reward_terms"]``.
+        Per AV and decision, the sum of :func:`~ttc_sumo.envs.rewards.reward_terms`, each term in
+        ``info[agent]["reward_terms"]``.
 
     Episode End:
-        An AV leaves (terminated) when it arrives, crashes or misses the exit
-        (:mod:`ttc_sumo.envs.outcomes`); the others are truncated at the scenario's ``time_limit``.
-        When the last AV leaves, every info of that step carries ``info["episode_metrics"]``
-        (:class:`~ttc_sumo.envs.metrics.EpisodeMetrics`; ``info["episode"]`` belongs to Gymnasium's
-        ``RecordEpisodeStatistics`` and SB3's ``Monitor``).
+        An AV leaves (terminated) when it arrives, crashes or misses the exit (:mod:`ttc_sumo.envs.outcomes`);
+        the others are truncated at the scenario's ``time_limit``. The last step's infos carry
+        ``episode_metrics`` (:class:`~ttc_sumo.envs.metrics.EpisodeMetrics`; ``info["episode"]``
+        belongs to Gymnasium's ``RecordEpisodeStatistics`` and SB3's ``Monitor``).
 
     Reset:
-        ``reset(seed=s)`` fixes the episode (start positions and SUMO's seed; with ``config.reset
-        ="fast"`` see :class:`~ttc_sumo.envs.config.EnvConfig`). ``options={"placements": [{"kind":
-        "av", "origin": "main", "lane": 0, "pos": 50.0, "speed": 25.0}, ...]}`` gives the start.
-        Infos carry each AV's SUMO ``lane`` and road-frame ``position``.
+        ``reset(seed=s)`` fixes the episode (start and SUMO's seed; ``config.reset="fast"``: see
+        :class:`~ttc_sumo.envs.config.EnvConfig`); ``options={"placements": [{"kind": "av", "origin":
+        "main", "lane": 0, "pos": 50.0, "speed": 25.0}, ...]}`` gives the start. Infos carry each
+        AV's SUMO ``lane`` and road-frame ``position``.
 
     Args:
         scenario: a :class:`Scenario`, a shipped scenario name or a YAML path.
         config: the :class:`~ttc_sumo.envs.config.EnvConfig`; ``**options``: its fields on top.
         gui: run sumo-gui (needs a display); ``gui_delay``: ms it waits per SUMO step.
         render_mode: ``None``, ``"human"`` (same as ``gui=True``) or ``"rgb_array"``.
-        sumo_args: extra SUMO options.
-        sumo_output: a directory; episode k writes SUMO's tripinfo, fcd, collision and ssm
-            outputs to ``sumo_output/episode_<k>/``.
+        sumo_args: extra SUMO options; ``sumo_output``: a directory for SUMO's tripinfo, fcd,
+            collision and ssm outputs of episode k (``sumo_output/episode_<k>/``).
         render_size, render_span: ``rgb_array`` frame size (pixels) and view width (m).
     """
 
@@ -105,9 +101,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         gui_delay: float = 50.0,
         **options: Any,
     ) -> None:
-        if config is not None and not isinstance(config, EnvConfig):
-            raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}; pass options as keywords")
-        self.config = cfg = EnvConfig.model_validate({**(config or EnvConfig()).model_dump(), **options})
+        self.config = cfg = EnvConfig.with_options(config, **options)
         view = dict(render_mode=render_mode, render_size=render_size, render_span=render_span, gui_delay=gui_delay)
         self._init = (scenario, cfg, dict(gui=gui, sumo_args=tuple(sumo_args), sumo_output=sumo_output, **view))
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -122,26 +116,19 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.agents: list[str] = []
         self._observation_space = cfg.observation_space()
         self._action_space = spaces.Discrete(N_ACTIONS)
-        files = _network_files(sc)
+        files = sc.net_files()
         self.lane_map = LaneMap.from_net(files.net, np.asarray(sc.autonomous.target_speeds, dtype=float))
         self._start_edges = start_edges(sc, self.lane_map.lanes)
         check_start_capacity(sc, self._start_edges)
         self._tmp = Path(tempfile.mkdtemp(prefix="ttc_sumo_"))
         routes = write_route_file(sc, self._tmp / "traffic.rou.xml")
-        self.sim = SumoSimulation(
-            files.net,
-            [routes],
-            step_length=sc.step_length,
-            gui=gui or render_mode == "human",
-            gui_delay=gui_delay,
-            extra_args=list(sumo_args),
-        )
-        self._reader = TrafficReader(self.sim, self.lane_map)
-        self._actuation = Actuation(self.sim, self.lane_map, sc, cfg.av_driver == "policy", layer.sumo_guarded)
-        self._outcomes = Outcomes(self.sim, self.lane_map, sc, cfg.av_driver == "policy" and not layer.sumo_guarded)
-        sup = self.safety if isinstance(self.safety, Supervisor) else None
-        self._supervision = StepSupervision(sup, self.sim, self.lane_map, av_params(sc)) if sup else None
-        self._gui = GuiView(self.sim)
+        show = gui or render_mode == "human"
+        self.sim = SumoSimulation(files.net, [routes], sc.step_length, show, gui_delay, list(sumo_args))
+        self._reader, self._gui = TrafficReader(self.sim, self.lane_map), GuiView(self.sim)
+        policy, guarded = cfg.av_driver == "policy", layer.sumo_guarded
+        self._actuation = Actuation(self.sim, self.lane_map, sc, policy, guarded)
+        self._outcomes = Outcomes(self.sim, self.lane_map, sc, policy and not guarded)
+        self._supervision = self._supervision_of(self.safety)
         self._rgb: Any = None  # the RgbView, made at the first rgb_array render
         self._positions = self._observation.needs_positions or render_mode == "rgb_array"
         self.sumo_output = Path(sumo_output).resolve() if sumo_output is not None else None
@@ -152,15 +139,12 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self._snapshot: TrafficSnapshot | None = None
         self._closed = False
 
+    def _supervision_of(self, layer: SafetyLayer | None) -> StepSupervision | None:
+        if not isinstance(layer, Supervisor):
+            return None
+        return StepSupervision(layer, self.sim, self.lane_map, av_params(self.scenario))
+
     # -- options and spaces ----------------------------------------------------------
-
-    @property
-    def obs_type(self) -> str:
-        return self.config.obs
-
-    @property
-    def av_driver(self) -> str:
-        return self.config.av_driver
 
     @property
     def road(self) -> Road:
@@ -199,13 +183,30 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.agents = list(self.possible_agents)
         self._gui.start(self.agents)
         self._read()
-        return self._observe(self.agents), {a: self._where(a) for a in self.agents}
+        return self._observe(self.agents), {a: self._readings.where(a) for a in self.agents}
 
     def step(self, actions: dict[str, int]) -> tuple[Obs, dict[str, float], dict[str, bool], dict[str, bool], Infos]:
-        """One decision: safety layer, actuation, SUMO steps, outcomes, rewards, infos."""
+        """One decision: act (safety layer, actuation, SUMO steps, outcomes), observe, reward, end, info."""
         if not self.agents:
             raise RuntimeError("step() called with no AV left; call reset() first")
         self.sim.check_live()  # before any SUMO call: another env of this process may own SUMO
+        decision = self._act(actions)
+        ep, truncate = self._episode, self._tick()
+        ts = self._actuation.target_speeds
+        rewards, terms, truncs, infos = settle(
+            decision, self.agents, self._readings, ep, self.scenario.reward, ts, truncate
+        )
+        obs = self._observe(self.agents)
+        self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
+        self._gui.follow(self.agents)
+        if not self.agents:
+            final = ep.metrics.as_dict()
+            for a in infos:
+                infos[a][EPISODE_METRICS] = final
+        return obs, rewards, terms, truncs, infos
+
+    def _act(self, actions: dict[str, int]) -> Decision:
+        """The AVs' actions through the safety layer into SUMO, and the decision's SUMO steps."""
         ep = self._episode
         proposed = {a: checked_action(a, actions.get(a, int(Action.IDLE))) for a in self.agents}
         executed, records = self._apply_safety(proposed)
@@ -217,39 +218,21 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         ep.metrics.brakings += len(ep.supervision.braked)
         if self.config.layer.sumo_guarded:  # SUMO changes lanes only when it is safe: count what happened
             lane_changed = {a: c and self._readings.road_lane_changed(before, a) for a, c in lane_changed.items()}
-        ep.metrics.steps += 1
-        ep.metrics.sim_time = round(self.sim.time - ep.t0, 3)  # SUMO counts whole ms
-        truncate = ep.metrics.sim_time >= self.scenario.time_limit - 1e-9
-        rewards, terms, truncs, infos = self._conclude(outcome, lane_changed, (proposed, executed, records), truncate)
-        obs = self._observe(self.agents)
-        self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
-        self._gui.follow(self.agents)
-        if not self.agents:
-            final = ep.metrics.as_dict()
-            for a in infos:
-                infos[a][EPISODE_METRICS] = final
-        return obs, rewards, terms, truncs, infos
+        return Decision(proposed, executed, records, lane_changed, outcome)
+
+    def _tick(self) -> bool:
+        """Count the decision; whether the episode reached its time limit."""
+        m = self._episode.metrics
+        m.steps += 1
+        m.sim_time = round(self.sim.time - self._episode.t0, 3)  # SUMO counts whole ms
+        return m.sim_time >= self.scenario.time_limit - 1e-9
 
     def _apply_safety(self, proposed: dict[str, int]) -> tuple[dict[str, int], dict[str, dict[str, Any]]]:
         """The actions to execute and, per AV whose action the safety layer replaced, its record."""
         ep = self._episode
         executed, records = dict(proposed), {}
         if self.safety is not None:
-            index = self._readings.index
-            idx = {a: index[a] for a in proposed if a in index}
-            result = self.safety.check(self.snapshot(), self.road, {i: proposed[a] for a, i in idx.items()})
-            replaced = result.replaced
-            for a, i in idx.items():
-                executed[a] = int(result.executed.get(i, proposed[a]))
-                if i in replaced:
-                    r = replaced[i]
-                    records[a] = {
-                        "proposed": r.proposed,
-                        "chosen": r.chosen,
-                        "ttc_before": float(r.ttc_before),
-                        "ttc_after": float(r.ttc_after),
-                        "kind": getattr(r, "kind", "replaced"),
-                    }
+            executed, records = check_agents(self.safety, self.snapshot(), self.road, proposed, self._readings.index)
             ep.metrics.interventions += len(records)
             ep.metrics.fallbacks += sum(1 for r in records.values() if r["kind"] == "fallback")
         live = set(self.agents) & set(self._readings.index)
@@ -277,52 +260,12 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         out.conclude(self.agents, self._readings, outcome, ep.metrics)
         return outcome
 
-    def _conclude(
-        self,
-        outcome: dict[str, str],
-        lane_changed: dict[str, bool],
-        actions: tuple[dict[str, int], dict[str, int], dict[str, dict[str, Any]]],
-        truncate: bool,
-    ) -> tuple[dict[str, float], dict[str, bool], dict[str, bool], Infos]:
-        """Rewards, terminations, truncations and infos of the AVs that drove this decision
-        (``actions``: the proposed and executed actions and the safety layer's records)."""
-        ep, ts = self._episode, self._actuation.target_speeds
-        proposed, executed, records = actions
-        rewards, terms, truncs, infos = {}, {}, {}, {}
-        for a in self.agents:
-            result = outcome.get(a)
-            speed = 0.0 if result == "crashed" else self._readings.speed_of(a)
-            if result != "crashed":
-                ep.metrics.add_speed(speed)
-            parts = reward_terms(self.scenario.reward, result, speed, lane_changed[a], ts[0], ts[-1])
-            rewards[a] = float(sum(parts.values()))
-            terms[a] = result is not None
-            truncs[a] = truncate and result is None
-            ep.metrics.count_outcome(result, truncs[a])
-            infos[a] = {
-                "reward_terms": parts,
-                "proposed_action": proposed[a],
-                "executed_action": executed[a],
-                "scs": records.get(a, {}),
-                "braked_steps": ep.supervision.braked.get(a, 0),
-                "outcome": result or ("timeout" if truncs[a] else "driving"),
-                **self._where(a),
-            }
-        return rewards, terms, truncs, infos
-
     # -- state -----------------------------------------------------------------------
 
     def _read(self) -> None:
         """Read every vehicle once per decision."""
         self._readings = self._reader.read(self._positions)
         self._snapshot = None
-
-    def _where(self, vid: str) -> dict[str, Any]:
-        """SUMO lane id and road-frame position of ``vid`` (None once it has gone)."""
-        i = self._readings.index.get(vid)
-        if i is None:
-            return {"lane": None, "position": None}
-        return {"lane": self._readings.lanes[i], "position": float(self._readings.s[i])}
 
     def snapshot(self) -> TrafficSnapshot:
         """The road-frame state of the last decision (built on demand, once per decision;
@@ -333,29 +276,14 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         return self._snapshot
 
     def _observe(self, agents: list[str]) -> Obs:
-        index = self._readings.index
-        live = [a for a in agents if a in index]
-        out: Obs = {}
-        if live:
-            ego = np.array([index[a] for a in live], dtype=np.int64)
-            inp = ObservationInput(self._readings, self.snapshot, self.lane_map, ego, self.config)
-            out = dict(zip(live, self._observation.observe(inp), strict=True))
-        if len(live) < len(agents):  # an AV that left has a zero observation, in the agents' order
-            shape = self._observation_space.shape
-            out = {a: out[a] if a in out else np.zeros(shape, dtype=np.float32) for a in agents}
-        return out
+        shape = self._observation_space.shape
+        return observe_agents(
+            self._observation, shape, agents, self._readings, self.snapshot, self.lane_map, self.config
+        )
 
     def vehicle_states(self) -> dict[str, list]:
-        """The vehicles as read at the last decision: ids, SUMO lanes, lane positions,
-        speeds and road-frame positions (for traces)."""
-        r = self._readings
-        return {
-            "ids": list(r.ids),
-            "lane": list(r.lanes),
-            "pos": [round(float(x), 6) for x in r.pos],
-            "speed": [round(float(x), 6) for x in r.speed],
-            "s": [round(float(x), 6) for x in r.s],
-        }
+        """The vehicles as read at the last decision (for traces, :meth:`VehicleReadings.as_lists`)."""
+        return self._readings.as_lists()
 
     # -- watching --------------------------------------------------------------------
 
@@ -408,10 +336,3 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
 
 def _rebuild(scenario: Scenario | str | Path, config: EnvConfig, kwargs: dict[str, Any]) -> RampMergeEnv:
     return RampMergeEnv(scenario, config, **kwargs)
-
-
-def _network_files(scenario: Scenario) -> NetworkFiles:
-    """The scenario's own net, or the generated one of its geometry."""
-    if scenario.net_file is not None:
-        return NetworkFiles(scenario.net_file.parent, scenario.net_file)
-    return ensure_ramp_net(scenario.network)

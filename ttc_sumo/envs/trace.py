@@ -45,7 +45,7 @@ class TraceWriter:
     """Writes one episode's trace as it happens."""
 
     def __init__(self, path: str | Path, env: RampMergeEnv, seed: int, policy: str) -> None:
-        from ttc_sumo import __version__
+        from ttc_sumo.version import __version__
 
         if env.config.reset == "fast" and env.episode_index > 0:
             raise ValueError(

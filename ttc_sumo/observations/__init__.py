@@ -14,13 +14,20 @@ without SUMO.
 from __future__ import annotations
 
 from ttc_sumo.observations import kinematic, ttc_goal, ttc_grid
-from ttc_sumo.observations.base import OBSERVATIONS, ObservationInput, ObservationSettings, ObservationType
+from ttc_sumo.observations.base import (
+    OBSERVATIONS,
+    ObservationInput,
+    ObservationSettings,
+    ObservationType,
+    observe_agents,
+)
 
 __all__ = [
     "OBSERVATIONS",
     "ObservationInput",
     "ObservationSettings",
     "ObservationType",
+    "observe_agents",
     "kinematic",
     "ttc_goal",
     "ttc_grid",

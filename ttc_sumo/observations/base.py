@@ -87,3 +87,25 @@ class ObservationType(Protocol):
 
 OBSERVATIONS: Registry[ObservationType] = Registry("observation")
 """Every observation type by name; the shipped ones: ``kinematic``, ``ttc``, ``ttc_goal``."""
+
+
+def observe_agents(
+    kind: ObservationType,
+    shape: tuple[int, ...],
+    agents: list[str],
+    readings: VehicleReadings,
+    snapshot: Callable[[], TrafficSnapshot],
+    lane_map: LaneMap,
+    settings: ObservationSettings,
+) -> dict[str, np.ndarray]:
+    """Each agent's observation of ``kind``; an agent no longer in ``readings`` (it left) gets
+    zeros of ``shape`` (the space's). In the agents' order."""
+    index = readings.index
+    live = [a for a in agents if a in index]
+    out: dict[str, np.ndarray] = {}
+    if live:
+        ego = np.array([index[a] for a in live], dtype=np.int64)
+        out = dict(zip(live, kind.observe(ObservationInput(readings, snapshot, lane_map, ego, settings)), strict=True))
+    if len(live) < len(agents):
+        out = {a: out[a] if a in out else np.zeros(shape, dtype=np.float32) for a in agents}
+    return out

@@ -15,7 +15,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, PositiveFloat, ValidationError, model_validator
 
 from ttc_sumo.road.data import shipped_dir
-from ttc_sumo.road.network import RampGeometry
+from ttc_sumo.road.network import NetworkFiles, RampGeometry, ensure_ramp_net
 
 
 class ScenarioError(ValueError):
@@ -180,6 +180,12 @@ class Scenario(_Strict):
     @property
     def n_avs(self) -> int:
         return self.autonomous.total
+
+    def net_files(self) -> NetworkFiles:
+        """The scenario's own ``net_file``, or the (committed or cached) net of its geometry."""
+        if self.net_file is not None:
+            return NetworkFiles(self.net_file.parent, self.net_file)
+        return ensure_ramp_net(self.network)
 
 
 def lane_capacity(length: float, margin: float, spacing: float) -> int:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Literal, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -75,6 +75,31 @@ class SafetyResult:
     def replaced(self) -> dict[int, Replacement]:
         """Replacement records keyed by AV index."""
         return {r.av_index: r for r in self.replacements}
+
+
+def check_agents(
+    layer: SafetyLayer, snap: TrafficSnapshot, road: Road, proposed: Mapping[str, int], row: Mapping[str, int]
+) -> tuple[dict[str, int], dict[str, dict[str, Any]]]:
+    """Run ``layer`` on the agents' ``proposed`` actions (``row``: each agent's snapshot row; an
+    agent without one keeps its action): the actions to execute, and per agent whose action was
+    replaced its record ``{proposed, chosen, ttc_before, ttc_after, kind}``."""
+    executed = dict(proposed)
+    idx = {a: row[a] for a in proposed if a in row}
+    result = layer.check(snap, road, {i: proposed[a] for a, i in idx.items()})
+    replaced = result.replaced
+    records: dict[str, dict[str, Any]] = {}
+    for a, i in idx.items():
+        executed[a] = int(result.executed.get(i, proposed[a]))
+        if i in replaced:
+            r = replaced[i]
+            records[a] = {
+                "proposed": r.proposed,
+                "chosen": r.chosen,
+                "ttc_before": float(r.ttc_before),
+                "ttc_after": float(r.ttc_after),
+                "kind": getattr(r, "kind", "replaced"),
+            }
+    return executed, records
 
 
 @runtime_checkable

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -72,3 +72,20 @@ class VehicleReadings:
         """Whether ``vid`` is in another road-frame lane than in ``before`` (False if it is in neither)."""
         i, j = before.index.get(vid), self.index.get(vid)
         return i is not None and j is not None and int(before.road_lane[i]) != int(self.road_lane[j])
+
+    def where(self, vid: str) -> dict[str, Any]:
+        """SUMO lane id and road-frame position of ``vid`` (None once it has gone)."""
+        i = self.index.get(vid)
+        if i is None:
+            return {"lane": None, "position": None}
+        return {"lane": self.lanes[i], "position": float(self.s[i])}
+
+    def as_lists(self) -> dict[str, list]:
+        """Ids, SUMO lanes, lane positions, speeds and road-frame positions (for traces)."""
+        return {
+            "ids": list(self.ids),
+            "lane": list(self.lanes),
+            "pos": [round(float(x), 6) for x in self.pos],
+            "speed": [round(float(x), 6) for x in self.speed],
+            "s": [round(float(x), 6) for x in self.s],
+        }
