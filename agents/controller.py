@@ -8,7 +8,7 @@ beside them. It is a zip of
 * ``actor.pt``: ``torch.save`` of plain tensors, numbers and strings, loaded with
   ``torch.load(weights_only=True)`` (no code runs while loading);
 * ``ttc_sumo_config.json``: the run's training config, as models carry it
-  (:data:`agents.ppo.CONFIG_MEMBER`).
+  (:data:`agents.model_files.CONFIG_MEMBER`).
 
 ``ppo:PATH`` accepts a controller wherever it accepts a model (``run``, ``eval``, ``replay``).
 Greedy actions are those of the model it came from (tested).
@@ -29,7 +29,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 
-from agents.ppo import CONFIG_MEMBER, model_config, resolve_model_path
+from agents.model_files import CONFIG_MEMBER, model_config, resolve_model_path
 from ttc_sumo.atomic_files import atomic_path
 
 FORMAT = "ttc-sumo-controller/1"

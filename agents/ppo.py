@@ -1,4 +1,7 @@
-"""PPO with one policy shared by all AVs (stable-baselines3), and loading it as a policy."""
+"""PPO with one policy shared by all AVs (stable-baselines3), and loading it as a policy.
+
+Model zips on disk (finding one, the config it carries) are :mod:`agents.model_files`.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +18,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
+from agents.model_files import resolve_model_path
 from agents.rollout import SegmentRolloutBuffer, SharedPolicyCollector
 
 
@@ -184,19 +188,6 @@ def build_model(
     )
 
 
-def resolve_model_path(path: str | Path) -> Path:
-    """A model zip from a zip path or a training output directory."""
-    p = Path(path)
-    if p.is_dir():
-        for candidate in (p / "model.zip", *sorted((p / "checkpoints").glob("*.zip"))[-1:]):
-            if candidate.exists():
-                return candidate
-        raise FileNotFoundError(f"no model.zip (or checkpoint) in {p}")
-    if not p.exists():
-        raise FileNotFoundError(f"model not found: {p}")
-    return p
-
-
 class PPOPolicy:
     """A trained policy (``ppo:PATH``: an SB3 model zip, a training run directory or a shipped
     controller, see :mod:`agents.controller`) acting greedily (or sampling) for every AV at once."""
@@ -231,40 +222,3 @@ class PPOPolicy:
             )
         actions, _ = self.model.predict(batch, deterministic=self.deterministic)
         return {a: int(x) for a, x in zip(agents, np.asarray(actions).reshape(-1), strict=True)}
-
-
-#: The member of a model zip that holds its training config (SB3 ignores it: it loads ``data``
-#: and the ``.pth`` members only).
-CONFIG_MEMBER = "ttc_sumo_config.json"
-
-
-def embed_config(model_zip: str | Path, config: dict[str, Any]) -> None:
-    """Store ``config`` (``{"train": ..., "scenario": ...}``) inside a saved model zip, so the
-    model file alone says what it was trained with (observation, safety layer, threshold)."""
-    import json
-    import zipfile
-
-    with zipfile.ZipFile(model_zip, "a") as z:
-        if CONFIG_MEMBER in z.namelist():
-            raise ValueError(f"{model_zip} already carries a {CONFIG_MEMBER}")
-        z.writestr(CONFIG_MEMBER, json.dumps(config, indent=2) + "\n")
-
-
-def model_config(path: str | Path) -> dict[str, Any] | None:
-    """The training config of a model: the one it carries, else a ``config.json`` beside it
-    (models saved before they carried one), else None."""
-    import json
-    import zipfile
-
-    p = resolve_model_path(path)
-    try:
-        with zipfile.ZipFile(p) as z:
-            if CONFIG_MEMBER in z.namelist():
-                return json.loads(z.read(CONFIG_MEMBER))
-    except zipfile.BadZipFile:
-        raise ValueError(f"{p} is not a model zip (stable-baselines3 PPO)") from None
-    for d in (p.parent, p.parent.parent):
-        cfg = d / "config.json"
-        if cfg.exists():
-            return json.loads(cfg.read_text())
-    return None

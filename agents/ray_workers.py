@@ -43,7 +43,7 @@ class RayEnvPool:
     def __init__(self, env_kwargs: dict[str, Any], n_workers: int, cpus_per_worker: float = 1.0) -> None:
         if n_workers < 1:
             raise ValueError(f"the Ray worker backend needs n_workers >= 1, got {n_workers}")
-        from agents.ray_executor import start_ray
+        from agents.ray_cluster import start_ray
 
         # the cluster in RAY_ADDRESS if set, else a local instance sized to the machine
         ray, self._started = start_ray(os.environ.get("RAY_ADDRESS"))

@@ -32,7 +32,8 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.contrib.logging import logging_redirect_tqdm
 
-from agents.ppo import SharedPPO, build_model, embed_config
+from agents.model_files import embed_config
+from agents.ppo import SharedPPO, build_model
 from agents.rollout import SharedPolicyCollector
 from agents.workers import EnvPool
 from ttc_sumo.envs.config import EnvConfig

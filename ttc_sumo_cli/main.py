@@ -216,7 +216,7 @@ def _model_train_config(policy_spec: str):
     """The training config saved with a ``ppo:PATH`` model, if any."""
     if not policy_spec.startswith("ppo:"):
         return None
-    from agents.ppo import model_config
+    from agents.model_files import model_config
     from agents.train import TrainConfig
 
     saved = model_config(policy_spec[4:])
@@ -264,7 +264,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from agents.ppo import resolve_model_path
+    from agents.model_files import resolve_model_path
     from agents.train import TrainConfig
 
     model = resolve_model_path(args.model)
@@ -489,7 +489,7 @@ def cmd_netgen(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from agents.controller import export_controller
-    from agents.ppo import resolve_model_path
+    from agents.model_files import resolve_model_path
 
     check_output_file("--out", args.out)
     if Path(args.out).exists() and not args.force:

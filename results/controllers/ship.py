@@ -19,7 +19,7 @@ from pathlib import Path
 from agents.controller import export_controller
 from agents.evaluate import evaluate
 from agents.experiment import FINAL_EVAL_SEED_OFFSET, METHODS
-from agents.ppo import model_config
+from agents.model_files import model_config
 from agents.train import TrainConfig
 
 HERE = Path(__file__).parent
