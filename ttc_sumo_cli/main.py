@@ -578,6 +578,8 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from agents.reference import policy_usage
+
     p = CliParser(prog="ttc-sumo", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     p.add_argument("--version", action="version", version=_version())
@@ -585,7 +587,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", formatter_class=_DefaultsFormatter, help="run a policy and print episode metrics")
     run.add_argument("--scenario", default="simple", help="simple | hard | single | path/to/scenario.yaml")
-    run.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
+    run.add_argument("--policy", default="random", help=policy_usage())
     run.add_argument("--obs", choices=OBS_CHOICES, default=None, help="default: the model's, else kinematic")
     _safety_args(run, "a ppo model's, else none")
     _reset_arg(run)
@@ -677,7 +679,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("replay", formatter_class=_DefaultsFormatter, help="watch, record or re-run one episode")
     rp.add_argument("--scenario", default=None, help="default: simple (with --trace: the trace's)")
-    rp.add_argument("--policy", default=None, help="idle | random | sumo | ppo:PATH (default: random)")
+    rp.add_argument("--policy", default=None, help=f"{policy_usage()} (default: random)")
     rp.add_argument("--seed", type=_seed, default=None, help="default: 0 (with --trace: the trace's)")
     rp.add_argument("--obs", choices=OBS_CHOICES, default=None)
     _safety_args(rp, "a ppo model's, else none")
