@@ -16,7 +16,7 @@ import logging
 import multiprocessing as mp
 import os
 import signal
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
+from agents.methods import METHODS, method_labels, method_order, paper_methods
 from agents.train import TrainConfig
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.config import EnvConfig
@@ -31,31 +32,6 @@ from ttc_sumo.envs.metrics import EVAL_FIELDS, FINAL_FIELDS
 
 log = logging.getLogger(__name__)
 
-METHODS: dict[str, EnvConfig] = {
-    # the paper's three methods (section 4.1)
-    "kinematic": EnvConfig(obs="kinematic"),
-    "ttc": EnvConfig(obs="ttc"),
-    "ttc_scs": EnvConfig(obs="ttc", safety="scs"),
-    # ours: the fail-safe shield, SUMO's own safety, the goal-aware observation
-    "ttc_shield": EnvConfig(obs="ttc", safety="shield"),
-    "ttc_goal_shield": EnvConfig(obs="ttc_goal", safety="shield"),
-    "ttc_sumo": EnvConfig(obs="ttc", safety="sumo"),
-    "ttc_goal": EnvConfig(obs="ttc_goal"),
-    "ttc_goal_scs": EnvConfig(obs="ttc_goal", safety="scs"),
-}
-"""Every method of the ablation tables, named for its observation and safety layer."""
-PAPER_METHODS = ("kinematic", "ttc", "ttc_scs")
-"""What ``experiment ablation`` trains unless told otherwise (``--methods``)."""
-METHOD_LABELS = {
-    "kinematic": "PPO, kinematic",
-    "ttc": "PPO, TTC",
-    "ttc_scs": "PPO, TTC + SCS (proposed)",
-    "ttc_shield": "PPO, TTC + shield",
-    "ttc_goal_shield": "PPO, TTC-goal + shield",
-    "ttc_sumo": "PPO, TTC + SUMO safety",
-    "ttc_goal": "PPO, TTC-goal",
-    "ttc_goal_scs": "PPO, TTC-goal + SCS",
-}
 TASK_TIMESTEPS = {"simple": 300_000, "hard": 500_000}
 PLOT_METRICS = {"arrivals": "arrivals", "collisions": "collisions", "mean_speed": "velocity (m/s)"}
 #: Final evaluations are seeded apart from training (``seed + k``) and from the periodic
@@ -182,16 +158,18 @@ def ablation_specs(
     seeds: int,
     root: Path,
     timesteps: int | None = None,
-    methods: tuple[str, ...] | list[str] = PAPER_METHODS,
+    methods: Sequence[str] | None = None,
     **overrides,
 ) -> list[RunSpec]:
-    """The runs of ``methods`` (names of :data:`METHODS`) x ``seeds`` on ``task``."""
+    """The runs of ``methods`` (names of :data:`~agents.methods.METHODS`; default: the paper's)
+    x ``seeds`` on ``task``."""
+    methods = paper_methods() if methods is None else methods
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise ValueError(f"unknown method(s) {', '.join(unknown)}; choose from {', '.join(METHODS)}")
     specs = []
     for method in methods:
-        env = METHODS[method]
+        env = METHODS.get(method).env
         for seed in range(seeds):
             cfg = TrainConfig(
                 scenario=task,
@@ -319,10 +297,6 @@ def merge_rows(old: list[dict], new: list[dict], order: Callable[[str], object] 
     return rows
 
 
-def _method_order(group: str) -> tuple[int, str]:
-    return (list(METHODS).index(group) if group in METHODS else len(METHODS), group)
-
-
 def plot_curves(rows: list[dict], out_dir: Path, prefix: str, labels: dict[str, str] | None = None) -> list[Path]:
     """One figure per metric: mean ± std over seeds against timesteps, one line per group."""
     import matplotlib
@@ -332,7 +306,7 @@ def plot_curves(rows: list[dict], out_dir: Path, prefix: str, labels: dict[str, 
 
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    groups = sorted({r["group"] for r in rows}, key=lambda g: list(METHODS).index(g) if g in METHODS else g)
+    groups = sorted({r["group"] for r in rows}, key=method_order)
     for metric, ylabel in PLOT_METRICS.items():
         fig, ax = plt.subplots(figsize=(6, 4))
         for g in groups:
@@ -341,7 +315,7 @@ def plot_curves(rows: list[dict], out_dir: Path, prefix: str, labels: dict[str, 
             mean = np.array([np.mean(v) for v in vals])
             std = np.array([np.std(v) for v in vals])
             n = max(len(v) for v in vals) if vals else 0
-            ax.plot(steps, mean, label=f"{(labels or METHOD_LABELS).get(g, g)} (n={n})")
+            ax.plot(steps, mean, label=f"{(labels or method_labels()).get(g, g)} (n={n})")
             ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
         ax.set_xlabel("timesteps")
         ax.set_ylabel(ylabel)
@@ -420,8 +394,8 @@ def run_ablation(
     executor.map(run_training, todo)
     found = discover_ablation_runs(root, task)
     check_not_shrinking(final_path, _run_counts([s for s in found if is_done(s)], group), force)
-    curve_rows = merge_rows(read_csv(curves_path), tidy_curves(found, group), _method_order)
-    final_rows = merge_rows(read_csv(final_path), final_table(found, group), _method_order)
+    curve_rows = merge_rows(read_csv(curves_path), tidy_curves(found, group), method_order)
+    final_rows = merge_rows(read_csv(final_path), final_table(found, group), method_order)
     curves = write_csv(curve_rows, curves_path)
     final = write_csv(final_rows, final_path)
     plots = plot_curves(_numeric(curve_rows), results, f"ablation_{task}")
@@ -443,7 +417,7 @@ def _numeric(rows: list[dict]) -> list[dict]:
 
 def discover_ablation_runs(root: Path, task: str) -> list[RunSpec]:
     """Every run of a known method under ``root/task/<method>/seed_<k>`` (with its config as
-    saved), in :data:`METHODS` order, then by seed."""
+    saved), in :data:`~agents.methods.METHODS` order, then by seed."""
     specs = []
     for method in METHODS:
         seeds = (root / task / method).glob("seed_*/config.json")

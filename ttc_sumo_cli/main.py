@@ -386,18 +386,18 @@ def _executor(args: argparse.Namespace, local: type):
 
 def _experiment_methods(args: argparse.Namespace) -> tuple[str, ...]:
     """``--methods`` as given, or the methods with the ``--safety`` layer, or the paper's three."""
-    from agents.experiment import METHODS, PAPER_METHODS
+    from agents.methods import METHODS, paper_methods
 
     if args.methods and args.safety:
         raise ValueError("give --methods or --safety, not both")
     if args.safety:
-        picked = tuple(m for m, env in METHODS.items() if env.safety == args.safety)
+        picked = tuple(name for name, method in METHODS.items() if method.env.safety == args.safety)
         if not picked:
             raise ValueError(
                 f"--safety {args.safety}: no ablation method uses it; choose from --methods {' '.join(METHODS)}"
             )
         return picked
-    return tuple(args.methods) if args.methods else PAPER_METHODS
+    return tuple(args.methods) if args.methods else paper_methods()
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -578,6 +578,7 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from agents.methods import METHODS, paper_methods
     from agents.reference import policy_usage
 
     p = CliParser(prog="ttc-sumo", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
@@ -642,8 +643,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         metavar="METHOD",
-        help="ablation methods to train (default: the paper's kinematic ttc ttc_scs; also ttc_shield "
-        "ttc_goal_shield ttc_sumo ttc_goal ttc_goal_scs); the tables show every method that has runs",
+        help=f"ablation methods to train (default: the paper's {' '.join(paper_methods())}; also "
+        f"{' '.join(m for m in METHODS if m not in paper_methods())}); the tables show every method that has runs",
     )
     ex.add_argument(
         "--safety", choices=SAFETY_CHOICES, default=None, help="ablation: the methods with this safety layer"

@@ -18,7 +18,8 @@ from pathlib import Path
 
 from agents.controller import export_controller
 from agents.evaluate import evaluate
-from agents.experiment import FINAL_EVAL_SEED_OFFSET, METHODS
+from agents.experiment import FINAL_EVAL_SEED_OFFSET
+from agents.methods import METHODS
 from agents.model_files import model_config
 from agents.train import TrainConfig
 

@@ -1,0 +1,69 @@
+"""The experiment methods of the ablation: one :class:`Method` per name in the :data:`METHODS`
+registry, with the env options of its runs, its label in tables and plots, and whether it is
+one of the paper's three (section 4.1).
+
+Tables, plots, the CLI's ``--methods`` and run discovery all read the methods from
+:data:`METHODS`, in registration order. A new method is one registration, in your own module::
+
+    METHODS.register("ttc_goal_brake", Method("ttc_goal_brake", EnvConfig(obs="ttc_goal", safety="scs-brake"),
+                                              "PPO, TTC-goal + SCS-brake"))
+
+This module imports neither torch nor SB3: the CLI builds its help from it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.registry import Registry
+
+
+@dataclass(frozen=True)
+class Method:
+    """One method of the ablation.
+
+    Attributes:
+        name: its name (run directories, ``--methods``, the tables' ``group`` column).
+        env: the env options of its training runs and evaluations.
+        label: its name in the plots' legends.
+        paper: one of the paper's methods (what ``experiment ablation`` trains unless told otherwise).
+    """
+
+    name: str
+    env: EnvConfig
+    label: str
+    paper: bool = False
+
+
+#: Every method of the ablation tables, named for its observation and safety layer.
+METHODS: Registry[Method] = Registry("experiment method")
+for _method in (
+    # the paper's three methods (section 4.1)
+    Method("kinematic", EnvConfig(obs="kinematic"), "PPO, kinematic", paper=True),
+    Method("ttc", EnvConfig(obs="ttc"), "PPO, TTC", paper=True),
+    Method("ttc_scs", EnvConfig(obs="ttc", safety="scs"), "PPO, TTC + SCS (proposed)", paper=True),
+    # ours: the fail-safe shield, SUMO's own safety, the goal-aware observation
+    Method("ttc_shield", EnvConfig(obs="ttc", safety="shield"), "PPO, TTC + shield"),
+    Method("ttc_goal_shield", EnvConfig(obs="ttc_goal", safety="shield"), "PPO, TTC-goal + shield"),
+    Method("ttc_sumo", EnvConfig(obs="ttc", safety="sumo"), "PPO, TTC + SUMO safety"),
+    Method("ttc_goal", EnvConfig(obs="ttc_goal"), "PPO, TTC-goal"),
+    Method("ttc_goal_scs", EnvConfig(obs="ttc_goal", safety="scs"), "PPO, TTC-goal + SCS"),
+):
+    METHODS.register(_method.name, _method)
+
+
+def paper_methods() -> tuple[str, ...]:
+    """The paper's methods, in :data:`METHODS` order (``experiment ablation``'s default)."""
+    return tuple(name for name, method in METHODS.items() if method.paper)
+
+
+def method_labels() -> dict[str, str]:
+    """Each method's label in the plots."""
+    return {name: method.label for name, method in METHODS.items()}
+
+
+def method_order(group: str) -> tuple[int, str]:
+    """Sort key of a table group: the methods in :data:`METHODS` order, then other groups by name."""
+    names = METHODS.names()
+    return (names.index(group) if group in names else len(names), group)
