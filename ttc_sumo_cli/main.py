@@ -578,6 +578,7 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from agents.executors import EXECUTORS
     from agents.methods import METHODS, paper_methods
     from agents.reference import policy_usage
 
@@ -657,7 +658,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--parallel", type=int, default=2, help="training runs at once (one process each)")
     ex.add_argument(
         "--executor",
-        choices=("local", "ray"),
+        choices=EXECUTORS.names(),
         default="local",
         help="local: a process pool on this machine; ray: one Ray task per run (pip install -e '.[ray]')",
     )
