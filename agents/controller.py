@@ -67,7 +67,7 @@ def export_controller(model: str | Path, out: str | Path) -> Path:
         "observation_low": float(np.min(policy.observation_space.low)),
         "observation_high": float(np.max(policy.observation_space.high)),
         "n_actions": int(policy.action_space.n),
-        "net_arch": list(policy.net_arch["pi"]),
+        "net_arch": list(policy.net_arch if isinstance(policy.net_arch, list) else policy.net_arch["pi"]),
         "activation": policy.activation_fn.__name__,
         "state_dict": {k: v.clone() for k, v in policy.state_dict().items() if k.startswith(_ACTOR_KEYS)},
     }

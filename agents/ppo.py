@@ -82,7 +82,8 @@ class SharedPPO(PPO):
         _check_buffer_class(buffer_class)
         self.collector = collector
         self.updating = False
-        super().__init__(policy, env, **{**kwargs, "rollout_buffer_class": buffer_class})
+        # SB3's PPO annotates env without None, but its own load() builds the model with env=None
+        super().__init__(policy, env, **{**kwargs, "rollout_buffer_class": buffer_class})  # type: ignore[arg-type]
 
     def set_collector(self, collector: SharedPolicyCollector) -> None:
         """Use ``collector`` for the next rollouts (for a model built without one)."""
@@ -128,6 +129,7 @@ class SharedPPO(PPO):
 
         collected = self.collector.collect(self.policy, rollout_buffer, n_rollout_steps, on_step)
         self.num_timesteps = start + collected.transitions
+        assert self.ep_info_buffer is not None  # set by learn() (SB3's _setup_learn) before any rollout
         for ret, length in self.collector.agent_returns[before:]:
             self.ep_info_buffer.extend([{"r": ret, "l": length}])
         if rollout_buffer.full:

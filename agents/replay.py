@@ -98,7 +98,10 @@ class _Watcher:
         else:
             from PIL import Image
 
-            Image.fromarray(env.render()).save(path)
+            frame = env.render()
+            if frame is None:
+                raise RuntimeError("recording without --gui needs the env's render_mode='rgb_array'")
+            Image.fromarray(frame).save(path)
         self.result.frames.append(path)
 
     def finish(self) -> ReplayResult:

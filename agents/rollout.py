@@ -154,6 +154,14 @@ class _Segments:
         self.done.append(seg)
 
 
+@dataclass
+class _Return:
+    """The running return and length of one AV's episode."""
+
+    total: float = 0.0
+    length: int = 0
+
+
 class Collected(NamedTuple):
     """What one :meth:`SharedPolicyCollector.collect` did."""
 
@@ -178,7 +186,7 @@ class SharedPolicyCollector:
         self.finished: list[dict[str, float]] = []  # metrics of finished training episodes
         self.agent_returns: list[tuple[float, int]] = []  # (return, length) of finished AVs
         self._obs: dict[int, dict[str, np.ndarray]] = {}
-        self._ret: dict[AgentKey, list[float]] = {}
+        self._ret: dict[AgentKey, _Return] = {}
 
     def invalidate(self) -> None:
         """Forget the running episodes (after the pool was used for something else)."""
@@ -193,7 +201,7 @@ class SharedPolicyCollector:
         for w, (obs, _) in self.pool.reset(seeds).items():
             self._obs[w] = obs
             for a in obs:
-                self._ret[(w, a)] = [0.0, 0]
+                self._ret[(w, a)] = _Return()
 
     def collect(
         self,
@@ -274,11 +282,11 @@ class SharedPolicyCollector:
         a = key[1]
         segments.append(key, transition)
         acc = self._ret[key]
-        acc[0] += transition.reward
-        acc[1] += 1
+        acc.total += transition.reward
+        acc.length += 1
         if term[a] or trunc[a]:
             segments.close(key, self.gamma * boot[key] if trunc[a] and not term[a] else None)
-            self.agent_returns.append((acc[0], acc[1]))
+            self.agent_returns.append((acc.total, acc.length))
             del self._ret[key]
 
     def _restart_finished_workers(self, results: dict[int, StepResult]) -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import traceback
 from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
 from typing import Any
 
 StepResult = tuple[dict, dict, dict, dict, dict]
@@ -68,7 +69,7 @@ class EnvPool:
         self.size = max(n_workers, 1)
         self._local = None
         self._conns: list[Connection] = []
-        self._procs: list[mp.Process] = []
+        self._procs: list[BaseProcess] = []  # spawn-context processes
         if self.in_process:
             from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
