@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from agents.train import TrainConfig
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.metrics import EVAL_FIELDS, FINAL_FIELDS
+
+if TYPE_CHECKING:
+    from _typeshed import SupportsRichComparison
 
 log = logging.getLogger(__name__)
 
@@ -287,7 +290,9 @@ def check_not_shrinking(path: Path, seeds: dict[str, int], force: bool = False) 
         )
 
 
-def merge_rows(old: list[dict], new: list[dict], order: Callable[[str], object] | None = None) -> list[dict]:
+def merge_rows(
+    old: list[dict], new: list[dict], order: Callable[[str], SupportsRichComparison] | None = None
+) -> list[dict]:
     """``new`` plus the rows of ``old`` whose group ``new`` does not have (a report adds to a
     table instead of replacing it), groups in ``order``."""
     groups = {r["group"] for r in new}
@@ -297,25 +302,39 @@ def merge_rows(old: list[dict], new: list[dict], order: Callable[[str], object] 
     return rows
 
 
-def plot_curves(rows: list[dict], out_dir: Path, prefix: str, labels: dict[str, str] | None = None) -> list[Path]:
-    """One figure per metric: mean ± std over seeds against timesteps, one line per group."""
+def _pyplot():
+    """matplotlib's pyplot on the file-only Agg backend."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _curve(rows: list[dict], group: str, metric: str) -> tuple[list, np.ndarray, np.ndarray, int]:
+    """``group``'s timesteps marks, the mean and std over seeds of ``metric`` at each, and the
+    most seeds at a mark."""
+    mine = [r for r in rows if r["group"] == group]
+    steps = sorted({r["timesteps"] for r in mine})
+    vals = [[r[metric] for r in mine if r["timesteps"] == t] for t in steps]
+    mean = np.array([np.mean(v) for v in vals])
+    std = np.array([np.std(v) for v in vals])
+    return steps, mean, std, max((len(v) for v in vals), default=0)
+
+
+def plot_curves(rows: list[dict], out_dir: Path, prefix: str, labels: dict[str, str] | None = None) -> list[Path]:
+    """One figure per metric: mean ± std over seeds against timesteps, one line per group."""
+    plt = _pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     groups = sorted({r["group"] for r in rows}, key=method_order)
+    names = labels or method_labels()
     for metric, ylabel in PLOT_METRICS.items():
         fig, ax = plt.subplots(figsize=(6, 4))
         for g in groups:
-            steps = sorted({r["timesteps"] for r in rows if r["group"] == g})
-            vals = [[r[metric] for r in rows if r["group"] == g and r["timesteps"] == t] for t in steps]
-            mean = np.array([np.mean(v) for v in vals])
-            std = np.array([np.std(v) for v in vals])
-            n = max(len(v) for v in vals) if vals else 0
-            ax.plot(steps, mean, label=f"{(labels or method_labels()).get(g, g)} (n={n})")
+            steps, mean, std, n = _curve(rows, g, metric)
+            ax.plot(steps, mean, label=f"{names.get(g, g)} (n={n})")
             ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
         ax.set_xlabel("timesteps")
         ax.set_ylabel(ylabel)
@@ -351,11 +370,7 @@ def final_table(specs: list[RunSpec], group: Callable[[RunSpec], str]) -> list[d
 
 def plot_thresholds(specs: list[RunSpec], path: Path) -> Path:
     """Fig. 6: collisions per episode of each threshold's controller (box over episodes)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     data: dict[float, list[float]] = {}
     for s in specs:
         fe = s.out / "final_eval.json"

@@ -22,6 +22,7 @@ import csv
 import json
 import logging
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
 
@@ -29,6 +30,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.contrib.logging import logging_redirect_tqdm
 
@@ -64,21 +66,23 @@ class TrainConfig(BaseModel):
     n_steps: PositiveInt = 240
     n_envs: PositiveInt = 32
     batch_size: PositiveInt = 64
-    learning_rate: float = Field(5e-4, gt=0)
-    clip_range: float = Field(0.2, gt=0)
+    learning_rate: float = Field(default=5e-4, gt=0)
+    clip_range: float = Field(default=0.2, gt=0)
     n_epochs: PositiveInt = 10
-    gamma: float = Field(0.99, gt=0, le=1)
-    gae_lambda: float = Field(0.95, gt=0, le=1)
-    ent_coef: float = Field(0.01, ge=0)
+    gamma: float = Field(default=0.99, gt=0, le=1)
+    gae_lambda: float = Field(default=0.95, gt=0, le=1)
+    ent_coef: float = Field(default=0.01, ge=0)
     net_arch: list[PositiveInt] = [256, 256]
     learn_from: Literal["executed", "proposed"] = "executed"
-    n_workers: int = Field(0, ge=0, description="SUMO worker processes; 0 = in this process (fastest on 2 cores)")
-    worker_backend: Literal["process", "ray"] = Field(
-        "process", description="the SUMO workers as local processes or as Ray actors (agents.ray_workers)"
+    n_workers: int = Field(
+        default=0, ge=0, description="SUMO worker processes; 0 = in this process (fastest on 2 cores)"
     )
-    eval_every: PositiveInt = Field(15_360, description="timesteps between evaluations")
+    worker_backend: Literal["process", "ray"] = Field(
+        default="process", description="the SUMO workers as local processes or as Ray actors (agents.ray_workers)"
+    )
+    eval_every: PositiveInt = Field(default=15_360, description="timesteps between evaluations")
     eval_episodes: PositiveInt = 5
-    checkpoint_every: PositiveInt = Field(4, description="updates between checkpoints")
+    checkpoint_every: PositiveInt = Field(default=4, description="updates between checkpoints")
 
     @model_validator(mode="before")
     @classmethod
@@ -159,29 +163,13 @@ class TrainConfig(BaseModel):
 EVAL_SEED_OFFSET = 10_000_000  # evaluation episodes never share a seed with training ones
 
 
-def evaluate_pool(model: SharedPPO, pool: EnvPool, episodes: int, seed: int) -> list[dict[str, float]]:
+def evaluate_pool(model: BaseAlgorithm, pool: EnvPool, episodes: int, seed: int) -> list[dict[str, float]]:
     """Greedy-policy episodes on the pool's workers, in parallel; episode k uses ``seed + k``."""
     results: list[dict[str, float]] = []
-    next_k = 0
-    running: dict[int, dict[str, np.ndarray]] = {}
-
-    def start(workers: list[int]) -> None:
-        nonlocal next_k
-        seeds = {}
-        for w in workers:
-            if next_k < episodes:
-                seeds[w] = seed + next_k
-                next_k += 1
-        for w, (obs, _) in pool.reset(seeds).items():
-            running[w] = obs
-
-    start(list(range(pool.size)))
+    seeds = iter(range(seed, seed + episodes))
+    running = _start_episodes(pool, list(range(pool.size)), seeds)
     while running:
-        actions = {}
-        for w, obs in running.items():
-            agents = sorted(obs)
-            acts, _ = model.predict(np.stack([obs[a] for a in agents]), deterministic=True)
-            actions[w] = {a: int(x) for a, x in zip(agents, np.asarray(acts).reshape(-1), strict=True)}
+        actions = {w: _greedy_actions(model, obs) for w, obs in running.items()}
         ended = []
         for w, (nobs, _, term, trunc, infos) in pool.step(actions).items():
             running[w] = {a: nobs[a] for a in nobs if not (term[a] or trunc[a])}
@@ -190,8 +178,21 @@ def evaluate_pool(model: SharedPPO, pool: EnvPool, episodes: int, seed: int) -> 
                 ended.append(w)
         for w in ended:
             del running[w]
-        start(ended)
+        running.update(_start_episodes(pool, ended, seeds))
     return results
+
+
+def _start_episodes(pool: EnvPool, workers: list[int], seeds: Iterator[int]) -> dict[int, dict[str, np.ndarray]]:
+    """Reset ``workers`` with the next ``seeds`` (as many as are left); their first observations."""
+    starts = dict(zip(workers, seeds, strict=False))  # zip stops at the last worker: no seed is skipped
+    return {w: obs for w, (obs, _) in pool.reset(starts).items()}
+
+
+def _greedy_actions(model: BaseAlgorithm, obs: dict[str, np.ndarray]) -> dict[str, int]:
+    """``model``'s deterministic actions for the AVs of one env, in one batch."""
+    agents = sorted(obs)
+    acts, _ = model.predict(np.stack([obs[a] for a in agents]), deterministic=True)
+    return {a: int(x) for a, x in zip(agents, np.asarray(acts).reshape(-1), strict=True)}
 
 
 class TrainingCallback(BaseCallback):
@@ -205,7 +206,7 @@ class TrainingCallback(BaseCallback):
         self.cfg, self.out, self.pool, self.collector = cfg, out, pool, collector
         self.pbar = None
         self._updates = 0
-        self._last_eval = None
+        self._last_eval = 0  # timesteps of the last evaluation (set when training starts)
         self._episodes_logged = len(collector.finished)
         self._boundary: tuple[int, int] | None = None  # (timesteps, episodes started) at the last update
 
@@ -283,13 +284,7 @@ class TrainingCallback(BaseCallback):
         std = {k: float(np.std([r[k] for r in res])) for k in EVAL_FIELDS}
         for k in EVAL_FIELDS:
             self.logger.record(f"ttc_sumo/eval_{k}", mean[k])
-        path = self.out / "metrics.csv"
-        write_header = not path.exists()
-        with path.open("a", newline="") as f:
-            w = csv.writer(f)
-            if write_header:
-                w.writerow(["timesteps", "episodes", *EVAL_FIELDS, *(f"{k}_std" for k in EVAL_FIELDS)])
-            w.writerow([self.num_timesteps, len(res), *(mean[k] for k in EVAL_FIELDS), *(std[k] for k in EVAL_FIELDS)])
+        self._write_metrics(len(res), mean, std)
         log.log(
             logging.INFO if self.progress else logging.DEBUG,
             "eval @%d: arrivals %.2f collisions %.2f speed %.1f (%.1fs)",
@@ -302,8 +297,18 @@ class TrainingCallback(BaseCallback):
         if self.logger is not None:
             self.logger.dump(self.num_timesteps)
 
+    def _write_metrics(self, episodes: int, mean: dict[str, float], std: dict[str, float]) -> None:
+        """One row of ``metrics.csv`` (its header first if the file is new)."""
+        path = self.out / "metrics.csv"
+        write_header = not path.exists()
+        with path.open("a", newline="") as f:
+            w = csv.writer(f)
+            if write_header:
+                w.writerow(["timesteps", "episodes", *EVAL_FIELDS, *(f"{k}_std" for k in EVAL_FIELDS)])
+            w.writerow([self.num_timesteps, episodes, *(mean[k] for k in EVAL_FIELDS), *(std[k] for k in EVAL_FIELDS)])
 
-def save_checkpoint(model: SharedPPO, collector: SharedPolicyCollector, out: Path) -> Path:
+
+def save_checkpoint(model: BaseAlgorithm, collector: SharedPolicyCollector, out: Path) -> Path:
     ck = out / "checkpoints"
     ck.mkdir(parents=True, exist_ok=True)
     path = ck / f"model_{model.num_timesteps:09d}.zip"
