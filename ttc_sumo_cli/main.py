@@ -217,7 +217,7 @@ def _model_train_config(policy_spec: str):
     """The training config saved with a ``ppo:PATH`` model, if any."""
     if not policy_spec.startswith("ppo:"):
         return None
-    from agents.ppo import model_config
+    from agents.model_files import model_config
     from agents.train import TrainConfig
 
     saved = model_config(policy_spec[4:])
@@ -266,7 +266,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from agents.ppo import resolve_model_path
+    from agents.model_files import resolve_model_path
     from agents.train import TrainConfig
 
     model = resolve_model_path(args.model)
@@ -388,18 +388,18 @@ def _executor(args: argparse.Namespace, local: type):
 
 def _experiment_methods(args: argparse.Namespace) -> tuple[str, ...]:
     """``--methods`` as given, or the methods with the ``--safety`` layer, or the paper's three."""
-    from agents.experiment import METHODS, PAPER_METHODS
+    from agents.methods import METHODS, paper_methods
 
     if args.methods and args.safety:
         raise ValueError("give --methods or --safety, not both")
     if args.safety:
-        picked = tuple(m for m, env in METHODS.items() if env.safety == args.safety)
+        picked = tuple(name for name, method in METHODS.items() if method.env.safety == args.safety)
         if not picked:
             raise ValueError(
                 f"--safety {args.safety}: no ablation method uses it; choose from --methods {' '.join(METHODS)}"
             )
         return picked
-    return tuple(args.methods) if args.methods else PAPER_METHODS
+    return tuple(args.methods) if args.methods else paper_methods()
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -491,7 +491,7 @@ def cmd_netgen(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from agents.controller import export_controller
-    from agents.ppo import resolve_model_path
+    from agents.model_files import resolve_model_path
 
     check_output_file("--out", args.out)
     if Path(args.out).exists() and not args.force:
@@ -580,6 +580,10 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from agents.executors import EXECUTORS
+    from agents.methods import METHODS, paper_methods
+    from agents.reference import policy_usage
+
     p = CliParser(prog="ttc-sumo", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     p.add_argument("--version", action="version", version=_version())
@@ -587,7 +591,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", formatter_class=_DefaultsFormatter, help="run a policy and print episode metrics")
     run.add_argument("--scenario", default="simple", help="simple | hard | single | path/to/scenario.yaml")
-    run.add_argument("--policy", default="random", help="idle | random | sumo | ppo:PATH")
+    run.add_argument("--policy", default="random", help=policy_usage())
     run.add_argument("--obs", choices=OBS_CHOICES, default=None, help="default: the model's, else kinematic")
     _safety_args(run, "a ppo model's, else none")
     _reset_arg(run)
@@ -642,8 +646,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         metavar="METHOD",
-        help="ablation methods to train (default: the paper's kinematic ttc ttc_scs; also ttc_shield "
-        "ttc_goal_shield ttc_sumo ttc_goal ttc_goal_scs); the tables show every method that has runs",
+        help=f"ablation methods to train (default: the paper's {' '.join(paper_methods())}; also "
+        f"{' '.join(m for m in METHODS if m not in paper_methods())}); the tables show every method that has runs",
     )
     ex.add_argument(
         "--safety", choices=SAFETY_CHOICES, default=None, help="ablation: the methods with this safety layer"
@@ -656,7 +660,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--parallel", type=int, default=2, help="training runs at once (one process each)")
     ex.add_argument(
         "--executor",
-        choices=("local", "ray"),
+        choices=EXECUTORS.names(),
         default="local",
         help="local: a process pool on this machine; ray: one Ray task per run (pip install -e '.[ray]')",
     )
@@ -679,7 +683,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("replay", formatter_class=_DefaultsFormatter, help="watch, record or re-run one episode")
     rp.add_argument("--scenario", default=None, help="default: simple (with --trace: the trace's)")
-    rp.add_argument("--policy", default=None, help="idle | random | sumo | ppo:PATH (default: random)")
+    rp.add_argument("--policy", default=None, help=f"{policy_usage()} (default: random)")
     rp.add_argument("--seed", type=_seed, default=None, help="default: 0 (with --trace: the trace's)")
     rp.add_argument("--obs", choices=OBS_CHOICES, default=None)
     _safety_args(rp, "a ppo model's, else none")
