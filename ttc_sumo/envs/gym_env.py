@@ -68,7 +68,7 @@ class RampMergeGymEnv(gym.Env[np.ndarray, int]):
         a = self.agent
         return obs[a], rewards[a], terms[a], truncs[a], infos[a]
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> Any:  # gymnasium types it with an unbound RenderFrame TypeVar
         return self.env.render()
 
     def close(self) -> None:

@@ -104,8 +104,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.config = cfg = EnvConfig.with_options(config, **options)
         view = dict(render_mode=render_mode, render_size=render_size, render_span=render_span, gui_delay=gui_delay)
         self._init = (scenario, cfg, dict(gui=gui, sumo_args=tuple(sumo_args), sumo_output=sumo_output, **view))
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        if render_mode not in (None, "human", "rgb_array"):
+            raise ValueError(f"render_mode must be one of ['human', 'rgb_array'] or None, got {render_mode!r}")
         self.render_mode, self.render_size, self.render_span = render_mode, render_size, render_span
         self.scenario = sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         layer = cfg.layer
@@ -115,7 +115,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.possible_agents = [f"av_{i}" for i in range(sc.n_avs)]
         self.agents: list[str] = []
         self._observation_space = cfg.observation_space()
-        self._action_space = spaces.Discrete(N_ACTIONS)
+        self._action_space: spaces.Discrete = spaces.Discrete(N_ACTIONS)
         files = sc.net_files()
         self.lane_map = LaneMap.from_net(files.net, np.asarray(sc.autonomous.target_speeds, dtype=float))
         self._start_edges = start_edges(sc, self.lane_map.lanes)
@@ -230,7 +230,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     def _apply_safety(self, proposed: dict[str, int]) -> tuple[dict[str, int], dict[str, dict[str, Any]]]:
         """The actions to execute and, per AV whose action the safety layer replaced, its record."""
         ep = self._episode
-        executed, records = dict(proposed), {}
+        executed, records = dict(proposed), dict[str, dict[str, Any]]()
         if self.safety is not None:
             executed, records = check_agents(self.safety, self.snapshot(), self.road, proposed, self._readings.index)
             ep.metrics.interventions += len(records)

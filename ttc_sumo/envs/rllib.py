@@ -34,6 +34,7 @@ imports Ray; ``import ttc_sumo`` does not.
 
 from __future__ import annotations
 
+from collections.abc import Hashable
 from typing import Any
 
 import numpy as np
@@ -61,10 +62,11 @@ class RLlibRampMerge(MultiAgentEnv):
     def __init__(self, **env_kwargs: Any) -> None:
         super().__init__()
         self.env = RampMergeEnv(**env_kwargs)
-        self.possible_agents = list(self.env.possible_agents)
-        self.agents: list[str] = []
-        obs_space = _flat_box(self.env.observation_space(self.possible_agents[0]))
-        act_space = self.env.action_space(self.possible_agents[0])
+        first = self.env.possible_agents[0]
+        self.possible_agents: list[Hashable | str] = list(self.env.possible_agents)
+        self.agents: list[Hashable | str] = []
+        obs_space = _flat_box(self.env.observation_space(first))
+        act_space = self.env.action_space(first)
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         self.action_spaces = {a: act_space for a in self.possible_agents}
 
@@ -77,8 +79,8 @@ class RLlibRampMerge(MultiAgentEnv):
         self.agents = list(self.env.agents)
         return self._flat(obs), infos
 
-    def step(self, action_dict: dict[str, int]):
-        obs, rewards, terms, truncs, infos = self.env.step(action_dict)
+    def step(self, action_dict: dict[Hashable | str, Any]):
+        obs, rewards, terms, truncs, infos = self.env.step({str(a): int(x) for a, x in action_dict.items()})
         self.agents = list(self.env.agents)
         over = not self.env.agents
         truncated_any = any(truncs.values())
@@ -86,7 +88,8 @@ class RLlibRampMerge(MultiAgentEnv):
         truncs = {**truncs, "__all__": over and truncated_any}
         return self._flat(obs), rewards, terms, truncs, infos
 
-    def render(self, mode: str | None = None) -> np.ndarray | None:
+    # RLlib's own wrappers call render(mode=...): accept it (the env's render_mode decides)
+    def render(self, mode: str | None = None) -> np.ndarray | None:  # type: ignore[override]
         return self.env.render()
 
     def close(self) -> None:

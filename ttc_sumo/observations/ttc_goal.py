@@ -19,7 +19,7 @@ class TtcGoalObservation:
 
     description = "the TTC grid flattened, then 7 route features (distances to the exit, lane, merge): (97,)"
     needs_positions = False
-    kernel_modules = (ttc_kernels.__file__,)
+    kernel_modules: tuple[str, ...] = (ttc_kernels.__file__,)
 
     def space(self, settings: ObservationSettings) -> spaces.Box:
         grid = grid_space(settings.ttc_horizon, settings.ttc_bin_width)

@@ -145,7 +145,7 @@ class TtcGridObservation:
 
     description = "the paper's TTC grid: 3 circumstances x 3 lanes x one-hot TTC bins, (3, 3, 10)"
     needs_positions = False
-    kernel_modules = (ttc_kernels.__file__,)
+    kernel_modules: tuple[str, ...] = (ttc_kernels.__file__,)
 
     def space(self, settings: ObservationSettings) -> spaces.Box:
         return observation_space(settings.ttc_horizon, settings.ttc_bin_width)

@@ -41,7 +41,7 @@ import numpy as np
 from ttc_sumo.kernels import ttc as ttc_kernels
 from ttc_sumo.kernels.ttc import choose_action, plans_ttc_kernel, safety_check_kernel
 from ttc_sumo.road.geometry import Road
-from ttc_sumo.safety.base import SAFETY_LAYERS, Replacement, SafetyLayerType, SafetyResult, SafetySettings
+from ttc_sumo.safety.base import SAFETY_LAYERS, LayerContext, Replacement, SafetyLayerType, SafetyResult, SafetySettings
 from ttc_sumo.state.actions import ACTION_STEPS, ACTION_TABLE, N_ACTIONS, N_ALL_ACTIONS, Action
 from ttc_sumo.state.snapshot import TrafficSnapshot, snapshot_columns
 
@@ -131,13 +131,22 @@ def _set_plan(lane, pv, pa, pvt, j: int, p: Plan) -> None:
     pvt[:, j] = p.target_speed
 
 
+def _plan_columns(cands: list[list[Plan]]) -> tuple[np.ndarray, ...]:
+    """The candidate plans' lane, start speed, acceleration, target speed and lane existence, ``(K, m)`` each."""
+    rows = [[(p.lane, p.v0, p.accel, p.target_speed, p.lane_ok) for p in row] for row in cands]
+    table = np.array(rows, dtype=object).reshape(len(cands), -1, 5)
+    return (
+        table[..., 0].astype(np.int64),
+        table[..., 1].astype(float),
+        table[..., 2].astype(float),
+        table[..., 3].astype(float),
+        table[..., 4].astype(bool),
+    )
+
+
 def _plans_ttc(snap, road, egos: list[int], cands: list[list[Plan]], world, horizon) -> np.ndarray:
     """TTC ``(K, m)`` of candidate plans ``cands[k]`` of ``egos[k]`` in ``world``."""
-    lane_c = np.array([[p.lane for p in row] for row in cands], dtype=np.int64)
-    v_c = np.array([[p.v0 for p in row] for row in cands], dtype=float)
-    a_c = np.array([[p.accel for p in row] for row in cands], dtype=float)
-    vt_c = np.array([[p.target_speed for p in row] for row in cands], dtype=float)
-    ok = np.array([[p.lane_ok for p in row] for row in cands], dtype=bool)
+    lane_c, v_c, a_c, vt_c, ok = _plan_columns(cands)
     lane, pv, pa, pvt = world
     # Compiled equivalent of the numpy candidate_ttc (frozen in ttc_reference) and np.where(ok, ttc, 0).
     return plans_ttc_kernel(
@@ -319,21 +328,15 @@ def risk_order(
     return dict(zip(avs, initial_a.tolist(), strict=True)), tuple(avs[k] for k in order_a.tolist())
 
 
-def _label(settings: SafetySettings, brake: bool) -> str:
-    return f"scs(threshold={settings.ttc_threshold}{', brake' if brake else ''})"
+def _scs_layer(description: str, brake: bool) -> SafetyLayerType:
+    def build(ctx: LayerContext) -> SafetyCheck:
+        return SafetyCheck(ctx.settings.ttc_threshold, ctx.settings.ttc_horizon, brake=brake)
+
+    def label(settings: SafetySettings) -> str:
+        return f"scs(threshold={settings.ttc_threshold}{', brake' if brake else ''})"
+
+    return SafetyLayerType(description, build, label, uses_threshold=True, kernel_modules=(ttc_kernels.__file__,))
 
 
-for _name, _brake, _text in (
-    ("scs", False, "the paper's TTC safety check system (SCS)"),
-    ("scs-brake", True, "the SCS that may also brake to a standstill (not in the paper)"),
-):
-    SAFETY_LAYERS.register(
-        _name,
-        SafetyLayerType(
-            _text,
-            build=lambda ctx, b=_brake: SafetyCheck(ctx.settings.ttc_threshold, ctx.settings.ttc_horizon, brake=b),
-            label=lambda s, b=_brake: _label(s, b),
-            uses_threshold=True,
-            kernel_modules=(ttc_kernels.__file__,),
-        ),
-    )
+SAFETY_LAYERS.register("scs", _scs_layer("the paper's TTC safety check system (SCS)", brake=False))
+SAFETY_LAYERS.register("scs-brake", _scs_layer("the SCS that may also brake to a standstill (not in the paper)", True))

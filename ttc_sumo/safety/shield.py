@@ -38,7 +38,14 @@ import numpy as np
 from ttc_sumo.kernels import failsafe
 from ttc_sumo.kernels.failsafe import safe_next_speeds, shield_candidates, shield_resolve
 from ttc_sumo.road.geometry import MAIN_RIGHT, Road
-from ttc_sumo.safety.base import SAFETY_LAYERS, Following, Replacement, SafetyLayerType, SafetyResult
+from ttc_sumo.safety.base import (
+    SAFETY_LAYERS,
+    Following,
+    Replacement,
+    ReplacementKind,
+    SafetyLayerType,
+    SafetyResult,
+)
 from ttc_sumo.safety.scs import risk_order
 from ttc_sumo.state.actions import BRAKE, LANE_DELTA, N_ACTIONS, SPEED_DELTA, STOPS
 from ttc_sumo.state.snapshot import TrafficSnapshot
@@ -50,7 +57,7 @@ DEFAULT_MARGIN = 0.5
 DEFAULT_BARRIER_CLEARANCE = 1.0
 #: SUMO's default ``tau`` (s): our vTypes do not set it.
 SUMO_HEADWAY = 1.0
-_KINDS = {1: "replaced", 2: "fallback"}
+_KINDS: dict[int, ReplacementKind] = {1: "replaced", 2: "fallback"}
 
 
 class Shield:
@@ -101,23 +108,7 @@ class Shield:
         position = {int(i): k for k, i in enumerate(avs)}
         cols = _columns(snap)
         s, lane, speed = cols["s"], cols["lane"], cols["speed"]
-        lane_to, tindex, vt, prefix = shield_candidates(
-            avs,
-            s,
-            lane,
-            speed,
-            cols["accel"],
-            cols["decel"],
-            cols["max_speed"],
-            np.ascontiguousarray(snap.target_index, dtype=np.int64),
-            np.ascontiguousarray(road.target_speeds, dtype=float),
-            np.ascontiguousarray(road.adjacent_ranges, dtype=float).reshape(-1, 2),
-            LANE_DELTA,
-            SPEED_DELTA,
-            STOPS,
-            self.dt,
-            self.steps,
-        )
+        lane_to, tindex, vt, prefix = self._candidates(snap, road, avs, cols)
         exit_start = road.exit_range[0]
         goal = np.where(np.isfinite(exit_start) & (s[avs] >= exit_start), 0, MAIN_RIGHT).astype(np.int64)
         executed_a, kind = shield_resolve(
@@ -149,14 +140,31 @@ class Shield:
             self.margin,
         )
         executed = {int(i): int(a) for i, a in zip(avs, executed_a, strict=True)}
-        changed = [int(avs[k]) for k in np.flatnonzero(kind)]
-        final = risk_order(snap, road, executed)[0] if changed else dict(initial)
-        records = [
-            Replacement(i, prop[i], executed[i], initial[i], final[i], _KINDS[int(kind[position[i]])])
-            for i in order
-            if i in changed
-        ]
-        return SafetyResult(executed=executed, replacements=records, ttc=final, initial_ttc=initial, order=order)
+        return _result(
+            snap, road, prop, executed, {int(i): int(k) for i, k in zip(avs, kind, strict=True)}, initial, order
+        )
+
+    def _candidates(
+        self, snap: TrafficSnapshot, road: Road, avs: np.ndarray, cols: dict[str, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every AV's plan for every action (:func:`~ttc_sumo.kernels.failsafe.shield_candidates`)."""
+        return shield_candidates(
+            avs,
+            cols["s"],
+            cols["lane"],
+            cols["speed"],
+            cols["accel"],
+            cols["decel"],
+            cols["max_speed"],
+            np.ascontiguousarray(snap.target_index, dtype=np.int64),
+            np.ascontiguousarray(road.target_speeds, dtype=float),
+            np.ascontiguousarray(road.adjacent_ranges, dtype=float).reshape(-1, 2),
+            LANE_DELTA,
+            SPEED_DELTA,
+            STOPS,
+            self.dt,
+            self.steps,
+        )
 
     def supervise(self, following: Following) -> np.ndarray:
         """The least braking of each AV that keeps its fail-safe (see the module docstring)."""
@@ -173,6 +181,24 @@ class Shield:
             self.margin,
             self.speed_tol,
         )
+
+
+def _result(
+    snap: TrafficSnapshot,
+    road: Road,
+    prop: dict[int, int],
+    executed: dict[int, int],
+    kind: dict[int, int],
+    initial: dict[int, float],
+    order: tuple[int, ...],
+) -> SafetyResult:
+    """The check's result: the replacements (``kind``: 0 kept, 1 replaced, 2 fallback) with their TTCs."""
+    changed = {i for i, k in kind.items() if k}
+    final = risk_order(snap, road, executed)[0] if changed else dict(initial)
+    records = [
+        Replacement(i, prop[i], executed[i], initial[i], final[i], _KINDS[kind[i]]) for i in order if i in changed
+    ]
+    return SafetyResult(executed=executed, replacements=records, ttc=final, initial_ttc=initial, order=order)
 
 
 def _validated(proposed: Mapping[int, int], n: int) -> dict[int, int]:

@@ -54,4 +54,5 @@ class GuiView:
                 self._paint(vid, av_colour(False, True))
 
     def _paint(self, vid: str, rgb: tuple[int, int, int]) -> None:
-        self.sim.set_color(vid, (*(int(c) for c in rgb), 255))
+        r, g, b = rgb
+        self.sim.set_color(vid, (int(r), int(g), int(b), 255))
