@@ -8,29 +8,46 @@ may hold a change back, so it is asked for during the whole decision period.
 
 from __future__ import annotations
 
+import math
+from typing import Protocol
+
 import numpy as np
 
 from ttc_sumo.envs.episode import Episode
 from ttc_sumo.road.lanes import LaneMap
-from ttc_sumo.road.scenario import Scenario
-from ttc_sumo.road.spawn import Start
+from ttc_sumo.road.scenario import Scenario, ScenarioError
+from ttc_sumo.road.spawn import START_LANES, Start
+from ttc_sumo.safety.base import StepView
+from ttc_sumo.safety.worst_case import lane_change_headway, worst_braking
 from ttc_sumo.sim.simulation import SumoSimulation
 from ttc_sumo.state.actions import BRAKE, LANE_DELTA, closest_target_index, next_target_index
 from ttc_sumo.state.readings import VehicleParams, VehicleReadings
 
+#: The start edge of each origin (the edge of :data:`~ttc_sumo.road.spawn.START_LANES`).
+START_EDGES = {origin: lane.rsplit("_", 1)[0] for origin, lane in START_LANES.items()}
 
-def av_params(scenario: Scenario) -> VehicleParams:
-    """The AVs' parameters (one vType for every AV)."""
+
+class FailSafeStarts(Protocol):
+    """A fail-safe layer (``SafetyLayerType.failsafe``): its margin and its induction base."""
+
+    margin: float
+
+    def start_speeds(self, view: StepView) -> np.ndarray: ...
+
+
+def av_params(scenario: Scenario, bounded: bool = False) -> VehicleParams:
+    """The AVs' parameters (one vType for every AV); ``bounded``: the env keeps their braking
+    within ``decel`` (:mod:`ttc_sumo.safety.worst_case`)."""
     av = scenario.autonomous.vehicle
-    return VehicleParams(av.length, av.accel, av.decel, av.max_speed, True, False, av.min_gap, False)
+    worst = worst_braking(av.decel, av.emergency_decel, bounded)
+    return VehicleParams(av.length, av.accel, av.decel, av.max_speed, True, False, av.min_gap, False, worst)
 
 
 def env_params(scenario: Scenario) -> VehicleParams:
     """The background vehicles' parameters."""
-    e = scenario.environmental.vehicle
-    return VehicleParams(
-        e.length, e.accel, e.decel, e.max_speed, False, False, e.min_gap, scenario.environmental.model == "idm"
-    )
+    e, idm = scenario.environmental.vehicle, scenario.environmental.model == "idm"
+    worst = worst_braking(e.decel, e.emergency_decel, False)
+    return VehicleParams(e.length, e.accel, e.decel, e.max_speed, False, False, e.min_gap, idm, worst)
 
 
 class Actuation:
@@ -45,7 +62,13 @@ class Actuation:
     """
 
     def __init__(
-        self, sim: SumoSimulation, lane_map: LaneMap, scenario: Scenario, policy_driven: bool, sumo_guarded: bool
+        self,
+        sim: SumoSimulation,
+        lane_map: LaneMap,
+        scenario: Scenario,
+        policy_driven: bool,
+        sumo_guarded: bool,
+        failsafe: FailSafeStarts | None = None,
     ) -> None:
         self.sim = sim
         self.lane_map = lane_map
@@ -53,6 +76,16 @@ class Actuation:
         self.target_speeds = np.asarray(scenario.autonomous.target_speeds, dtype=float)
         self.policy_driven = policy_driven
         self.sumo_guarded = sumo_guarded
+        self.failsafe = failsafe
+        self.av = av_params(scenario, bounded=failsafe is not None)
+        self.tau = None if failsafe is None else self._headway(failsafe.margin)
+
+    def _headway(self, margin: float) -> float:
+        av, env, e = self.scenario.autonomous.vehicle, env_params(self.scenario), self.scenario.environmental.vehicle
+        top = min(float(self.target_speeds.max()), av.max_speed)
+        return lane_change_headway(
+            top, av.decel, av.min_gap, (e.max_speed, e.decel, env.worst_decel), self.sim.step_length, margin
+        )
 
     def insert(self, starts: list[Start], avs: list[str], index: int) -> Episode:
         """Add the vehicles and obstacles, insert them with one SUMO step, take the AVs over;
@@ -65,7 +98,7 @@ class Actuation:
                 vid = f"av_{n_av}"
                 n_av += 1
                 sim.add_vehicle(vid, f"av_{origin}", "av", lane, pos, speed)
-                ep.params[vid] = av_params(sc)
+                ep.params[vid] = self.av
                 ep.target[vid] = closest_target_index(speed, self.target_speeds)
             else:
                 vid = f"env_{n_env}"
@@ -75,7 +108,7 @@ class Actuation:
         for k, ob in enumerate(sc.obstacles):
             vid = f"obstacle_{k}"
             sim.add_vehicle(vid, "obstacle", f"obstacle_{k}", ob.lane, ob.position, 0.0)
-            ep.params[vid] = VehicleParams(ob.length, 1.0, 1.0, 0.0, False, True, 0.0, False)
+            ep.params[vid] = VehicleParams(ob.length, 1.0, 1.0, 0.0, False, True, 0.0, False, 0.0)
         ep.obstacles = tuple(f"obstacle_{k}" for k in range(len(sc.obstacles)))
         sim.step()  # inserts everything (insertion checks are off)
         missing = set(ep.params) - set(sim.vehicle_ids())
@@ -90,8 +123,55 @@ class Actuation:
                 else:
                     sim.set_manual(vid)
                 sim.set_speed(vid, float(self.target_speeds[ep.target[vid]]))
+                if self.tau is not None:  # the worst-case model's enforced premises (safety.worst_case)
+                    sim.bound_braking(vid, self.av.decel)
+                    sim.set_tau(vid, self.tau)
         ep.t0 = sim.time
         return ep
+
+    def settle_starts(self, starts: list[Start], obstacles: list[tuple[int, float, float]]) -> list[Start]:
+        """The starts with each AV's speed lowered where the fail-safe layer needs it (its
+        ``start_speeds``, the induction base); unchanged without one. ``obstacles``: (main lane
+        index, position, length) of the static obstacles."""
+        if self.failsafe is None:
+            return starts
+        sc, lm = self.scenario, self.lane_map
+        lanes = [f"{START_EDGES[st.origin]}_{st.lane}" for st in starts] + [f"main_{lane}" for lane, _, _ in obstacles]
+        pos = np.array([st.pos for st in starts] + [p for _, p, _ in obstacles], dtype=float)
+        s, road_lane = lm.locate(lanes, pos)
+        params = [self.av if st.kind == "av" else env_params(sc) for st in starts]
+        n = len(starts)
+        length = np.array([p.length for p in params] + [ln for _, _, ln in obstacles])
+        worst = np.array([p.worst_decel for p in params] + [0.0] * len(obstacles))
+        static = np.array([False] * n + [True] * len(obstacles))
+        speed = np.array([st.speed for st in starts] + [0.0] * len(obstacles))
+        ego = np.array([k for k, st in enumerate(starts) if st.kind == "av"], dtype=np.int64)
+        ones = np.ones(ego.size)
+        view = StepView(
+            s,
+            road_lane,
+            speed,
+            length,
+            worst,
+            static,
+            ~static,
+            ego,
+            ones * self.av.accel,
+            ones * self.av.decel,
+            speed[ego],
+            float(lm.road.barriers[0]),
+        )
+        settled = self.failsafe.start_speeds(view)
+        out = list(starts)
+        for k, row in enumerate(ego.tolist()):
+            if settled[k] < 0:
+                raise ScenarioError(
+                    f"scenario '{sc.name}': an AV starts {s[row]:.1f} m along lane {road_lane[row]} with no "
+                    "fail-safe even standing (spawn.min_spacing too small for the AVs' length and the shield's margin)"
+                )
+            # down to the mm/s SUMO takes (sim.add_vehicle), never up
+            out[row] = starts[row]._replace(speed=min(starts[row].speed, math.floor(float(settled[k]) * 1000) / 1000))
+        return out
 
     def command(self, ep: Episode, agent: str) -> float:
         """The speed the AV's executed action commands (0 while it brakes)."""

@@ -47,6 +47,7 @@ def settle(
     """Rewards, terminations, truncations and infos of the ``agents`` that drove ``decision``
     (``truncate``: the time limit is reached); counts their outcomes and speeds in ``ep.metrics``."""
     rewards, terms, truncs, infos = {}, {}, {}, {}
+    ep.metrics.invariant_violations = len(ep.supervision.violations)
     for a in agents:
         result = decision.outcome.get(a)
         speed = 0.0 if result == CRASHED else readings.speed_of(a)
@@ -63,6 +64,7 @@ def settle(
             "executed_action": decision.executed[a],
             "scs": decision.records.get(a, {}),
             "braked_steps": ep.supervision.braked.get(a, 0),
+            "invariant_violations": ep.supervision.period_violations.get(a, 0),
             "outcome": result or ("timeout" if truncs[a] else "driving"),
             **readings.where(a),
         }

@@ -40,6 +40,9 @@ class EpisodeMetrics:
     interventions: int = _metric(0, EVAL, FINAL, doc="actions replaced by the safety layer at a decision")
     fallbacks: int = _metric(0, EVAL, FINAL, doc="of those, decisions with no admissible action: the fail-safe ran")
     brakings: int = _metric(0, EVAL, FINAL, doc="AV decisions in which the safety layer braked between decisions")
+    invariant_violations: int = _metric(
+        0, EVAL, FINAL, doc="times an AV's fail-safe gap fell below the layer's margin (monitored under the shield)"
+    )
     steps: int = _metric(0, EVAL, doc="decisions")
     sim_time: float = _metric(0.0, doc="simulated seconds")
     speed_sum: float = field(default=0.0, repr=False)

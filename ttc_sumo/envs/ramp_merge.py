@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ttc_sumo.envs.actuation import Actuation, av_params
+from ttc_sumo.envs.actuation import Actuation
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.decision import Decision, settle
 from ttc_sumo.envs.episode import Episode
@@ -126,7 +126,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.sim = SumoSimulation(files.net, [routes], sc.step_length, show, gui_delay, list(sumo_args))
         self._reader, self._gui = TrafficReader(self.sim, self.lane_map), GuiView(self.sim)
         policy, guarded = cfg.av_driver == "policy", layer.sumo_guarded
-        self._actuation = Actuation(self.sim, self.lane_map, sc, policy, guarded)
+        failsafe = self.safety if layer.failsafe else None
+        self._actuation = Actuation(self.sim, self.lane_map, sc, policy, guarded, failsafe)  # type: ignore[arg-type]
         self._outcomes = Outcomes(self.sim, self.lane_map, sc, policy and not guarded)
         self._supervision = self._supervision_of(self.safety)
         self._rgb: Any = None  # the RgbView, made at the first rgb_array render
@@ -142,7 +143,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     def _supervision_of(self, layer: SafetyLayer | None) -> StepSupervision | None:
         if not isinstance(layer, Supervisor):
             return None
-        return StepSupervision(layer, self.sim, self.lane_map, av_params(self.scenario))
+        return StepSupervision(layer, self.sim, self.lane_map)
 
     # -- options and spaces ----------------------------------------------------------
 
@@ -179,10 +180,14 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         starts = random_starts(self.scenario, self._start_edges, self._rng)
         if options and "placements" in options:
             starts = custom_starts(options["placements"], self._start_edges, len(self.possible_agents))
+        obstacles = [(ob.lane, ob.position, ob.length) for ob in self.scenario.obstacles]
+        starts = self._actuation.settle_starts(starts, obstacles)
         self._episode = self._actuation.insert(starts, self.possible_agents, self.episode_index)
         self.agents = list(self.possible_agents)
         self._gui.start(self.agents)
         self._read()
+        if self._supervision is not None:
+            self._supervision.start(self._readings)
         return self._observe(self.agents), {a: self._readings.where(a) for a in self.agents}
 
     def step(self, actions: dict[str, int]) -> tuple[Obs, dict[str, float], dict[str, bool], dict[str, bool], Infos]:
@@ -212,8 +217,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         executed, records = self._apply_safety(proposed)
         before = self._readings
         lane_changed, planned_lane = self._actuation.apply(ep, self.agents, executed, before)
-        if self._supervision is not None:
-            ep.supervision = self._supervision.begin(self.agents, before, planned_lane)
+        ep.supervision.new_period()
         outcome = self._simulate(planned_lane)
         ep.metrics.brakings += len(ep.supervision.braked)
         if self.config.layer.sumo_guarded:  # SUMO changes lanes only when it is safe: count what happened
@@ -252,7 +256,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             if self._supervision is not None:
                 driving = [a for a in self.agents if a not in outcome]
                 command = lambda a: self._actuation.command(ep, a)  # noqa: E731
-                self._gui.braked(self._supervision.step(ep.supervision, driving, command, ep.params_of))
+                now = self.sim.time - ep.t0
+                self._gui.braked(self._supervision.step(ep.supervision, driving, command, ep.params_of, now))
             out.collide(self.sim.step(), agents, outcome, ep.obstacles)
             if k == 0 and changing:
                 out.hand_over(changing)

@@ -290,16 +290,16 @@ def _first_step_clear(
     s: np.ndarray,
     length: np.ndarray,
     speed: np.ndarray,
-    decel: np.ndarray,
+    worst: np.ndarray,
     is_static: np.ndarray,
     dt: float,
-    margin: float,
 ) -> bool:
     """A lane change's first step is still driven in the old lane: no contact with vehicle
-    ``j`` ahead there (braking, the worst case), though the ego leaves before it would
-    have to stop behind it."""
-    lead = 0.0 if is_static[j] else max(speed[j] - decel[j] * dt, 0.0)
-    return s[j] - length[j] + lead * dt - (front + v1 * dt) > margin
+    ``j`` ahead there (braking at its worst), though the ego leaves before it would
+    have to stop behind it. Contact, not the margin: an AV standing just behind an obstacle or
+    a standing vehicle must be able to change out of its lane (else it would wait forever)."""
+    lead = 0.0 if is_static[j] else max(speed[j] - worst[j] * dt, 0.0)
+    return s[j] - length[j] + lead * dt - (front + v1 * dt) > 0.0
 
 
 @njit(cache=True)
@@ -313,6 +313,7 @@ def candidate_admissible(
     speed: np.ndarray,
     accel: np.ndarray,
     decel: np.ndarray,
+    worst: np.ndarray,
     max_speed: np.ndarray,
     is_static: np.ndarray,
     min_gap: np.ndarray,
@@ -358,7 +359,7 @@ def candidate_admissible(
             change
             and lane0[j] == lane_from
             and ahead
-            and not _first_step_clear(j, front, prefix[0], s, length, speed, decel, is_static, dt, margin)
+            and not _first_step_clear(j, front, prefix[0], s, length, speed, worst, is_static, dt)
         ):
             return False
         # where j drives after the first step: its final lane once resolved; an unresolved AV
@@ -370,7 +371,7 @@ def candidate_admissible(
             continue
         if ahead:
             g = plan_min_gap(
-                front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], planned[j], decel[j], is_static[j], dt
+                front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], planned[j], worst[j], is_static[j], dt
             )
             if g <= margin:
                 return False
@@ -378,14 +379,36 @@ def candidate_admissible(
             return False  # overlapping it in that lane
         elif change and not is_static[j]:  # a follower in its own lane keeps its own distance
             if not _new_follower_ok(
-                j, rear, ve, prefix, be, s, speed, accel, decel, max_speed, min_gap, idm, planned, plan_prefix,
+                j, rear, ve, prefix, worst[e], s, speed, accel, decel, max_speed, min_gap, idm, planned, plan_prefix,
                 headway, dt, margin,
             ):  # fmt: skip
                 return False
-    return lane_to != 0 or (
-        _walls_ok(front, ve, prefix, be, barriers, clearance, dt, margin)
-        and (not change or front > exit_end or front + prefix[0] * dt < exit_end - margin)
+    leaves = (
+        not change
+        or lane_from != 0
+        or _leaves_lane0_in_time(front, prefix[0], barriers, clearance, exit_end, dt, margin)
     )
+    return leaves and (
+        lane_to != 0
+        or (
+            _walls_ok(front, ve, prefix, be, barriers, clearance, dt, margin)
+            and (not change or front > exit_end or front + prefix[0] * dt < exit_end - margin)
+        )
+    )
+
+
+@njit(cache=True)
+def _leaves_lane0_in_time(
+    front: float, v1: float, barriers: np.ndarray, clearance: float, exit_end: float, dt: float, margin: float
+) -> bool:
+    """A change out of lane 0 happens after the first step's move, which must not carry the ego
+    past the end of its lane-0 segment: the wall before a barrier it has not passed, else the end
+    of the deceleration lane (SUMO would stop it dead there, or take it onto the off-ramp)."""
+    end = exit_end if np.isfinite(exit_end) else np.inf
+    for b in barriers:
+        if front <= b:
+            end = min(end, b - clearance)
+    return front > end or front + v1 * dt < end - margin
 
 
 @njit(cache=True)
@@ -518,6 +541,7 @@ def shield_resolve(
     speed: np.ndarray,
     accel: np.ndarray,
     decel: np.ndarray,
+    worst: np.ndarray,
     max_speed: np.ndarray,
     is_static: np.ndarray,
     min_gap: np.ndarray,
@@ -551,17 +575,17 @@ def shield_resolve(
         a0 = prop[k]
         chosen = -1
         if candidate_admissible(
-            i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, max_speed, is_static,
-            min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end, headway, dt,
-            margin,
+            i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, worst, max_speed,
+            is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end,
+            headway, dt, margin,
         ):  # fmt: skip
             chosen = a0
         else:
             for a in range(n_policy_actions):
                 if a == a0 or not candidate_admissible(
-                    i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, max_speed, is_static,
-                    min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end,
-                    headway, dt, margin,
+                    i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, worst, max_speed,
+                    is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance,
+                    exit_end, headway, dt, margin,
                 ):  # fmt: skip
                     continue
                 if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt) < _rank_key(
@@ -576,3 +600,151 @@ def shield_resolve(
         plan_prefix[i] = prefix[k, chosen]
         resolved[i] = True
     return executed, kind
+
+
+@njit(cache=True)
+def road_leader(i: int, s: np.ndarray, lane: np.ndarray, length: np.ndarray) -> int:
+    """Row of the vehicle ahead of row ``i`` in its road-frame lane whose rear is nearest
+    (its front beyond ``i``'s front); -1 if none."""
+    best = np.inf
+    jb = -1
+    for j in range(s.size):
+        if j != i and lane[j] == lane[i] and s[j] > s[i]:
+            rear = s[j] - length[j]
+            if rear < best:
+                best = rear
+                jb = j
+    return jb
+
+
+@njit(cache=True)
+def failsafe_step(
+    ego: np.ndarray,
+    s: np.ndarray,
+    lane: np.ndarray,
+    speed: np.ndarray,
+    length: np.ndarray,
+    worst: np.ndarray,
+    static: np.ndarray,
+    changer: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    desired: np.ndarray,
+    wall: np.ndarray,
+    dt: float,
+    margin: float,
+    tol: float,
+):
+    """One SUMO step of the invariant for the AVs at rows ``ego`` (``s`` .. ``changer``: arrays
+    over every vehicle, road frame; ``accel`` .. ``wall``: one entry per AV): each one's leader
+    (:func:`road_leader`), the smallest gap of its fail-safe now (braking at its ``decel`` behind
+    the leader braking at its ``worst`` and before its ``wall``, ``inf``: none; the monitor's
+    number), the least braking next speed up to ``desired`` that keeps the fail-safe one step on
+    (:func:`max_safe_speed`), and which vehicles must not change lanes this step: a ``changer``
+    (a vehicle SUMO may change lanes) ahead in a lane next to an AV's whose change into it would
+    leave that AV no fail-safe one step on. Returns ``(leader, gap, safe, block)``."""
+    m = ego.size
+    leader = np.full(m, -1, dtype=np.int64)
+    gap = np.full(m, np.inf)
+    safe = np.empty(m)
+    block = np.zeros(s.size, dtype=np.bool_)
+    rear = np.empty(2)
+    spd = np.empty(2)
+    dec = np.empty(2)
+    stat = np.empty(2, dtype=np.bool_)
+    for k in range(m):
+        i = ego[k]
+        n = 0
+        j = road_leader(i, s, lane, length)
+        leader[k] = j
+        if j >= 0:
+            rear[n], spd[n], dec[n], stat[n] = s[j] - length[j], speed[j], worst[j], static[j]
+            n += 1
+        if np.isfinite(wall[k]):
+            rear[n], spd[n], dec[n], stat[n] = wall[k], 0.0, 0.0, True
+            n += 1
+        for q in range(n):
+            v_lead = 0.0 if stat[q] else spd[q]
+            g = braking_min_gap(s[i], speed[i], decel[k], rear[q], v_lead, dec[q], stat[q], dt)
+            gap[k] = min(gap[k], g)
+        v1 = max_safe_speed(
+            s[i], speed[i], accel[k], decel[k], desired[k], rear[:n], spd[:n], dec[:n], stat[:n], dt, margin, tol
+        )
+        safe[k] = v1
+        for c in range(s.size):
+            if changer[c] and abs(lane[c] - lane[i]) == 1 and s[c] > s[i]:
+                l1 = max(speed[c] - worst[c] * dt, 0.0)
+                if (
+                    braking_min_gap(s[i] + v1 * dt, v1, decel[k], s[c] - length[c] + l1 * dt, l1, worst[c], False, dt)
+                    <= margin
+                ):
+                    block[c] = True
+    return leader, gap, safe, block
+
+
+@njit(cache=True)
+def _start_ok(
+    v: float,
+    i: int,
+    j: int,
+    wall: float,
+    s: np.ndarray,
+    speed: np.ndarray,
+    length: np.ndarray,
+    worst: np.ndarray,
+    static: np.ndarray,
+    decel: np.ndarray,
+    dt: float,
+    margin: float,
+) -> bool:
+    """Whether row ``i`` starting at ``v`` has a fail-safe toward row ``j`` (-1: none) and ``wall``."""
+    if j >= 0:
+        lead = 0.0 if static[j] else speed[j]
+        if braking_min_gap(s[i], v, decel[i], s[j] - length[j], lead, worst[j], static[j], dt) <= margin:
+            return False
+    return not np.isfinite(wall) or braking_min_gap(s[i], v, decel[i], wall, 0.0, 0.0, True, dt) > margin
+
+
+@njit(cache=True)
+def failsafe_start_speeds(
+    ego: np.ndarray,
+    s: np.ndarray,
+    lane: np.ndarray,
+    speed: np.ndarray,
+    length: np.ndarray,
+    worst: np.ndarray,
+    static: np.ndarray,
+    decel: np.ndarray,
+    wall: np.ndarray,
+    dt: float,
+    margin: float,
+    tol: float,
+) -> np.ndarray:
+    """The induction base: for the AVs at rows ``ego`` (in any order), the highest start speed up
+    to their ``speed`` with which each has a fail-safe (braking at its ``decel``) toward its leader
+    braking at its ``worst`` and toward its ``wall``; AVs are settled front to back, each behind
+    its leader's settled speed. ``-1`` for an AV that has none even standing."""
+    speed = speed.copy()
+    out = np.empty(ego.size)
+    order = np.argsort(-s[ego])
+    for q in range(ego.size):
+        k = order[q]
+        i = ego[k]
+        j = road_leader(i, s, lane, length)
+        args = (s, speed, length, worst, static, decel, dt, margin)
+        hi = speed[i]
+        if _start_ok(hi, i, j, wall[k], *args):
+            out[k] = hi
+        elif not _start_ok(0.0, i, j, wall[k], *args):
+            out[k] = -1.0
+        else:
+            lo = 0.0
+            while hi - lo > tol:
+                mid = 0.5 * (lo + hi)
+                if _start_ok(mid, i, j, wall[k], *args):
+                    lo = mid
+                else:
+                    hi = mid
+            out[k] = lo
+        speed[i] = max(out[k], 0.0)
+    return out

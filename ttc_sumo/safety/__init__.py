@@ -10,26 +10,28 @@ from __future__ import annotations
 from ttc_sumo.safety import scs, shield, sumo_safety
 from ttc_sumo.safety.base import (
     SAFETY_LAYERS,
-    Following,
     LayerContext,
     Replacement,
     SafetyLayer,
     SafetyLayerType,
     SafetyResult,
     SafetySettings,
+    StepView,
     Supervisor,
+    SupervisorStep,
 )
 
 __all__ = [
     "SAFETY_LAYERS",
-    "Following",
     "LayerContext",
     "Replacement",
     "SafetyLayer",
     "SafetyLayerType",
     "SafetyResult",
     "SafetySettings",
+    "StepView",
     "Supervisor",
+    "SupervisorStep",
     "scs",
     "shield",
     "sumo_safety",

@@ -112,37 +112,63 @@ class SafetyLayer(Protocol):
 
 
 @dataclass(frozen=True)
-class Following:
-    """What each supervised AV has ahead at one SUMO step (parallel arrays, one entry per AV).
+class StepView:
+    """Every vehicle at one SUMO step in the road frame, and the AVs to supervise.
 
     Attributes:
-        gap: bumper-to-bumper gap (m) to its leader in its lane; ``inf`` if none.
-        speed, accel, decel: the AV's speed (m/s) and its vType accel/decel (m/s^2).
-        desired: the speed (m/s) its command would give it at the next step.
-        lead_speed, lead_decel, lead_static: the leader's speed, vType decel, and whether
-            it is a static obstacle.
-        barrier_gap: distance (m) from its front to the end of its lane where that end is a
-            barrier (the acceleration lane); ``inf`` otherwise.
+        s, lane, speed, length: every vehicle's front position (m), road-frame lane, speed
+            (m/s) and length (m).
+        worst_decel: the hardest braking (m/s^2) each vehicle may do (the worst-case model,
+            see :mod:`ttc_sumo.safety.worst_case`).
+        is_static: static obstacles (they never move).
+        changer: vehicles SUMO may change lanes (background vehicles, AVs handed to SUMO).
+        ego: rows of the supervised AVs; ``accel``, ``decel``, ``desired``: theirs (vType
+            accel and decel, and the speed their command gives them at the next step).
+        barrier: ``s`` of the end of the acceleration lane (lane 0 ends there in a wall).
     """
 
-    gap: np.ndarray
+    s: np.ndarray
+    lane: np.ndarray
     speed: np.ndarray
+    length: np.ndarray
+    worst_decel: np.ndarray
+    is_static: np.ndarray
+    changer: np.ndarray
+    ego: np.ndarray
     accel: np.ndarray
     decel: np.ndarray
     desired: np.ndarray
-    lead_speed: np.ndarray
-    lead_decel: np.ndarray
-    lead_static: np.ndarray
-    barrier_gap: np.ndarray
+    barrier: float
+
+
+@dataclass(frozen=True)
+class SupervisorStep:
+    """A supervising layer's answer at one SUMO step, one entry per supervised AV.
+
+    Attributes:
+        speeds: the next speeds; an entry below ``desired`` is a braking command.
+        gap: the smallest gap (m) of the AV's fail-safe in the state as it is now: the
+            invariant holds while it stays above the layer's ``margin`` (the monitor's number).
+        leader: row of the vehicle the AV follows (-1: none).
+        block: per vehicle of the view, whether SUMO must not change it lanes this step (its
+            change would break an AV's invariant).
+    """
+
+    speeds: np.ndarray
+    gap: np.ndarray
+    leader: np.ndarray
+    block: np.ndarray
 
 
 @runtime_checkable
 class Supervisor(Protocol):
-    """A safety layer that also acts at every SUMO step between decisions."""
+    """A safety layer that also acts at every SUMO step between decisions, keeping an
+    invariant whose gap must stay above :attr:`margin` (the env monitors it)."""
 
-    def supervise(self, following: Following) -> np.ndarray:
-        """Next-step speeds, one per AV of ``following``; an entry below ``desired`` is a
-        braking command."""
+    margin: float
+
+    def supervise(self, view: StepView) -> SupervisorStep:
+        """The next speeds of the AVs ``view.ego``, with the invariant's gap of each now."""
         ...
 
 
@@ -176,6 +202,10 @@ class SafetyLayerType:
         uses_threshold: whether ``ttc_threshold`` (``--ttc-threshold``) means something to it.
         sumo_guarded: the AVs drive under SUMO's own safety instead (no layer object).
         kernel_modules: files of the compiled kernel modules it runs.
+        failsafe: its invariant needs the worst-case model of :mod:`ttc_sumo.safety.worst_case`
+            to hold in SUMO: the env then bounds the AVs' braking, gives them the lane-change
+            headway, starts every AV with a fail-safe (the layer's ``start_speeds``) and monitors
+            the invariant at every step.
     """
 
     description: str
@@ -184,6 +214,7 @@ class SafetyLayerType:
     uses_threshold: bool = False
     sumo_guarded: bool = False
     kernel_modules: tuple[str, ...] = ()
+    failsafe: bool = False
 
 
 SAFETY_LAYERS: Registry[SafetyLayerType] = Registry("safety layer")

@@ -36,15 +36,16 @@ from collections.abc import Mapping
 import numpy as np
 
 from ttc_sumo.kernels import failsafe
-from ttc_sumo.kernels.failsafe import safe_next_speeds, shield_candidates, shield_resolve
+from ttc_sumo.kernels.failsafe import failsafe_start_speeds, failsafe_step, shield_candidates, shield_resolve
 from ttc_sumo.road.geometry import MAIN_RIGHT, Road
 from ttc_sumo.safety.base import (
     SAFETY_LAYERS,
-    Following,
     Replacement,
     ReplacementKind,
     SafetyLayerType,
     SafetyResult,
+    StepView,
+    SupervisorStep,
 )
 from ttc_sumo.safety.scs import risk_order
 from ttc_sumo.state.actions import BRAKE, LANE_DELTA, N_ACTIONS, SPEED_DELTA, STOPS
@@ -55,6 +56,8 @@ DEFAULT_MARGIN = 0.5
 #: Default distance (m) before the end of the acceleration lane that counts as its wall
 #: (the env calls an AV whose front comes within 1 m of the end a barrier hit).
 DEFAULT_BARRIER_CLEARANCE = 1.0
+#: Slack (m) of the start check: SUMO takes start positions and speeds to the millimetre.
+START_ROUNDING = 0.005
 #: SUMO's default ``tau`` (s): our vTypes do not set it.
 SUMO_HEADWAY = 1.0
 _KINDS: dict[int, ReplacementKind] = {1: "replaced", 2: "fallback"}
@@ -127,6 +130,7 @@ class Shield:
             speed,
             cols["accel"],
             cols["decel"],
+            cols["worst"],
             cols["max_speed"],
             cols["is_static"],
             cols["min_gap"],
@@ -166,19 +170,50 @@ class Shield:
             self.steps,
         )
 
-    def supervise(self, following: Following) -> np.ndarray:
-        """The least braking of each AV that keeps its fail-safe (see the module docstring)."""
-        f = following
-        if f.gap.size == 0:
-            return np.zeros(0)
-        return safe_next_speeds(
-            *(np.ascontiguousarray(a, dtype=float) for a in (f.gap, f.speed, f.accel, f.decel, f.desired)),
-            np.ascontiguousarray(f.lead_speed, dtype=float),
-            np.ascontiguousarray(f.lead_decel, dtype=float),
-            np.ascontiguousarray(f.lead_static, dtype=bool),
-            np.ascontiguousarray(f.barrier_gap, dtype=float) - self.barrier_clearance,
+    def supervise(self, view: StepView) -> SupervisorStep:
+        """The least braking of each AV that keeps its fail-safe, and its fail-safe gap now
+        (see the module docstring)."""
+        v = view
+        if v.ego.size == 0:
+            return SupervisorStep(np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(v.s.size, dtype=bool))
+        wall = _wall(v, self.barrier_clearance)
+        f, i = _floats, np.ascontiguousarray
+        leader, gap, speeds, block = failsafe_step(
+            i(v.ego, dtype=np.int64),
+            f(v.s),
+            i(v.lane, dtype=np.int64),
+            f(v.speed),
+            f(v.length),
+            f(v.worst_decel),
+            i(v.is_static, dtype=bool),
+            i(v.changer, dtype=bool),
+            f(v.accel),
+            f(v.decel),
+            f(v.desired),
+            f(wall),
             self.dt,
             self.margin,
+            self.speed_tol,
+        )
+        return SupervisorStep(speeds, gap, leader, block)
+
+    def start_speeds(self, view: StepView) -> np.ndarray:
+        """The induction base: the highest start speed up to its spawn speed (``view.speed``) with
+        which each AV ``view.ego`` starts with a fail-safe; ``-1`` for one that has none even
+        standing (:func:`~ttc_sumo.kernels.failsafe.failsafe_start_speeds`)."""
+        v, f, i = view, _floats, np.ascontiguousarray
+        return failsafe_start_speeds(
+            i(v.ego, dtype=np.int64),
+            f(v.s),
+            i(v.lane, dtype=np.int64),
+            f(v.speed),
+            f(v.length),
+            f(v.worst_decel),
+            i(v.is_static, dtype=bool),
+            f(_scatter(v.ego, v.decel, v.s.size)),
+            f(_wall(v, self.barrier_clearance)),
+            self.dt,
+            self.margin + START_ROUNDING,
             self.speed_tol,
         )
 
@@ -201,6 +236,23 @@ def _result(
     return SafetyResult(executed=executed, replacements=records, ttc=final, initial_ttc=initial, order=order)
 
 
+def _wall(view: StepView, clearance: float) -> np.ndarray:
+    """Per AV of the view, the wall ``clearance`` before the end of the acceleration lane if it is
+    in lane 0 before that end, else inf."""
+    ego_s, ego_lane = view.s[view.ego], view.lane[view.ego]
+    return np.where((ego_lane == 0) & (ego_s <= view.barrier), view.barrier - clearance, np.inf)
+
+
+def _scatter(rows: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    out = np.zeros(n)
+    out[rows] = values
+    return out
+
+
+def _floats(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float)
+
+
 def _validated(proposed: Mapping[int, int], n: int) -> dict[int, int]:
     out = {}
     for i, a in proposed.items():
@@ -221,6 +273,7 @@ def _columns(snap: TrafficSnapshot) -> dict[str, np.ndarray]:
         "speed": np.ascontiguousarray(snap.speed, dtype=float),
         "accel": np.ascontiguousarray(snap.accel, dtype=float),
         "decel": np.ascontiguousarray(snap.decel, dtype=float),
+        "worst": np.ascontiguousarray(snap.worst_decel if snap.worst_decel is not None else snap.decel, dtype=float),
         "max_speed": np.ascontiguousarray(snap.max_speed, dtype=float),
         "is_static": np.ascontiguousarray(snap.is_static, dtype=bool),
         "min_gap": np.ascontiguousarray(snap.min_gap if snap.min_gap is not None else np.full(n, 2.5), dtype=float),
@@ -235,5 +288,6 @@ SAFETY_LAYERS.register(
         build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision),
         label=lambda s: "shield",
         kernel_modules=(failsafe.__file__,),
+        failsafe=True,
     ),
 )

@@ -54,6 +54,9 @@ LANE_CHANGE_MODE_DEFAULT = 1621
 SPEED_MODE_SAFE = 31
 LANE_CHANGE_MODE_GUARDED = 512
 
+_LANE, _POS, _SPEED = libsumo.constants.VAR_LANE_ID, libsumo.constants.VAR_LANEPOSITION, libsumo.constants.VAR_SPEED
+_WATCHED_VARS = (_LANE, _POS, _SPEED)
+
 _owner: SumoSimulation | None = None
 # libsumo's own step without its Python step-listener dispatch (~1-2 us of a ~25 us step;
 # nothing here registers listeners); the public one where a libsumo lacks it.
@@ -95,6 +98,7 @@ class SumoSimulation:
         self._running = False
         self._checked = False
         self._evicted = False
+        self._watched: set[str] = set()
 
     # -- lifecycle -------------------------------------------------------------------
 
@@ -134,6 +138,7 @@ class SumoSimulation:
         if _owner is not None and _owner is not self:
             _owner._taken_over()
         self._check_inputs()
+        self._watched = set()  # a (re)load drops SUMO's subscriptions
         args = self._args(seed) + list(extra_args)
         if not self._checked:
             self._preflight(self._args(seed, gui=False))
@@ -171,6 +176,8 @@ class SumoSimulation:
         if not self._running:
             raise SimulationError("clear() needs a running simulation: call start() first")
         remove, vaporized = libsumo.vehicle.remove, libsumo.constants.REMOVE_VAPORIZED
+        for vid in list(self._watched):
+            self._unwatch(vid)
         for vid in libsumo.vehicle.getIDList():
             remove(vid, vaporized)
         libsumo.simulation.clearPending()
@@ -259,10 +266,38 @@ class SumoSimulation:
         return libsumo.vehicle.getIDList()
 
     def remove(self, vid: str) -> None:
+        self._unwatch(vid)  # libsumo fails its next step on a subscription of a vaporised vehicle
         try:
             libsumo.vehicle.remove(vid, libsumo.constants.REMOVE_VAPORIZED)
         except libsumo.TraCIException:
             pass  # already gone (e.g. removed earlier in the same step)
+
+    def watch(self, ids: Sequence[str]) -> None:
+        """Read lane, lane position and speed of ``ids`` at every step from now on
+        (:meth:`read_watched`; one libsumo call for all of them instead of three per vehicle)."""
+        for vid in ids:
+            if vid not in self._watched:
+                libsumo.vehicle.subscribe(vid, _WATCHED_VARS)
+                self._watched.add(vid)
+
+    def _unwatch(self, vid: str) -> None:
+        if vid in self._watched:
+            self._watched.discard(vid)
+            try:
+                libsumo.vehicle.unsubscribe(vid)
+            except libsumo.TraCIException:
+                pass
+
+    def read_watched(self) -> tuple[tuple[str, ...], list[str], np.ndarray, np.ndarray]:
+        """Ids, lane ids, lane positions (front bumper, m) and speeds (m/s) of the watched
+        vehicles still in the simulation, as of the last step."""
+        res = libsumo.vehicle.getAllSubscriptionResults()
+        ids = tuple(res)
+        rows = [res[v] for v in ids]
+        lanes = [r[_LANE] for r in rows]
+        pos = np.array([r[_POS] for r in rows], dtype=float)
+        speed = np.array([r[_SPEED] for r in rows], dtype=float)
+        return ids, lanes, pos, speed
 
     def set_manual(self, vid: str) -> None:
         """Hand ``vid`` to the caller: SUMO's safety off, no autonomous lane changes."""
@@ -280,6 +315,19 @@ class SumoSimulation:
         libsumo.vehicle.setSpeed(vid, -1)
         libsumo.vehicle.setSpeedMode(vid, SPEED_MODE_DEFAULT)
         libsumo.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_DEFAULT)
+
+    def bound_braking(self, vid: str, decel: float) -> None:
+        """Never brake ``vid`` harder than ``decel`` (m/s^2), also when SUMO drives it (its
+        ``emergencyDecel``: SUMO's hard bound)."""
+        libsumo.vehicle.setEmergencyDecel(vid, decel)
+
+    def set_tau(self, vid: str, tau: float) -> None:
+        """``vid``'s car-following headway (s), which SUMO's lane changer grants it as a follower."""
+        libsumo.vehicle.setTau(vid, tau)
+
+    def hold_lane(self, vid: str, on: bool) -> None:
+        """Switch SUMO's own lane changes of ``vid`` off (``on``) or back to SUMO's default."""
+        libsumo.vehicle.setLaneChangeMode(vid, 0 if on else LANE_CHANGE_MODE_DEFAULT)
 
     def hold(self, vid: str) -> None:
         """Keep ``vid`` standing where it is (static obstacle)."""

@@ -49,6 +49,7 @@ class TrafficReader:
                 "is_static": flags[1].copy(),
                 "min_gap": spec[:, 6].copy(),
                 "idm": flags[2].copy(),
+                "worst_decel": spec[:, 8].copy(),
             }  # contiguous columns: the compiled kernels take them as they are
             self._columns = (ids, columns)
         target_index = np.array([target.get(v, -1) for v in ids], dtype=np.int64)

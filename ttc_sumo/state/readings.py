@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -11,7 +12,8 @@ import numpy as np
 
 class VehicleParams(NamedTuple):
     """A vehicle's physical parameters and role, fixed for an episode (``min_gap`` and
-    ``idm``: how SUMO drives it when it does, see :class:`~ttc_sumo.state.snapshot.TrafficSnapshot`)."""
+    ``idm``: how SUMO drives it when it does, see :class:`~ttc_sumo.state.snapshot.TrafficSnapshot`;
+    ``worst_decel``: the worst-case model's bound on its braking)."""
 
     length: float
     accel: float
@@ -21,6 +23,8 @@ class VehicleParams(NamedTuple):
     is_static: bool
     min_gap: float = 2.5
     idm: bool = False
+    #: the hardest braking it may do (m/s^2; :mod:`ttc_sumo.safety.worst_case`); unknown: inf
+    worst_decel: float = math.inf
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,8 @@ class TrafficSnapshot:
             speed; -1 for other vehicles.
         min_gap: SUMO ``minGap`` (m) the vehicle keeps when SUMO drives it (``None``: 2.5).
         idm: True where SUMO drives the vehicle with IDM, else Krauss (``None``: all Krauss).
+        worst_decel: the hardest braking (m/s^2) each vehicle may do, the worst-case model of
+            :mod:`ttc_sumo.safety.worst_case` (``None``: its ``decel``).
     """
 
     ids: tuple[str, ...]
@@ -57,6 +59,7 @@ class TrafficSnapshot:
     target_index: np.ndarray
     min_gap: np.ndarray | None = None
     idm: np.ndarray | None = None
+    worst_decel: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
