@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ttc_sumo.road.network import NetworkError, sumo_binary
+from ttc_sumo.sim.errors import SimulationError  # raised here; defined without libsumo (the CLI catches it)
 
 log = logging.getLogger(__name__)
 
@@ -58,10 +59,6 @@ _owner: SumoSimulation | None = None
 # libsumo's own step without its Python step-listener dispatch (~1-2 us of a ~25 us step;
 # nothing here registers listeners); the public one where a libsumo lacks it.
 _sumo_step = getattr(libsumo, "_libsumo_step", libsumo.simulation.step)
-
-
-class SimulationError(RuntimeError):
-    """SUMO could not be started or driven; the message says what to fix."""
 
 
 class SumoSimulation:
