@@ -7,6 +7,7 @@
 * :mod:`agents.replay` -- one episode watched, recorded or checked against a trace;
 * :mod:`agents.ppo`, :mod:`agents.rollout`, :mod:`agents.train`, :mod:`agents.workers` --
   shared-policy PPO (stable-baselines3) on the AVs' real transitions, SUMO worker processes;
+  :mod:`agents.train_config` (:class:`~agents.train_config.TrainConfig`, without torch);
   :mod:`agents.model_files` (model zips and the config they carry), :mod:`agents.controller`
   (shipped controllers);
 * :mod:`agents.experiment` -- the paper's experiments on a pluggable executor; the

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from agents.methods import METHODS, method_labels, method_order, paper_methods
-from agents.train import TrainConfig
+from agents.train_config import TrainConfig
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.metrics import EVAL_FIELDS, FINAL_FIELDS

@@ -12,7 +12,8 @@ An output directory holds::
 "32 parallel environments" (Table 1) maps to AV transitions, not SUMO processes: one
 update uses ``n_steps * n_envs`` = 240 * 32 = 7680 real AV transitions, gathered from
 ``n_workers`` SUMO processes (libsumo: one simulation per process) each running whole
-episodes with all of the scenario's AVs sharing the policy.
+episodes with all of the scenario's AVs sharing the policy. The run's options are a
+:class:`~agents.train_config.TrainConfig` (re-exported here with :data:`DEFAULT_TRAIN_ENV`).
 """
 
 from __future__ import annotations
@@ -24,142 +25,32 @@ import logging
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Literal
 
 import numpy as np
 import torch as th
-from gymnasium import spaces
-from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 from agents.model_files import embed_config
-from agents.ppo import SharedPPO, build_model
+from agents.ppo import SharedPPO
 from agents.rollout import SharedPolicyCollector
+from agents.train_config import DEFAULT_TRAIN_ENV, TrainConfig
 from agents.workers import EnvPool
-from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.metrics import EPISODE_METRICS, EVAL_FIELDS
-from ttc_sumo.envs.migrations import migrate_env_options
 from ttc_sumo.road.scenario import load_scenario
 
+__all__ = [
+    "DEFAULT_TRAIN_ENV",
+    "EVAL_SEED_OFFSET",
+    "TrainConfig",
+    "TrainingCallback",
+    "evaluate_pool",
+    "make_pool",
+    "save_checkpoint",
+    "train",
+]
 log = logging.getLogger(__name__)
-#: The env options of a training run unless given: the paper's proposed method.
-DEFAULT_TRAIN_ENV = EnvConfig(obs="ttc", safety="scs")
-#: Env options that training configs written before :class:`EnvConfig` kept at the top level.
-_LEGACY_ENV_KEYS = ("obs", "scs", "ttc_threshold", "scs_brake")
-
-
-class TrainConfig(BaseModel):
-    """Everything that defines a training run (Table 1 defaults).
-
-    ``env`` is the :class:`~ttc_sumo.envs.config.EnvConfig` of the training episodes (and of
-    the evaluations). The flat ``obs`` / ``scs`` / ``ttc_threshold`` / ``scs_brake`` keys of
-    older ``config.json`` files (and as keywords) are accepted and moved into ``env``.
-    """
-
-    model_config = ConfigDict(extra="forbid")
-
-    scenario: str = "simple"
-    env: EnvConfig = DEFAULT_TRAIN_ENV
-    timesteps: PositiveInt = 300_000
-    seed: int = 0
-    n_steps: PositiveInt = 240
-    n_envs: PositiveInt = 32
-    batch_size: PositiveInt = 64
-    learning_rate: float = Field(default=5e-4, gt=0)
-    clip_range: float = Field(default=0.2, gt=0)
-    n_epochs: PositiveInt = 10
-    gamma: float = Field(default=0.99, gt=0, le=1)
-    gae_lambda: float = Field(default=0.95, gt=0, le=1)
-    ent_coef: float = Field(default=0.01, ge=0)
-    net_arch: list[PositiveInt] = [256, 256]
-    learn_from: Literal["executed", "proposed"] = "executed"
-    n_workers: int = Field(
-        default=0, ge=0, description="SUMO worker processes; 0 = in this process (fastest on 2 cores)"
-    )
-    worker_backend: Literal["process", "ray"] = Field(
-        default="process", description="the SUMO workers as local processes or as Ray actors (agents.ray_workers)"
-    )
-    eval_every: PositiveInt = Field(default=15_360, description="timesteps between evaluations")
-    eval_episodes: PositiveInt = 5
-    checkpoint_every: PositiveInt = Field(default=4, description="updates between checkpoints")
-
-    @model_validator(mode="before")
-    @classmethod
-    def _legacy_env_keys(cls, data: Any) -> Any:
-        if not isinstance(data, dict) or not any(k in data for k in _LEGACY_ENV_KEYS):
-            return data
-        if "env" in data:
-            raise ValueError(f"give the env options either in env or as {', '.join(_LEGACY_ENV_KEYS)}, not both")
-        data = dict(data)
-        legacy = {k: data.pop(k) for k in _LEGACY_ENV_KEYS if k in data}
-        data["env"] = migrate_env_options({"obs": DEFAULT_TRAIN_ENV.obs, "scs": DEFAULT_TRAIN_ENV.scs, **legacy})
-        return data
-
-    @model_validator(mode="after")
-    def _ray_needs_workers(self) -> TrainConfig:
-        if self.worker_backend == "ray" and self.n_workers < 1:
-            raise ValueError("worker_backend 'ray' places the SUMO workers on Ray: give n_workers >= 1")
-        return self
-
-    @model_validator(mode="after")
-    def _batch_fits_an_update(self) -> TrainConfig:
-        if self.batch_size > self.n_steps * self.n_envs:
-            raise ValueError(
-                f"batch_size {self.batch_size} is larger than one update (n_steps x n_envs = "
-                f"{self.n_steps} x {self.n_envs} = {self.n_steps * self.n_envs} transitions)"
-            )
-        return self
-
-    @property
-    def obs(self) -> str:
-        return self.env.obs
-
-    @property
-    def scs(self) -> bool:
-        return self.env.scs
-
-    @property
-    def scs_brake(self) -> bool:
-        return self.env.scs_brake
-
-    @property
-    def ttc_threshold(self) -> float:
-        return self.env.ttc_threshold
-
-    @property
-    def transitions_per_update(self) -> int:
-        return self.n_steps * self.n_envs
-
-    def build_model(
-        self, tensorboard_log: str | None = None, collector: SharedPolicyCollector | None = None
-    ) -> SharedPPO:
-        """A fresh :class:`SharedPPO` with this config's spaces and hyper-parameters
-        (``collector``: where its rollouts come from; needed before ``learn()``)."""
-        from ttc_sumo.state.actions import N_ACTIONS
-
-        return build_model(
-            self.env.observation_space(),
-            spaces.Discrete(N_ACTIONS),
-            transitions_per_update=self.transitions_per_update,
-            batch_size=self.batch_size,
-            learning_rate=self.learning_rate,
-            clip_range=self.clip_range,
-            n_epochs=self.n_epochs,
-            gamma=self.gamma,
-            gae_lambda=self.gae_lambda,
-            ent_coef=self.ent_coef,
-            net_arch=self.net_arch,
-            seed=self.seed,
-            tensorboard_log=tensorboard_log,
-            collector=collector,
-        )
-
-    def env_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`~ttc_sumo.envs.ramp_merge.RampMergeEnv` for the training episodes."""
-        return {"scenario": load_scenario(self.scenario), "config": self.env}
-
 
 EVAL_SEED_OFFSET = 10_000_000  # evaluation episodes never share a seed with training ones
 

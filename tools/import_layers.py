@@ -17,9 +17,10 @@ Two kinds of violation are reported:
   the packages to its left (``ttc_reference`` and ``agents`` not each other), and nothing
   imports ``benchmarks``, ``tools`` or ``tests``. Inside ``ttc_sumo`` the layers are
   :data:`TTC_SUMO_LAYERS`: a module may import modules of its own layer (its subpackage) and
-  of the layers to its left; ``registry``, ``atomic_files`` and ``version`` are leaves that import nothing
-  of ours. ``ttc_sumo/__init__.py`` and every ``__main__.py`` are entry points: they may import
-  anything (their cycles still count), and importing them is an import up to the top.
+  of the layers to its left; ``registry``, ``atomic_files``, ``version`` and ``config_errors``
+  are leaves that import nothing of ours. ``ttc_sumo/__init__.py`` and every ``__main__.py`` are
+  entry points: they may import anything (their cycles still count), and importing them is an
+  import up to the top.
 
 Standard library only, so that it runs before anything is installed.
 """
@@ -48,7 +49,7 @@ ALLOWED: dict[str, frozenset[str]] = {
 UNSCANNED = frozenset({"tests"})
 # ttc_sumo's layers, left to right (a tuple is one rank; its members may not import each other)
 TTC_SUMO_LAYERS: tuple[tuple[str, ...], ...] = (
-    ("registry", "atomic_files", "version"),
+    ("registry", "atomic_files", "version", "config_errors"),
     ("kernels",),
     ("road",),
     ("sim",),
