@@ -64,7 +64,9 @@ class TrainConfig(BaseModel):
         json_schema_extra={"flag": "--workers"},
     )
     worker_backend: Literal["process", "ray"] = Field(
-        "process", description="the SUMO workers as local processes or as Ray actors (agents.ray_workers)"
+        "process",
+        description="process: the SUMO workers as local processes; ray: as Ray actors (agents.ray_workers; a "
+        "running cluster via RAY_ADDRESS, else local)",
     )
     eval_every: PositiveInt = Field(15_360, description="timesteps between evaluations")
     eval_episodes: PositiveInt = Field(5, description="episodes per evaluation point")
