@@ -84,37 +84,6 @@ def test_local_executor_runs_a_tiny_training_in_a_subprocess(tmp_path, write_sce
     assert ex.run_training(spec) == result  # done: skipped
 
 
-def test_cli_threshold_sweep_end_to_end_with_a_fake_trainer(tmp_path, monkeypatch, capsys):
-    from ttc_sumo_cli.main import main
-
-    def fake(spec):
-        _fake_run(spec, 1.0)
-        (spec.out / "final_eval.json").write_text(json.dumps({"episodes": [{"collisions": 1}] * 3}))
-        return {}
-
-    monkeypatch.setattr(ex, "run_training", fake)
-    argv = [
-        "experiment",
-        "thresholds",
-        "--thresholds",
-        "1",
-        "3",
-        "--parallel",
-        "1",
-        "--runs",
-        str(tmp_path / "r"),
-        "--results",
-        str(tmp_path / "res"),
-        "--eval-episodes-final",
-        "7",
-    ]
-    assert main(argv) == 0
-    assert (tmp_path / "res" / "thresholds_collisions.png").exists()
-    assert len((tmp_path / "res" / "thresholds_final.csv").read_text().splitlines()) == 3
-    specs = ex.threshold_specs([1.0], tmp_path, final_eval_episodes=7)
-    assert specs[0].final_eval_episodes == 7 and specs[0].config.eval_episodes == 5
-
-
 def test_report_only_trains_nothing(tmp_path):
     specs = ex.ablation_specs("hard", 1, tmp_path / "runs")
     _fake_run(specs[0], 2.0)

@@ -15,7 +15,6 @@ import ray
 
 from agents import experiment as ex
 from agents.ray_executor import RayExecutor, RunNotVisibleError
-from ttc_sumo_cli.main import main
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
@@ -84,18 +83,6 @@ def test_a_run_directory_the_driver_cannot_see_is_an_error(local_ray, tmp_path):
     spec = ex.RunSpec("x/y/seed_0", ex.TrainConfig(scenario="simple"), tmp_path / "nowhere")
     with pytest.raises(RunNotVisibleError, match="shared by every node"):
         RayExecutor(progress=False).map(_finishes_elsewhere, [spec])
-
-
-def test_ray_flags_need_the_ray_executor(tmp_path, capsys):
-    code = main(["experiment", "ablation", "--task", "simple", "--ray-address", "auto", "--runs", str(tmp_path)])
-    assert code == 2
-    err = capsys.readouterr().err.strip()
-    assert err == "ttc-sumo: error: --ray-address configures the Ray executor: add --executor ray"
-    code = main(["experiment", "ablation", "--task", "simple", "--executor", "ray", "--report-only"])
-    err = capsys.readouterr().err.strip()
-    assert code == 2 and err == "ttc-sumo: error: --report-only trains nothing: drop --executor ray"
-    code = main(["experiment", "ablation", "--task", "simple", "--executor", "ray", "--cpus-per-run", "0"])
-    assert code == 2 and capsys.readouterr().err.strip() == "ttc-sumo: error: --cpus-per-run must be > 0, got 0"
 
 
 def test_ray_worker_actors_train_exactly_like_worker_processes(local_ray, tmp_path, write_scenario):

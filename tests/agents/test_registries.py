@@ -1,5 +1,6 @@
 """A new policy, experiment method or executor is one registration in a public registry: every
-list of choices (make_policy, the CLI's choices and help, the ablation's specs and labels) then has it."""
+list of choices (make_policy, the ablation's specs and labels) then has it (the CLI's choices and
+help: tests/cli/test_registries.py)."""
 
 from __future__ import annotations
 
@@ -21,7 +22,6 @@ from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.registry import UnknownName
 from ttc_sumo.road.scenario import scenario_from_dict
 from ttc_sumo.state.actions import Action
-from ttc_sumo_cli.main import _experiment_methods, build_parser
 
 
 class ToyPolicy:
@@ -92,24 +92,16 @@ def test_a_registered_policy_runs_an_episode(toys):
     assert by_name.episodes == ev.episodes  # made by name, the same policy
 
 
-def test_a_registered_method_is_an_ablation_method(toys, capsys):
+def test_a_registered_method_is_an_ablation_method(toys):
     assert paper_methods() == ("kinematic", "ttc", "ttc_scs", "toy")
     assert method_labels()["toy"] == "PPO, toy"
     assert sorted(["toy", "zzz", "ttc", "kinematic"], key=method_order) == ["kinematic", "ttc", "toy", "zzz"]
     [spec] = ablation_specs("simple", 1, Path("runs"), methods=("toy",))
     assert spec.name == "simple/toy/seed_0" and spec.config.env == EnvConfig(obs="ttc_goal", safety="scs-brake")
     assert [s.name for s in ablation_specs("simple", 1, Path("runs"))][-1] == "simple/toy/seed_0"
-    # the CLI: --methods' help, --safety's pick
-    ex = build_parser().parse_args(["experiment", "ablation", "--task", "simple", "--safety", "scs-brake"])
-    assert _experiment_methods(ex) == ("toy",)
-    with pytest.raises(SystemExit):
-        build_parser().parse_args(["experiment", "--help"])
-    assert "the paper's kinematic ttc ttc_scs toy; also ttc_shield" in " ".join(capsys.readouterr().out.split())
 
 
-def test_a_registered_executor_is_an_executor_choice(toys):
-    args = build_parser().parse_args(["experiment", "ablation", "--task", "simple", "--executor", "toy"])
-    assert args.executor == "toy"
+def test_a_registered_executor_is_an_executor(toys):
     executor = make_executor("toy", tag="t")
     assert isinstance(executor, ToyExecutor) and executor.map(str, [1, 2]) == ["1", "2"]
 

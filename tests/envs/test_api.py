@@ -1,21 +1,16 @@
-"""The PettingZoo and Gymnasium APIs and the CLI, on the real SUMO."""
+"""The PettingZoo and Gymnasium APIs on the real SUMO (the CLI's tests are in tests/cli)."""
 
 from __future__ import annotations
 
-import contextlib
-import json
 import subprocess
 import sys
-import time
 
 import gymnasium
-import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
 
 import ttc_sumo  # noqa: F401  (registers ttc_sumo/RampMerge-v0)
-from ttc_sumo_cli.main import main
 
 pytestmark = pytest.mark.sumo
 
@@ -66,51 +61,7 @@ def test_gymnasium_view_refuses_multi_av_scenarios():
         gymnasium.make("ttc_sumo/RampMerge-v0", scenario="simple")
 
 
-def test_cli_run_writes_json(tmp_path, capsys):
-    out = tmp_path / "m.json"
-    assert (
-        main(
-            ["run", "--scenario", "simple", "--policy", "random", "--episodes", "2", "--seed", "3", "--json", str(out)]
-        )
-        == 0
-    )
-    printed = capsys.readouterr().out
-    assert "mean" in printed and "arrivals" in printed
-    data = json.loads(out.read_text())
-    assert data["scenario"] == "simple" and data["policy"] == "random" and data["seed"] == 3
-    assert len(data["episodes"]) == 2
-    for key in ("arrivals", "collisions", "missed", "mean_speed", "steps", "sim_time"):
-        assert key in data["episodes"][0] and key in data["mean"]
-    ep = data["episodes"][0]
-    assert 0 <= ep["arrivals"] + ep["collisions"] + ep["missed"] + ep["timeouts"] == 4
-
-
-def test_cli_errors_are_one_line(tmp_path, capsys, write_scenario):
-    bad = write_scenario({"name": "x", "autonomous": {"main": 1}, "speed": 3})
-    assert main(["run", "--scenario", str(bad)]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("ttc-sumo: error:") and "speed: unknown field" in err and "Traceback" not in err
-    broken = tmp_path / "broken.net.xml"
-    broken.write_text("<net><edge id='x'")
-    bad_net = write_scenario({"name": "x", "autonomous": {"main": 1}, "net_file": str(broken)}, "b.yaml")
-    assert main(["run", "--scenario", str(bad_net), "--episodes", "1"]) == 2
-    assert "cannot read net file" in capsys.readouterr().err
-
-
-def test_cli_output_paths_are_checked_before_any_episode(tmp_path, capsys):
-    # run/eval write a trace per episode into a directory: a .jsonl name is refused, not made a directory
-    assert main(["run", "--episodes", "1", "--save-trace", str(tmp_path / "x.jsonl")]) == 2
-    assert "--save-trace" in capsys.readouterr().err and not (tmp_path / "x.jsonl").exists()
-    # a --record directory with frames of an earlier recording would mix the two
-    rec = tmp_path / "rec"
-    rec.mkdir()
-    (rec / "frame_0000.png").write_bytes(b"")
-    assert main(["replay", "--policy", "idle", "--record", str(rec)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--record" in err and "earlier recording" in err
-
-
-def test_scs_brake_without_the_scs_is_refused(capsys):
+def test_scs_brake_without_the_scs_is_refused():
     from agents.train import TrainConfig
     from ttc_sumo.envs.ramp_merge import RampMergeEnv
 
@@ -118,14 +69,6 @@ def test_scs_brake_without_the_scs_is_refused(capsys):
         RampMergeEnv("simple", obs="ttc", scs=True)  # one spelling: safety="scs"
     with pytest.raises(ValueError, match="scs_brake extends the safety check"):
         TrainConfig(scs=False, scs_brake=True)  # the flat keys of old config.json files
-    assert main(["run", "--scenario", "simple", "--no-scs", "--scs-brake", "--episodes", "1"]) == 2
-    assert "--scs-brake extends the SCS: drop --no-scs" in capsys.readouterr().err
-
-
-def test_cli_netgen(tmp_path):
-    assert main(["netgen", "--scenario", "hard", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "ramp_merge.net.xml").exists() and (tmp_path / "ramp_merge.sumocfg").exists()
-    assert (tmp_path / "ramp_merge.nod.xml").exists() and (tmp_path / "ramp_merge.edg.xml").exists()
 
 
 def test_layers_point_down():
@@ -146,46 +89,3 @@ def test_ray_is_imported_only_by_the_ray_executor():
         "import agents.ray_executor; assert 'ray' not in sys.modules, 'ray imported by the module'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
-
-
-def test_version_and_python_dash_m(capsys):
-    proc = subprocess.run([sys.executable, "-m", "ttc_sumo", "--version"], capture_output=True, text=True)
-    assert proc.returncode == 0 and proc.stdout.startswith("ttc-sumo 0.") and "eclipse-sumo 1." in proc.stdout
-
-
-@pytest.mark.parametrize(
-    ("argv", "expected"),
-    [
-        (["run", "--seed", "-5"], "argument --seed: -5 is out of range"),
-        (["run", "--ttc-threshold", "2"], "--ttc-threshold is the SCS's threshold and does nothing with --safety none"),
-        (["train", "--workers", "-1", "--out", "OUT"], "--workers: Input should be greater than or equal to 0"),
-        (["train", "--n-steps", "16", "--n-envs", "2", "--out", "OUT"], "--batch-size 64 is larger than one update"),
-        (["replay", "--trace", "x.jsonl", "--scenario", "hard"], "--trace replays the recorded episode as it was"),
-        (["replay", "--trace", "x.jsonl"], "--trace x.jsonl: no such file"),
-    ],
-)
-def test_cli_errors_speak_in_flags(argv, expected, tmp_path, capsys, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    with contextlib.suppress(SystemExit):  # argparse's own errors exit 2 themselves
-        assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert expected in err and err.count("\n") <= 2 and "Traceback" not in err
-    assert not any(name in err for name in ("n_workers", "batch_size", "ttc_threshold", "pydantic"))
-
-
-def test_a_killed_run_keeps_its_finished_episodes(tmp_path):
-    out = tmp_path / "m.json"
-    cmd = [sys.executable, "-m", "ttc_sumo_cli", "run", "--scenario", "simple", "--episodes", "100000"]
-    cmd += ["--json", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.time() + 60
-        while time.time() < deadline and not out.exists():
-            time.sleep(0.1)
-        time.sleep(0.5)
-    finally:
-        proc.kill()  # no chance to clean up
-        proc.wait()
-    data = json.loads(out.read_text())  # never half a file
-    assert data["partial"] is True and 1 <= len(data["episodes"]) < 100000
-    assert data["mean"]["arrivals"] == pytest.approx(np.mean([e["arrivals"] for e in data["episodes"]]), abs=1e-4)

@@ -376,19 +376,6 @@ def test_bad_safety_configurations_are_one_clear_error():
         EnvConfig(safety="bogus")
 
 
-def test_cli_safety_errors_are_one_line(capsys):
-    from ttc_sumo_cli.main import main
-
-    assert main(["run", "--policy", "sumo", "--safety", "shield", "--episodes", "1"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--safety shield" in err and "sumo" in err
-    assert main(["run", "--safety", "shield", "--scs", "--episodes", "1"]) == 2
-    assert "only one" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
-        main(["run", "--safety", "bogus"])
-    assert exc.value.code == 2
-
-
 @pytest.mark.sumo
 def test_shield_interventions_are_in_the_trace_and_replay_exactly(tmp_path):
     from agents.reference import RandomPolicy, TracePolicy

@@ -1,0 +1,71 @@
+"""``ttc-sumo experiment``: the sweep end to end with a fake trainer, the executors' options."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import pytest
+
+from agents import experiment as ex
+from tests.agents.test_experiment import _fake_run
+from ttc_sumo_cli.main import main
+
+
+def test_cli_threshold_sweep_end_to_end_with_a_fake_trainer(tmp_path, monkeypatch, capsys):
+    def fake(spec):
+        _fake_run(spec, 1.0)
+        (spec.out / "final_eval.json").write_text(json.dumps({"episodes": [{"collisions": 1}] * 3}))
+        return {}
+
+    monkeypatch.setattr(ex, "run_training", fake)
+    argv = [
+        "experiment",
+        "thresholds",
+        "--thresholds",
+        "1",
+        "3",
+        "--parallel",
+        "1",
+        "--runs",
+        str(tmp_path / "r"),
+        "--results",
+        str(tmp_path / "res"),
+        "--eval-episodes-final",
+        "7",
+    ]
+    assert main(argv) == 0
+    assert (tmp_path / "res" / "thresholds_collisions.png").exists()
+    assert len((tmp_path / "res" / "thresholds_final.csv").read_text().splitlines()) == 3
+    specs = ex.threshold_specs([1.0], tmp_path, final_eval_episodes=7)
+    assert specs[0].final_eval_episodes == 7 and specs[0].config.eval_episodes == 5
+
+
+def test_ray_flags_need_the_ray_executor(tmp_path, capsys):
+    code = main(["experiment", "ablation", "--task", "simple", "--ray-address", "auto", "--runs", str(tmp_path)])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "ttc-sumo: error: --ray-address configures the Ray executor: add --executor ray"
+    code = main(["experiment", "ablation", "--task", "simple", "--executor", "ray", "--report-only"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err == "ttc-sumo: error: --report-only trains nothing: drop --executor ray"
+    if importlib.util.find_spec("ray") is None:
+        pytest.skip("Ray is not installed: its options are checked once it is")
+    code = main(["experiment", "ablation", "--task", "simple", "--executor", "ray", "--cpus-per-run", "0"])
+    assert code == 2 and capsys.readouterr().err.strip() == "ttc-sumo: error: --cpus-per-run must be > 0, got 0"
+
+
+def test_experiment_arguments_are_checked_before_any_run(tmp_path, capsys):
+    runs = ["--runs", str(tmp_path / "runs"), "--results", str(tmp_path / "res")]
+    assert main(["experiment", "ablation", *runs]) == 2
+    assert capsys.readouterr().err == "ttc-sumo: error: experiment ablation needs --task simple|hard\n"
+    assert main(["experiment", "thresholds", "--safety", "shield", *runs]) == 2
+    assert "the threshold sweep is of the SCS threshold (--safety scs)" in capsys.readouterr().err
+    assert main(["experiment", "thresholds", "--methods", "ttc", *runs]) == 2
+    assert "--methods picks ablation methods" in capsys.readouterr().err
+    assert main(["experiment", "ablation", "--task", "simple", "--methods", "ttc", "--safety", "scs", *runs]) == 2
+    assert "give --methods or --safety, not both" in capsys.readouterr().err
+    (tmp_path / "file").write_text("")
+    assert main(["experiment", "ablation", "--task", "simple", "--runs", str(tmp_path / "file")]) == 2
+    assert "--runs" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "res").exists()
