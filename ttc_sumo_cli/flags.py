@@ -14,7 +14,7 @@ errors (:meth:`FieldFlags.speak`).
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, Literal, get_args, get_origin
 
 from pydantic import BaseModel, ValidationError
@@ -111,22 +111,24 @@ class FieldFlags:
 
     def speak(self, exc: ValidationError) -> str:
         """A config's validation error as one line in flags: ``--workers: Input should be ...``."""
-        return "; ".join(self._one(err) for err in exc.errors())
-
-    def _one(self, err: ErrorDetails) -> str:
-        cause = err.get("ctx", {}).get("error")
-        if isinstance(cause, FieldsError):
-            message = cause.render(self.flag_of)
-        elif isinstance(cause, Exception):
-            message = str(cause)
-        else:
-            message = "unknown field" if err["type"] == "extra_forbidden" else err["msg"]
-        where = [str(part) for part in err["loc"]]
-        if where and where[-1] in self._flag:
-            return f"{self._flag[where[-1]]}: {message}"
-        return f"{'.'.join(where)}: {message}" if where else message
+        return speak(exc, self._flag)
 
 
-def speak(exc: ValidationError, flags: FieldFlags | None) -> str:
-    """``exc`` in the flags of ``flags`` (a command without any: in field names)."""
-    return (flags or FieldFlags(argparse.ArgumentParser())).speak(exc)
+def speak(exc: ValidationError, flags: Mapping[str, str] | None = None) -> str:
+    """``exc`` as one line, each field named by its flag in ``flags`` (field -> flag; a field
+    without one, or no ``flags``, by its name): ``loc: message; ...``."""
+    return "; ".join(_one(err, flags or {}) for err in exc.errors())
+
+
+def _one(err: ErrorDetails, flags: Mapping[str, str]) -> str:
+    cause = err.get("ctx", {}).get("error")
+    if isinstance(cause, FieldsError):
+        message = cause.render(lambda field: flags.get(field, field))
+    elif isinstance(cause, Exception):
+        message = str(cause)
+    else:
+        message = "unknown field" if err["type"] == "extra_forbidden" else err["msg"]
+    where = [str(part) for part in err["loc"]]
+    if where and where[-1] in flags:
+        return f"{flags[where[-1]]}: {message}"
+    return f"{'.'.join(where)}: {message}" if where else message

@@ -94,7 +94,8 @@ def dispatch(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args))
     except ValidationError as exc:
-        return fail(speak(exc, getattr(args, "flags", None)))
+        flags = getattr(args, "flags", None)
+        return fail(flags.speak(exc) if flags is not None else speak(exc))
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted{getattr(args, 'interrupt_hint', '')}", file=sys.stderr)
         return 130
