@@ -32,16 +32,22 @@ parser's own `--help`; the conventions are in that script. `python tools/cli_ref
 
 ## Conventions
 
-- `--scs`, `--no-scs` and `--scs-brake` are the old spellings of `--safety scs|none|scs-brake`
-  (giving both is an error). Defaults: a `ppo:` model's own observation and layer (`run`,
-  `eval`, `replay`), else `run`/`replay` none, `train` scs (the paper's method).
+- The options that set a config field (`--obs`, `--safety`, `--ttc-threshold`, `--reset` of
+  `EnvConfig`; `train`'s of `TrainConfig`) are made from the field: its name (`_` as `-`, or
+  the field's own `flag`, e.g. `n_workers` is `--workers`), default, type, choices and
+  description. `--obs` and `--safety` list the registered observations and safety layers;
+  `--safety NAME` is the one spelling of the layer. Defaults: a `ppo:` model's own observation
+  and layer (`run`, `eval`, `replay`), else `run`/`replay` none, `train` scs (the paper's method).
+- `ttc-sumo --plugin MODULE COMMAND ...` imports `MODULE` first (repeatable): the observations,
+  safety layers, policies, methods and executors it registers become choices. Modules declared
+  as entry points of the group `ttc_sumo.plugins` are loaded without it.
 - `--json` writes `{"scenario", "policy", "obs", "scs", "ttc_threshold", "scs_brake", "safety",
   "reset", "seed", "episodes": [{...metrics}], "mean": {...}}` (the same shape for `run` and
   `eval`), rewritten atomically after every episode with `"partial": true` until the last one.
 - Errors (bad scenario, bad net, missing binary, contradicting options, an option that would do
-  nothing such as `--ttc-threshold` without the SCS) are one line in the CLI's terms (flags, not
-  config fields), `ttc-sumo: error: ...`, exit code 2. Outputs are checked before any episode
-  runs.
+  nothing such as `--ttc-threshold` with a layer that does not read it) are one line in the
+  CLI's terms (flags, not config fields), `ttc-sumo: error: ...`, exit code 2. Outputs are
+  checked before any episode runs.
 - **Ctrl-C**: `run`/`eval` print and write the finished episodes; `train` saves a checkpoint
   (rerun with `--resume`); `experiment` stops its runs, each with a checkpoint (rerun the same
   command); all exit 130.

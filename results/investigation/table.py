@@ -14,10 +14,10 @@ here = Path(__file__).parent
 LABELS = {
     "ttc": "PPO, TTC (ablation model)",
     "ttc_scs": "PPO, TTC + SCS (ablation model)",
-    "ttc_scs_brake": "ablation TTC + SCS model, evaluated with --scs-brake",
-    "brake_t4": "... with --scs-brake --ttc-threshold 4",
-    "brake_t5": "... with --scs-brake --ttc-threshold 5",
-    "scs_brake_trained": "PPO, TTC + SCS trained and evaluated with --scs-brake",
+    "ttc_scs_brake": "ablation TTC + SCS model, evaluated with --safety scs-brake",
+    "brake_t4": "... with --safety scs-brake --ttc-threshold 4",
+    "brake_t5": "... with --safety scs-brake --ttc-threshold 5",
+    "scs_brake_trained": "PPO, TTC + SCS trained and evaluated with --safety scs-brake",
     "missed_penalty": "PPO, TTC + SCS trained with reward.missed = -10",
 }
 FIELDS = ("arrivals", "collisions", "missed", "mean_speed", "interventions")

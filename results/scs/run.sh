@@ -5,9 +5,9 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 for sc in simple hard; do
   for pol in random idle; do
-    for scs in --no-scs --scs; do
-      ttc-sumo run --scenario "$sc" --policy "$pol" --episodes 50 --seed 1000 --obs ttc "$scs" \
-        --json "results/scs/${sc}_${pol}-${scs#--}.json" > /dev/null
+    for layer in none:no-scs scs:scs; do  # --safety NAME : the JSON's tag
+      ttc-sumo run --scenario "$sc" --policy "$pol" --episodes 50 --seed 1000 --obs ttc --safety "${layer%%:*}" \
+        --json "results/scs/${sc}_${pol}-${layer#*:}.json" > /dev/null
     done
   done
   ttc-sumo run --scenario "$sc" --policy sumo --episodes 50 --seed 1000 --json "results/scs/${sc}_sumo-no-scs.json" > /dev/null
