@@ -23,7 +23,8 @@ class Episode:
         obstacles: the static obstacles' ids.
         braking: AVs executing BRAKE (speed 0 commanded, held until another action).
         replaced: AVs whose action the safety layer replaced at the last decision.
-        supervision: the supervising layer's marks of the current decision period.
+        supervision: the supervising layer's marks (and the monitor's findings).
+        collided: AVs that were in a SUMO collision this episode (each counts once).
         metrics: what the episode counts.
     """
 
@@ -36,6 +37,7 @@ class Episode:
     braking: set[str] = field(default_factory=set)
     replaced: set[str] = field(default_factory=set)
     supervision: SupervisionState = field(default_factory=SupervisionState)
+    collided: set[str] = field(default_factory=set)
     metrics: EpisodeMetrics = field(default_factory=EpisodeMetrics)
 
     def params_of(self, vid: str) -> VehicleParams:

@@ -29,7 +29,11 @@ class EpisodeMetrics:
 
     arrivals: int = _metric(0, EVAL, FINAL, doc="AVs that entered the off-ramp")
     collisions: int = _metric(
-        0, EVAL, FINAL, doc="AVs involved in a collision (collider or victim), barrier hits included"
+        0,
+        EVAL,
+        FINAL,
+        doc="AVs involved in a collision (collider or victim; also one that had arrived or missed the exit), "
+        "barrier hits included",
     )
     barrier: int = _metric(0, doc="of the collisions, AVs that hit the end of the acceleration lane")
     missed: int = _metric(0, EVAL, FINAL, doc="AVs that passed the exit in a main lane")

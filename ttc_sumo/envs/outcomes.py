@@ -5,6 +5,7 @@ downstream and driven on by SUMO). Every AV that left is handed to SUMO or remov
 
 from __future__ import annotations
 
+from ttc_sumo.envs.episode import Episode
 from ttc_sumo.envs.metrics import EpisodeMetrics
 from ttc_sumo.road.lanes import LaneMap
 from ttc_sumo.road.scenario import Scenario
@@ -39,11 +40,12 @@ class Outcomes:
         """An AV in a main lane of ``decel`` that may reach the lane's end before the next
         decision has missed the exit: send it downstream under SUMO's control.
 
-        An AV that is leaving the exit lane by its planned change is handed to SUMO only
-        after the first step of the decision, once its (immediate) change has happened: given
-        to SUMO still in the exit lane, with a route that does not continue there, SUMO may not
-        find the gap to change in time and stops it dead at the lane's end (hard seed 20000011:
-        the AV behind crashed into it). Returns those AVs (for :meth:`hand_over`)."""
+        An AV that is leaving the exit lane by its planned change is rerouted and handed to SUMO
+        only after the first step of the decision, once its (immediate) change has happened
+        (:meth:`hand_over`): rerouted still in the exit lane, which does not continue downstream,
+        SUMO stops it dead at the lane's end when the step's move reaches it (hard seed 5150029:
+        30 -> 0 m/s in one step), and handed to SUMO there it may not find a gap in time (hard
+        seed 20000011: the AV behind crashed into it). Returns those AVs."""
         changing: list[str] = []
         for vid in agents:
             lane_id = readings.lane_of(vid)
@@ -55,31 +57,44 @@ class Outcomes:
             i = readings.index[vid]
             reach = readings.speed[i] * self.period + 0.5 * self.av_accel * self.period**2 + 1.0
             if info.length - readings.pos[i] <= reach:
-                self.sim.set_route(vid, ("decel", "downstream"))
                 if info.index == 0:
                     changing.append(vid)
                 else:
+                    self.sim.set_route(vid, ("decel", "downstream"))
                     self.sim.set_sumo_driven(vid)
                 outcome[vid] = MISSED
         return changing
 
-    def hand_over(self, changing: list[str]) -> None:
-        """Give the rerouted AVs that changed out of the exit lane to SUMO (after the first step)."""
+    def hand_over(self, changing: list[str], outcome: dict[str, str]) -> None:
+        """After the first step, the AVs that left the exit lane at its end: one now in a main lane
+        goes downstream under SUMO; one the step's move carried onto the off-ramp instead (the
+        move comes before the change) drives on and arrives."""
         present = set(self.sim.vehicle_ids())
         for vid in changing:
-            if vid in present:
+            if vid not in present:
+                continue
+            lane, _ = self.sim.lane_position(vid)
+            info = self.lane_map.lanes[lane]
+            if info.edge == "decel" and info.index > 0:
+                self.sim.set_route(vid, ("decel", "downstream"))
                 self.sim.set_sumo_driven(vid)
+            else:
+                del outcome[vid]
 
-    def collide(
-        self, pairs: list[tuple[str, str]], agents: set[str], outcome: dict[str, str], obstacles: tuple[str, ...]
-    ) -> None:
-        """SUMO's collisions of one step: the AVs involved crashed; every vehicle involved is
+    def collide(self, pairs: list[tuple[str, str]], agents: set[str], outcome: dict[str, str], ep: Episode) -> None:
+        """SUMO's collisions of one step: every AV involved crashed, whatever its state, and counts
+        once (a driving one as its outcome, also over a miss of this decision; one that had
+        already arrived or missed the exit in the metrics at once); every vehicle involved is
         removed, except static obstacles."""
         for pair in pairs:
             for vid in pair:
-                if vid in agents and vid not in outcome:
-                    outcome[vid] = CRASHED
-                if vid not in obstacles:
+                if ep.params_of(vid).is_av and vid not in ep.collided:
+                    ep.collided.add(vid)
+                    if vid in agents:
+                        outcome[vid] = CRASHED
+                    else:
+                        ep.metrics.collisions += 1
+                if vid not in ep.obstacles:
                     self.sim.remove(vid)
 
     def conclude(

@@ -27,6 +27,7 @@ from ttc_sumo.road.traffic import write_route_file
 from ttc_sumo.safety import LayerContext, SafetyLayer, Supervisor
 from ttc_sumo.safety.base import check_agents
 from ttc_sumo.safety.supervision import StepSupervision
+from ttc_sumo.safety.v2v import V2VChannel
 from ttc_sumo.sim.outputs import episode_output_args
 from ttc_sumo.sim.simulation import SumoSimulation
 from ttc_sumo.state.actions import N_ACTIONS, Action, checked_action
@@ -130,6 +131,11 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self._actuation = Actuation(self.sim, self.lane_map, sc, policy, guarded, failsafe)  # type: ignore[arg-type]
         self._outcomes = Outcomes(self.sim, self.lane_map, sc, policy and not guarded)
         self._supervision = self._supervision_of(self.safety)
+        self._v2v = V2VChannel(sc.v2v)
+        if not (self._v2v.perfect or layer.v2v):
+            raise ValueError(
+                f"safety layer {cfg.safety!r} does not model a faulty V2V channel (scenario v2v: {sc.v2v})"
+            )
         self._rgb: Any = None  # the RgbView, made at the first rgb_array render
         self._positions = self._observation.needs_positions or render_mode == "rgb_array"
         self.sumo_output = Path(sumo_output).resolve() if sumo_output is not None else None
@@ -173,6 +179,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.episode_index += 1
         sumo_seed = int(self._rng.integers(0, 2**31 - 1))  # drawn in both modes: the same start states
         outputs = episode_output_args(self.sumo_output, self.episode_index)
+        self._v2v.start(sumo_seed)
         if self.config.reset == "fast" and self.sim.running and not outputs:
             self.sim.clear()
         else:  # per-episode SUMO output files need a reload
@@ -236,7 +243,14 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         ep = self._episode
         executed, records = dict(proposed), dict[str, dict[str, Any]]()
         if self.safety is not None:
-            executed, records = check_agents(self.safety, self.snapshot(), self.road, proposed, self._readings.index)
+            index = self._readings.index
+            heard = (
+                None
+                if self._v2v.perfect
+                else self._v2v.broadcasts(self._readings.ids, [index[a] for a in proposed if a in index])
+            )
+            executed, records = check_agents(self.safety, self.snapshot(), self.road, proposed, index, heard)
+            self._v2v.record(executed)
             ep.metrics.interventions += len(records)
             ep.metrics.fallbacks += sum(1 for r in records.values() if r["kind"] == "fallback")
         live = set(self.agents) & set(self._readings.index)
@@ -258,9 +272,9 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
                 command = lambda a: self._actuation.command(ep, a)  # noqa: E731
                 now = self.sim.time - ep.t0
                 self._gui.braked(self._supervision.step(ep.supervision, driving, command, ep.params_of, now))
-            out.collide(self.sim.step(), agents, outcome, ep.obstacles)
+            out.collide(self.sim.step(), agents, outcome, ep)
             if k == 0 and changing:
-                out.hand_over(changing)
+                out.hand_over(changing, outcome)
         self._read()
         out.conclude(self.agents, self._readings, outcome, ep.metrics)
         return outcome

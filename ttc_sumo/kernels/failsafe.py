@@ -246,16 +246,17 @@ def _new_follower_ok(
     max_speed: np.ndarray,
     min_gap: np.ndarray,
     idm: np.ndarray,
-    planned: np.ndarray,
-    plan_prefix: np.ndarray,
+    planned: bool,
+    j_prefix: np.ndarray,
     headway: float,
     dt: float,
     margin: float,
 ) -> bool:
-    """Vehicle ``j`` behind the ego in the lane it changes into keeps its gap: a planned AV
-    its own plan's fail-safes toward the ego, a SUMO-driven one :func:`_sumo_follower_ok`."""
-    if planned[j]:
-        return plan_min_gap(s[j], speed[j], plan_prefix[j], decel[j], rear, ve, prefix, True, be, False, dt) > margin
+    """Vehicle ``j`` behind the ego in the lane it changes into keeps its gap: an AV its own
+    fail-safes toward the ego over ``j_prefix`` (its broadcast plan, or for one not heard the
+    worst its dynamics allow: accelerating), a SUMO-driven one :func:`_sumo_follower_ok`."""
+    if planned:
+        return plan_min_gap(s[j], speed[j], j_prefix, decel[j], rear, ve, prefix, True, be, False, dt) > margin
     return _sumo_follower_ok(
         s[j], speed[j], accel[j], decel[j], max_speed[j], min_gap[j], idm[j], rear, prefix[0], be, headway, dt, margin
     )
@@ -303,6 +304,38 @@ def _first_step_clear(
 
 
 @njit(cache=True)
+def _counts_in(
+    j: int,
+    lane_to: int,
+    change: bool,
+    beyond: int,
+    ahead: bool,
+    ego_rear: float,
+    s: np.ndarray,
+    lane0: np.ndarray,
+    lane1: np.ndarray,
+    planned: np.ndarray,
+    resolved: np.ndarray,
+    known: bool,
+    is_static: np.ndarray,
+) -> bool:
+    """Whether vehicle ``j`` counts in the ego's target lane after the first step: a heard AV
+    where its plan puts it (its final lane once resolved; unresolved, where it is: its own change
+    is checked when its turn comes); a SUMO-driven vehicle where it is, or beyond the target lane
+    if the ego changes (SUMO may change it in the same step); an AV not heard in every lane it
+    can reach, unless it is alongside the ego in another lane (then its own shield keeps it out)."""
+    if known or is_static[j]:
+        lane_j = lane1[j] if resolved[j] else lane0[j]
+        return lane_j == lane_to
+    if not planned[j]:
+        return lane0[j] == lane_to or (change and lane0[j] == beyond)
+    if lane0[j] == lane_to:
+        return True
+    alongside = not ahead and s[j] > ego_rear
+    return abs(lane0[j] - lane_to) == 1 and not alongside
+
+
+@njit(cache=True)
 def candidate_admissible(
     e: int,
     lane_from: int,
@@ -323,6 +356,8 @@ def candidate_admissible(
     planned: np.ndarray,
     resolved: np.ndarray,
     plan_prefix: np.ndarray,
+    heard: np.ndarray,
+    worst_prefix: np.ndarray,
     barriers: np.ndarray,
     clearance: float,
     exit_end: float,
@@ -345,7 +380,10 @@ def candidate_admissible(
     broadcast plans; a ``planned`` vehicle drives its ``plan_prefix`` row, final if
     ``resolved``, else proposed (an unresolved AV counts in its current lane: its change
     is checked against this plan when its turn comes); ``is_static`` vehicles never move,
-    nor do the walls ``clearance`` before the lane-0 ``barriers``.
+    nor do the walls ``clearance`` before the lane-0 ``barriers``. V2V: an AV whose plan the
+    ego has not ``heard`` (lost or late) may do the worst its dynamics allow: it counts in every
+    lane it can reach in one change, ahead as a vehicle without a plan (its braking covered),
+    behind as if it accelerated (``worst_prefix``).
     """
     front, rear, ve, be = s[e], s[e] - length[e], speed[e], decel[e]
     change = lane_to != lane_from
@@ -366,20 +404,21 @@ def candidate_admissible(
         # may still be refused its change, so it counts where it is; a SUMO-driven vehicle
         # beyond the target lane may change into it in the same step (SUMO decides its
         # change without the ego there), so it counts in the target lane too
-        lane_j = lane1[j] if resolved[j] or not planned[j] else lane0[j]
-        if lane_j != lane_to and not (change and not planned[j] and lane_j == beyond and not is_static[j]):
+        known = planned[j] and heard[j]
+        if not _counts_in(
+            j, lane_to, change, beyond, ahead, rear, s, lane0, lane1, planned, resolved, known, is_static
+        ):
             continue
         if ahead:
-            g = plan_min_gap(
-                front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], planned[j], worst[j], is_static[j], dt
-            )
+            g = plan_min_gap(front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], known, worst[j], is_static[j], dt)
             if g <= margin:
                 return False
         elif rear - s[j] <= 0.0:
             return False  # overlapping it in that lane
         elif change and not is_static[j]:  # a follower in its own lane keeps its own distance
+            j_prefix = plan_prefix[j] if known else worst_prefix[j]
             if not _new_follower_ok(
-                j, rear, ve, prefix, worst[e], s, speed, accel, decel, max_speed, min_gap, idm, planned, plan_prefix,
+                j, rear, ve, prefix, worst[e], s, speed, accel, decel, max_speed, min_gap, idm, planned[j], j_prefix,
                 headway, dt, margin,
             ):  # fmt: skip
                 return False
@@ -547,6 +586,8 @@ def shield_resolve(
     min_gap: np.ndarray,
     idm: np.ndarray,
     lane0: np.ndarray,
+    heard: np.ndarray,
+    worst_prefix: np.ndarray,
     barriers: np.ndarray,
     clearance: float,
     exit_end: float,
@@ -556,7 +597,9 @@ def shield_resolve(
 ):
     """The shield's decision (:meth:`ttc_sumo.safety.shield.Shield.check`) on arrays: AVs at rows
     ``avs`` propose ``prop``; positions ``order`` (into ``avs``) are resolved in turn against
-    the broadcast plans. Returns ``(executed, kind)``; ``kind`` 0 kept, 1 replaced, 2 fallback."""
+    the broadcast plans; ``heard[k, j]``: AV ``avs[k]`` received vehicle ``j``'s plans (V2V);
+    ``worst_prefix``: each vehicle's accelerating speeds (for AVs not heard). Returns
+    ``(executed, kind)``; ``kind`` 0 kept, 1 replaced, 2 fallback."""
     n, m = s.size, avs.size
     lane1 = lane0.copy()
     planned = np.zeros(n, dtype=np.bool_)
@@ -576,16 +619,16 @@ def shield_resolve(
         chosen = -1
         if candidate_admissible(
             i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, worst, max_speed,
-            is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end,
-            headway, dt, margin,
+            is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, heard[k], worst_prefix, barriers,
+            clearance, exit_end, headway, dt, margin,
         ):  # fmt: skip
             chosen = a0
         else:
             for a in range(n_policy_actions):
                 if a == a0 or not candidate_admissible(
                     i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, worst, max_speed,
-                    is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance,
-                    exit_end, headway, dt, margin,
+                    is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, heard[k], worst_prefix,
+                    barriers, clearance, exit_end, headway, dt, margin,
                 ):  # fmt: skip
                     continue
                 if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt) < _rank_key(

@@ -128,12 +128,26 @@ class RewardWeights(_Strict):
     missed: float = Field(0.0, le=0.0)
 
 
+class V2V(_Strict):
+    """The AVs' V2V channel, over which the safety layers broadcast their plans.
+
+    Every decision, the message of each AV to each other AV is lost with probability ``loss``
+    (independently, seeded by the episode) and arrives ``delay`` decisions late: with a delay, a
+    receiver has the sender's plan of ``delay`` decisions ago, never its current one. Defaults:
+    a perfect channel (the paper's assumption).
+    """
+
+    loss: float = Field(0.0, ge=0.0, le=1.0, description="probability that a message is lost")
+    delay: NonNegativeInt = Field(0, description="decisions a message takes to arrive")
+
+
 class Scenario(_Strict):
     """A ramp-merge scenario."""
 
     name: str
     description: str = ""
     network: RampGeometry = RampGeometry()
+    v2v: V2V = V2V()
     net_file: Path | None = Field(None, description="optional prebuilt net; relative to the scenario file")
     autonomous: AutonomousVehicles
     environmental: EnvironmentalTraffic = EnvironmentalTraffic()

@@ -78,14 +78,24 @@ class SafetyResult:
 
 
 def check_agents(
-    layer: SafetyLayer, snap: TrafficSnapshot, road: Road, proposed: Mapping[str, int], row: Mapping[str, int]
+    layer: SafetyLayer,
+    snap: TrafficSnapshot,
+    road: Road,
+    proposed: Mapping[str, int],
+    row: Mapping[str, int],
+    broadcasts: Any = None,
 ) -> tuple[dict[str, int], dict[str, dict[str, Any]]]:
     """Run ``layer`` on the agents' ``proposed`` actions (``row``: each agent's snapshot row; an
-    agent without one keeps its action): the actions to execute, and per agent whose action was
-    replaced its record ``{proposed, chosen, ttc_before, ttc_after, kind}``."""
+    agent without one keeps its action; ``broadcasts``: a faulty V2V channel's receptions, see
+    :mod:`ttc_sumo.safety.v2v`): the actions to execute, and per agent whose action was replaced
+    its record ``{proposed, chosen, ttc_before, ttc_after, kind}``."""
     executed = dict(proposed)
     idx = {a: row[a] for a in proposed if a in row}
-    result = layer.check(snap, road, {i: proposed[a] for a, i in idx.items()})
+    by_row = {i: proposed[a] for a, i in idx.items()}
+    if broadcasts is None:
+        result = layer.check(snap, road, by_row)
+    else:
+        result = layer.check(snap, road, by_row, broadcasts=broadcasts)  # type: ignore[call-arg]
     replaced = result.replaced
     records: dict[str, dict[str, Any]] = {}
     for a, i in idx.items():
@@ -202,6 +212,8 @@ class SafetyLayerType:
         uses_threshold: whether ``ttc_threshold`` (``--ttc-threshold``) means something to it.
         sumo_guarded: the AVs drive under SUMO's own safety instead (no layer object).
         kernel_modules: files of the compiled kernel modules it runs.
+        v2v: it models a faulty V2V channel (its ``check`` takes ``broadcasts``; scenarios with
+            ``v2v`` loss or delay need it).
         failsafe: its invariant needs the worst-case model of :mod:`ttc_sumo.safety.worst_case`
             to hold in SUMO: the env then bounds the AVs' braking, gives them the lane-change
             headway, starts every AV with a fail-safe (the layer's ``start_speeds``) and monitors
@@ -214,6 +226,7 @@ class SafetyLayerType:
     uses_threshold: bool = False
     sumo_guarded: bool = False
     kernel_modules: tuple[str, ...] = ()
+    v2v: bool = False
     failsafe: bool = False
 
 

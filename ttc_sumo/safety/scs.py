@@ -42,6 +42,7 @@ from ttc_sumo.kernels import ttc as ttc_kernels
 from ttc_sumo.kernels.ttc import choose_action, plans_ttc_kernel, safety_check_kernel
 from ttc_sumo.road.geometry import Road
 from ttc_sumo.safety.base import SAFETY_LAYERS, LayerContext, Replacement, SafetyLayerType, SafetyResult, SafetySettings
+from ttc_sumo.safety.v2v import Broadcasts
 from ttc_sumo.state.actions import ACTION_STEPS, ACTION_TABLE, N_ACTIONS, N_ALL_ACTIONS, Action
 from ttc_sumo.state.snapshot import TrafficSnapshot, snapshot_columns
 
@@ -242,8 +243,11 @@ class SafetyCheck:
         kernel's own rule, :func:`ttc_sumo.kernels.ttc.choose_action`)."""
         return int(choose_action(np.asarray(ttcs, dtype=float), int(proposed), IDLE, _TIE_RTOL))
 
-    def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SCSResult:
-        """Run Algorithms 1-2 on ``proposed`` (AV snapshot index -> action).
+    def check(
+        self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int], broadcasts: Broadcasts | None = None
+    ) -> SCSResult:
+        """Run Algorithms 1-2 on ``proposed`` (AV snapshot index -> action); with ``broadcasts``
+        (a lossy or late V2V channel), :meth:`_check_received`.
 
         The whole algorithm runs in one compiled call (:func:`ttc_sumo.kernels.ttc.safety_check_kernel`):
         the five plans of every AV are built once, lane existence is looked up once for all
@@ -258,6 +262,8 @@ class SafetyCheck:
         for a in prop.values():
             if not 0 <= a < N_ACTIONS:
                 raise ValueError(f"unknown action {a}")
+        if broadcasts is not None:
+            return self._check_received(snap, road, prop, broadcasts)
         avs = sorted(prop)
         out = _run_kernel(
             snap, road, prop, avs, N_ALL_ACTIONS if self.brake else N_ACTIONS, self.threshold, self.horizon
@@ -279,6 +285,43 @@ class SafetyCheck:
             records.append(Replacement(i, prop[i], chosen, before, after))
         ttc = dict(zip(avs, final_a.tolist(), strict=True)) if records else dict(initial)
         return SCSResult(executed=executed, replacements=records, ttc=ttc, initial_ttc=initial, order=order)
+
+    def _check_received(self, snap: TrafficSnapshot, road: Road, prop: dict[int, int], b: Broadcasts) -> SCSResult:
+        """The algorithm with each AV knowing only the plans it received (:mod:`~ttc_sumo.safety.v2v`):
+        a sender it did not hear is a vehicle without a plan (the three circumstances), a late one
+        executes its old action. The same steps as the compiled one, per receiver (slower)."""
+        n_act, h = N_ALL_ACTIONS if self.brake else N_ACTIONS, self.horizon
+        avs = sorted(prop)
+        initial = {i: action_ttc(snap, road, i, prop[i], _received_plans(snap, road, i, prop, b), h) for i in avs}
+        order = tuple(sorted(avs, key=lambda i: (initial[i], avs.index(i))))
+        current, records = dict(prop), []
+        for i in order:
+            plans = _received_plans(snap, road, i, current, b)
+            before = action_ttc(snap, road, i, prop[i], plans, h)
+            if before >= self.threshold:
+                continue
+            ttcs = [before if a == prop[i] else action_ttc(snap, road, i, a, plans, h) for a in range(n_act)]
+            chosen = self._choose(np.array(ttcs), prop[i])
+            if chosen != prop[i]:
+                current[i] = chosen
+                records.append(Replacement(i, prop[i], chosen, before, ttcs[chosen]))
+        ttc = {i: action_ttc(snap, road, i, current[i], _received_plans(snap, road, i, current, b), h) for i in avs}
+        return SCSResult(executed=current, replacements=records, ttc=ttc, initial_ttc=initial, order=order)
+
+
+def _received_plans(
+    snap: TrafficSnapshot, road: Road, i: int, current: Mapping[int, int], b: Broadcasts
+) -> dict[int, Plan]:
+    """The plans AV ``i`` has of the others: on time, their ``current`` ones it heard; late, the
+    actions it heard they executed ``b.delay`` decisions ago (taken as what they do now)."""
+    out = {}
+    for j, action in current.items():
+        if j == i or not b.heard[i, j]:
+            continue
+        a = b.stale.get(j) if b.delay > 0 else action
+        if a is not None:
+            out[j] = plan_for_action(snap, road, j, a)
+    return out
 
 
 def _run_kernel(
@@ -335,7 +378,9 @@ def _scs_layer(description: str, brake: bool) -> SafetyLayerType:
     def label(settings: SafetySettings) -> str:
         return f"scs(threshold={settings.ttc_threshold}{', brake' if brake else ''})"
 
-    return SafetyLayerType(description, build, label, uses_threshold=True, kernel_modules=(ttc_kernels.__file__,))
+    return SafetyLayerType(
+        description, build, label, uses_threshold=True, kernel_modules=(ttc_kernels.__file__,), v2v=True
+    )
 
 
 SAFETY_LAYERS.register("scs", _scs_layer("the paper's TTC safety check system (SCS)", brake=False))

@@ -36,7 +36,13 @@ from collections.abc import Mapping
 import numpy as np
 
 from ttc_sumo.kernels import failsafe
-from ttc_sumo.kernels.failsafe import failsafe_start_speeds, failsafe_step, shield_candidates, shield_resolve
+from ttc_sumo.kernels.failsafe import (
+    failsafe_start_speeds,
+    failsafe_step,
+    plan_speeds,
+    shield_candidates,
+    shield_resolve,
+)
 from ttc_sumo.road.geometry import MAIN_RIGHT, Road
 from ttc_sumo.safety.base import (
     SAFETY_LAYERS,
@@ -48,6 +54,7 @@ from ttc_sumo.safety.base import (
     SupervisorStep,
 )
 from ttc_sumo.safety.scs import risk_order
+from ttc_sumo.safety.v2v import Broadcasts
 from ttc_sumo.state.actions import BRAKE, LANE_DELTA, N_ACTIONS, SPEED_DELTA, STOPS
 from ttc_sumo.state.snapshot import TrafficSnapshot
 
@@ -100,8 +107,12 @@ class Shield:
         self.headway = float(headway)
         self.speed_tol = float(speed_tol)
 
-    def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SafetyResult:
-        """Resolve the proposed actions (AV snapshot index -> action) in priority order."""
+    def check(
+        self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int], broadcasts: Broadcasts | None = None
+    ) -> SafetyResult:
+        """Resolve the proposed actions (AV snapshot index -> action) in priority order; with
+        ``broadcasts`` (a lossy or late V2V channel), each AV only against the plans it received
+        on time, the worst its dynamics allow for the others."""
         prop = _validated(proposed, len(snap))
         if not prop:
             return SafetyResult(executed={})
@@ -136,6 +147,8 @@ class Shield:
             cols["min_gap"],
             cols["idm"],
             lane,
+            _heard(broadcasts, avs, len(snap)),
+            _worst_prefixes(cols, self.dt, prefix.shape[2]),
             np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
             self.barrier_clearance,
             float(road.exit_range[1]) if np.isfinite(road.exit_range[1]) else -np.inf,
@@ -236,6 +249,26 @@ def _result(
     return SafetyResult(executed=executed, replacements=records, ttc=final, initial_ttc=initial, order=order)
 
 
+def _heard(broadcasts: Broadcasts | None, avs: np.ndarray, n: int) -> np.ndarray:
+    """``(len(avs), n)``: whose current plans each AV received (late messages carry none)."""
+    if broadcasts is None:
+        return np.ones((avs.size, n), dtype=bool)
+    if broadcasts.delay > 0:
+        out = np.zeros((avs.size, n), dtype=bool)
+        out[np.arange(avs.size), avs] = True
+        return out
+    return np.ascontiguousarray(broadcasts.heard[avs], dtype=bool)
+
+
+def _worst_prefixes(cols: dict[str, np.ndarray], dt: float, steps: int) -> np.ndarray:
+    """Per vehicle, its speeds over a decision period accelerating toward its top speed: what an
+    AV whose plan was not heard may do behind another (the worst its dynamics allow)."""
+    out = np.zeros((cols["s"].size, steps))
+    for j in range(out.shape[0]):
+        plan_speeds(cols["speed"][j], cols["max_speed"][j], cols["accel"][j], cols["decel"][j], dt, out[j])
+    return out
+
+
 def _wall(view: StepView, clearance: float) -> np.ndarray:
     """Per AV of the view, the wall ``clearance`` before the end of the acceleration lane if it is
     in lane 0 before that end, else inf."""
@@ -288,6 +321,7 @@ SAFETY_LAYERS.register(
         build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision),
         label=lambda s: "shield",
         kernel_modules=(failsafe.__file__,),
+        v2v=True,
         failsafe=True,
     ),
 )
