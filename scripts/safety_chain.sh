@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The trained rows of the safety-layer study (issue 9), in the order they were run.
-# Usage: bash results/safety_chain.sh   (resumable: finished runs are skipped)
+# Usage: bash scripts/safety_chain.sh   (resumable: finished runs are skipped)
 # Runs live in runs/ (copy results/runs/. there first so that the tables keep the paper's rows).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -1,6 +1,6 @@
 """Markdown tables of the committed experiment results beside the paper's numbers.
 
-python results/summarize.py > results/summary.md
+python scripts/summarize.py > results/summary.md
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import csv
 import json
 from pathlib import Path
 
-here = Path(__file__).parent
+RESULTS = Path(__file__).resolve().parents[1] / "results"
 PAPER = {  # Fig. 3/4 converged values: (arrivals, collisions, velocity)
     "simple": {"kinematic": (2.31, 1.22, 23.9), "ttc": (2.33, 1.41, 28.1), "ttc_scs": (3.1, 0.47, 27.8)},
     "hard": {"kinematic": (2.5, 3.0, 23.7), "ttc": (4.8, 3.0, 23.0), "ttc_scs": (6.3, 1.4, 27.1)},
@@ -30,7 +30,7 @@ def _pm(r: dict, k: str, digits: int = 2) -> str:
 
 
 def ablation(task: str) -> None:
-    rows = {r["group"]: r for r in _rows(here / f"ablation_{task}_final.csv")}
+    rows = {r["group"]: r for r in _rows(RESULTS / f"ablation_{task}_final.csv")}
     if not rows:
         print(f"_{task}: no results yet_\n")
         return
@@ -46,7 +46,7 @@ def ablation(task: str) -> None:
             f"| {LABEL[m]} | {r['seeds']} | {_pm(r, 'arrivals')} ({pa}) | {_pm(r, 'collisions')} ({pc}) "
             f"| {_pm(r, 'missed')} | {_pm(r, 'mean_speed', 1)} ({pv}) | {_pm(r, 'interventions')} |"
         )
-    sumo = here / "scs" / f"{task}_sumo-no-scs.json"
+    sumo = RESULTS / "scs" / f"{task}_sumo-no-scs.json"
     if sumo.exists():
         m = json.loads(sumo.read_text())["mean"]
         print(
@@ -57,7 +57,7 @@ def ablation(task: str) -> None:
 
 
 def thresholds() -> None:
-    rows = _rows(here / "thresholds_final.csv")
+    rows = _rows(RESULTS / "thresholds_final.csv")
     if not rows:
         print("_thresholds: no results yet_\n")
         return
@@ -88,7 +88,7 @@ SAFETY_LABEL = {
 
 def safety_layers(task: str) -> None:
     """The safety-layer study: every TTC method's final evaluation, with the layer's counts."""
-    rows = {r["group"]: r for r in _rows(here / f"ablation_{task}_final.csv")}
+    rows = {r["group"]: r for r in _rows(RESULTS / f"ablation_{task}_final.csv")}
     if not any(m in rows for m in SAFETY_LABEL if m not in ("ttc", "ttc_scs")):
         print(f"_{task} safety layers: no results yet_\n")
         return
@@ -107,7 +107,7 @@ def safety_layers(task: str) -> None:
             f"| {_pm(r, 'mean_speed', 1)} | {_pm(r, 'interventions', 1)} | {_pm(r, 'fallbacks', 1)} "
             f"| {_pm(r, 'brakings', 1)} |"
         )
-    ref = here / "safety" / f"{task}_sumo_none.json"
+    ref = RESULTS / "safety" / f"{task}_sumo_none.json"
     if ref.exists():
         m = json.loads(ref.read_text())["mean"]
         print(

@@ -1,7 +1,7 @@
 """Retrain committed runs from their committed configs, when their models are gone.
 
-    python results/controllers/retrain.py --code 84a1bee hard/ttc/seed_8 hard/kinematic/seed_9
-    python results/controllers/retrain.py hard/ttc_shield/seed_4          # with the current code
+    python scripts/controllers/retrain.py --code 84a1bee hard/ttc/seed_8 hard/kinematic/seed_9
+    python scripts/controllers/retrain.py hard/ttc_shield/seed_4          # with the current code
 
 Each ``results/runs/<task>/<method>/seed_<k>/config.json`` is trained again into
 ``<out>/<task>/<method>/seed_<k>`` (resumable, ``--parallel`` at a time), its final evaluation
@@ -28,9 +28,8 @@ import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-COMMITTED = HERE.parent / "runs"
-REPO = HERE.parent.parent
+REPO = Path(__file__).resolve().parents[2]
+COMMITTED = REPO / "results" / "runs"
 
 
 def _train(name: str, out: str) -> dict:

@@ -1,6 +1,6 @@
 """Export the median seed of each trained method and task as a shipped controller.
 
-    python results/controllers/ship.py [--runs runs] [--methods ttc_shield ttc_goal_shield ...]
+    python scripts/controllers/ship.py [--runs runs] [--methods ttc_shield ttc_goal_shield ...]
 
 For every ``runs/<task>/<method>/seed_<k>`` with a ``model.zip`` and a ``done.json``: the median
 seed by the final evaluation (seeds ordered by arrivals, then by fewer crashed AVs; the lower
@@ -23,7 +23,7 @@ from agents.methods import METHODS
 from agents.model_files import model_config
 from agents.train import TrainConfig
 
-HERE = Path(__file__).parent
+CONTROLLERS = Path(__file__).resolve().parents[2] / "results" / "controllers"
 
 
 def median_seed(method_dir: Path) -> Path | None:
@@ -36,7 +36,7 @@ def median_seed(method_dir: Path) -> Path | None:
 
 
 def _shipped_rows() -> dict[tuple[str, str], str]:
-    readme = HERE / "README.md"
+    readme = CONTROLLERS / "README.md"
     rows = {}
     for line in readme.read_text().splitlines() if readme.exists() else []:
         cells = [c.strip() for c in line.split("|")]
@@ -56,7 +56,7 @@ def main() -> None:
             run = median_seed(args.runs / task / method)
             if run is None:
                 continue
-            out = export_controller(run, HERE / f"{task}_{method}.zip")
+            out = export_controller(run, CONTROLLERS / f"{task}_{method}.zip")
             cfg = TrainConfig.model_validate(model_config(out)["train"])
             ev = evaluate(cfg.scenario, f"ppo:{out}", cfg.env, 20, seed=cfg.seed + FINAL_EVAL_SEED_OFFSET)
             trained = json.loads((run / "done.json").read_text())["final"]
@@ -65,7 +65,7 @@ def main() -> None:
     lines = [
         "# Shipped controllers",
         "",
-        "The median seed of each method and task (`python results/controllers/ship.py`), actor only",
+        "The median seed of each method and task (`python scripts/controllers/ship.py`), actor only",
         "(`agents.controller`), each with its training config: `ttc-sumo run --policy",
         "ppo:results/controllers/<file>` uses its observation and safety layer. Final evaluation: 20",
         "episodes, seed 20000000 + the run's seed; *as trained* is the run's own final evaluation,",
@@ -76,11 +76,11 @@ def main() -> None:
         "evaluation equals the committed row (`retrain.py` printed `same` for all six):",
         "",
         "```bash",
-        "python results/controllers/retrain.py --code 84a1bee hard/kinematic/seed_9 hard/ttc/seed_8",
-        "python results/controllers/retrain.py --code 6cb7b43 hard/ttc_scs/seed_1",
-        "python results/controllers/retrain.py --code 9b4d9a6 simple/kinematic/seed_0 simple/ttc_scs/seed_0",
-        "python results/controllers/retrain.py --code 1131b8a simple/ttc/seed_9",
-        "python results/controllers/ship.py --runs runs/retrain --methods kinematic ttc ttc_scs",
+        "python scripts/controllers/retrain.py --code 84a1bee hard/kinematic/seed_9 hard/ttc/seed_8",
+        "python scripts/controllers/retrain.py --code 6cb7b43 hard/ttc_scs/seed_1",
+        "python scripts/controllers/retrain.py --code 9b4d9a6 simple/kinematic/seed_0 simple/ttc_scs/seed_0",
+        "python scripts/controllers/retrain.py --code 1131b8a simple/ttc/seed_9",
+        "python scripts/controllers/ship.py --runs runs/retrain --methods kinematic ttc ttc_scs",
         "```",
         "",
         "*Now* differs from *as trained* where the env changed since (e.g. `698ac11`: an AV leaving",
@@ -99,7 +99,7 @@ def main() -> None:
     order = list(METHODS)
     for task, method in sorted(table, key=lambda k: (k[0] != "simple", order.index(k[1]))):
         lines.append(table[(task, method)])
-    (HERE / "README.md").write_text("\n".join(lines) + "\n")
+    (CONTROLLERS / "README.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

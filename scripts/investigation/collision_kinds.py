@@ -2,7 +2,7 @@
 
     ttc-sumo eval --model runs/hard/ttc_scs/seed_0 --episodes 20 --seed 20000000 \\
         --sumo-output OUT/ttc_scs/sumo --save-trace OUT/ttc_scs/trace
-    python results/investigation/collision_kinds.py OUT/ttc_scs [OUT/ttc ...]  # all pairs below each
+    python scripts/investigation/collision_kinds.py OUT/ttc_scs [OUT/ttc ...]  # all pairs below each
 
 Per AV crash: who hit whom (SUMO's collision output: the collider is the vehicle SUMO holds
 responsible, e.g. the follower of a rear-end collision), whether the AV's last executed action

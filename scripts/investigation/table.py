@@ -1,6 +1,6 @@
 """Mean ± std over seeds of every variant in ``evals/`` (one JSON of ``ttc-sumo eval`` per seed).
 
-python results/investigation/table.py
+python scripts/investigation/table.py
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-here = Path(__file__).parent
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "investigation"
 LABELS = {
     "ttc": "PPO, TTC (ablation model)",
     "ttc_scs": "PPO, TTC + SCS (ablation model)",
@@ -27,7 +27,7 @@ def main() -> None:
     print("| variant (hard, 20 episodes per seed) | seeds | " + " | ".join(FIELDS) + " |")
     print("|---|---|" + "---|" * len(FIELDS))
     for name in LABELS:
-        files = sorted((here / "evals" / name).glob("s*.json"))
+        files = sorted((RESULTS / "evals" / name).glob("s*.json"))
         if not files:
             continue
         means = [json.loads(f.read_text())["mean"] for f in files]

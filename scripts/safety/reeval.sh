@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The final evaluation of every trained safety-study run, re-run with the current code: the
 # same 20 episodes as the training's own final evaluation (seed 20000000 + the run's seed).
-# Usage: bash results/safety/reeval.sh [RUNS]   (default RUNS=runs; skips runs already done)
+# Usage: bash scripts/safety/reeval.sh [RUNS]   (default RUNS=runs; skips runs already done)
 # Writes results/safety/reeval/<task>/<method>/seed_<k>.json, then results/safety/reeval/table.md.
 # Settings (environment): TASKS, METHODS, EPISODES (20), SEED0 (20000000), SEED_STEP (1: episode
 # seeds start at SEED0 + SEED_STEP * the run's seed), OUT, TTC_SUMO (the command).
@@ -23,4 +23,4 @@ for task in ${TASKS:-simple hard}; do
     done
   done
 done
-python results/safety/reeval_table.py "$out" > "$out/table.md"
+python scripts/safety/reeval_table.py "$out" > "$out/table.md"

@@ -1,7 +1,7 @@
 """Markdown table of ``reeval.sh``'s evaluations: per task and method, mean ± std over seeds of
 each run's 20-episode means, and the crashed AVs summed over all its episodes.
 
-    python results/safety/reeval_table.py results/safety/reeval > results/safety/reeval/table.md
+    python scripts/safety/reeval_table.py results/safety/reeval > results/safety/reeval/table.md
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+REEVAL = Path(__file__).resolve().parents[2] / "results" / "safety" / "reeval"
 METHODS = ("ttc_shield", "ttc_goal_shield", "ttc_sumo", "ttc_goal", "ttc_goal_scs")
 COLUMNS = ("arrivals", "collisions", "missed", "timeouts", "mean_speed", "interventions", "fallbacks", "brakings")
 
@@ -36,4 +37,4 @@ def main(root: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "results/safety/reeval"))
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else REEVAL)

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reference policies under every safety layer, 100 episodes each, TTC observation; and the
-# sumo rule-based driver. Usage: bash results/safety/run.sh  (writes results/safety/*.json,
+# sumo rule-based driver. Usage: bash scripts/safety/run.sh  (writes results/safety/*.json,
 # then results/safety/table.md). TTC_SUMO=... picks the command (default: ttc-sumo).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -16,4 +16,4 @@ for sc in simple hard; do
   done
   $cmd run --scenario "$sc" --policy sumo --episodes 100 --seed 1000 --json "$out/${sc}_sumo_none.json" > /dev/null
 done
-python results/safety/table.py "$out" > "$out/table.md"
+python scripts/safety/table.py "$out" > "$out/table.md"

@@ -2,7 +2,7 @@
 
     ttc-sumo eval --model runs/hard/ttc_goal_shield/seed_1 --episodes 20 --seed 20000001 \\
         --save-trace OUT/ttc_goal_shield/trace
-    python results/safety/speed_anatomy.py OUT/ttc_goal_shield [OUT/ttc_sumo ...]
+    python scripts/safety/speed_anatomy.py OUT/ttc_goal_shield [OUT/ttc_sumo ...]
 
 Speeds are sampled at every decision while the AV drives (as the ``mean_speed`` metric is).
 """

@@ -1,5 +1,6 @@
 """Markdown table and figure (layers.png) of results/safety/*.json: the reference policies
-under each safety layer. Usage: python results/safety/table.py [DIR] > DIR/table.md"""
+under each safety layer. Usage: python scripts/safety/table.py [DIR] > DIR/table.md (DIR: results/safety;
+DIR/layers.png is written too)"""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import json
 import sys
 from pathlib import Path
 
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "safety"
 ORDER = ("none", "scs", "sumo", "shield")
 COLS = ("arrivals", "collisions", "missed", "timeouts", "mean_speed", "interventions", "fallbacks", "brakings")
 
@@ -58,6 +60,6 @@ def figure(root: Path, out: Path) -> Path:
 
 
 if __name__ == "__main__":
-    root = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parent
+    root = Path(sys.argv[1]) if len(sys.argv) > 1 else RESULTS
     main(root)
     figure(root, root / "layers.png")

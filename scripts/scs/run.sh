@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reference policies with and without the safety check system, 50 episodes each.
-# Usage: bash results/scs/run.sh   (writes results/scs/*.json, then results/scs/table.md)
+# Usage: bash scripts/scs/run.sh   (writes results/scs/*.json, then results/scs/table.md)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 for sc in simple hard; do
@@ -12,4 +12,4 @@ for sc in simple hard; do
   done
   ttc-sumo run --scenario "$sc" --policy sumo --episodes 50 --seed 1000 --json "results/scs/${sc}_sumo-no-scs.json" > /dev/null
 done
-python results/scs/table.py > results/scs/table.md
+python scripts/scs/table.py > results/scs/table.md

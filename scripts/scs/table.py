@@ -1,15 +1,18 @@
-"""Markdown table of results/scs/*.json (see run.sh)."""
+"""Markdown table of results/scs/*.json (see run.sh).
+
+python scripts/scs/table.py > results/scs/table.md
+"""
 
 import json
 from pathlib import Path
 
-here = Path(__file__).parent
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "scs"
 print("| scenario | policy | SCS | arrivals | collisions | missed | timeouts | mean speed (m/s) | interventions |")
 print("|---|---|---|---|---|---|---|---|---|")
 for sc in ("simple", "hard"):
     for pol in ("random", "idle", "sumo"):
         for scs in ("no-scs", "scs"):
-            f = here / f"{sc}_{pol}-{scs}.json"
+            f = RESULTS / f"{sc}_{pol}-{scs}.json"
             if not f.exists():
                 if pol == "sumo" and scs == "scs":
                     print(f"| {sc} | {pol} | on | n/a (SUMO drives; no actions to check) | | | | | |")
