@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # the compiled numba kernels: long straight-line loops, kept close to the numpy oracle they match
 KERNELS = ("ttc_sumo/kernels/ttc.py", "ttc_sumo/kernels/failsafe.py")
 COMPLEXITY_PACKAGES = ("ttc_sumo", "agents", "ttc_sumo_cli")
-SIZE_PACKAGES = ("ttc_sumo", "agents", "ttc_sumo_cli", "benchmarks", "tools")
+SIZE_PACKAGES = ("ttc_sumo", "agents", "ttc_sumo_cli", "benchmarks", "tools", "scripts")
 MAX_COMPLEXITY = 10
 MAX_LINES = 500
 MAX_LINES_ENV = 350  # ttc_sumo/envs/ramp_merge.py: the env composes, its parts live elsewhere
@@ -90,6 +90,7 @@ def test_import_layers_finds_what_it_should(tmp_path):
             "benchmarks/bench.py": "import helper\nfrom agents.run import main\n",  # helper: its sibling
             "benchmarks/helper.py": "import tools.t\n",
             "tools/t.py": "",
+            "scripts/safety/table.py": "from agents.run import main\nimport tools.t\n",  # a script: as tools
         },
     )
     tool = _load_tool("import_layers")
@@ -104,6 +105,8 @@ def test_import_layers_finds_what_it_should(tmp_path):
         "agents/run.py:2: upward import: agents.run imports ttc_reference.ttc: agents may import only ttc_sumo",
         "agents/run.py:3: upward import: agents.run imports tests: nothing imports tests",
         "benchmarks/helper.py:1: upward import: benchmarks.helper imports tools.t: benchmarks may import only "
+        "agents, ttc_reference, ttc_sumo, ttc_sumo_cli",
+        "scripts/safety/table.py:2: upward import: scripts.safety.table imports tools.t: scripts may import only "
         "agents, ttc_reference, ttc_sumo, ttc_sumo_cli",
         "ttc_sumo/registry.py:1: upward import: ttc_sumo.registry is a leaf (registry) and imports "
         "ttc_sumo.atomic_files (atomic_files)",

@@ -13,9 +13,9 @@ Two kinds of violation are reported:
   one module (a package's ``__init__`` is a module like any other, so an ``__init__`` that
   imports a submodule importing the package is a cycle);
 * **upward imports**: the top-level packages are ordered ``ttc_sumo`` < ``ttc_reference``,
-  ``agents`` < ``ttc_sumo_cli`` < ``benchmarks``, ``tools``; a package may import itself and
-  the packages to its left (``ttc_reference`` and ``agents`` not each other), and nothing
-  imports ``benchmarks``, ``tools`` or ``tests``. Inside ``ttc_sumo`` the layers are
+  ``agents`` < ``ttc_sumo_cli`` < ``benchmarks``, ``tools``, ``scripts``; a package may import
+  itself and the packages to its left (``ttc_reference`` and ``agents`` not each other), and
+  nothing imports ``benchmarks``, ``tools``, ``scripts`` or ``tests``. Inside ``ttc_sumo`` the layers are
   :data:`TTC_SUMO_LAYERS`: a module may import modules of its own layer (its subpackage) and
   of the layers to its left; ``registry``, ``atomic_files``, ``version`` and ``config_errors``
   are leaves that import nothing of ours. ``ttc_sumo/__init__.py`` and every ``__main__.py`` are
@@ -44,6 +44,7 @@ ALLOWED: dict[str, frozenset[str]] = {
     "ttc_sumo_cli": frozenset({"ttc_sumo", "ttc_reference", "agents"}),
     "benchmarks": frozenset({"ttc_sumo", "ttc_reference", "agents", "ttc_sumo_cli"}),
     "tools": frozenset({"ttc_sumo", "ttc_reference", "agents", "ttc_sumo_cli"}),
+    "scripts": frozenset({"ttc_sumo", "ttc_reference", "agents", "ttc_sumo_cli"}),
 }
 # ours but not scanned: importing them is always upward
 UNSCANNED = frozenset({"tests"})
