@@ -1,0 +1,351 @@
+"""The stress suite: schema-valid variants of the shipped scenarios, run under every safety layer.
+
+:func:`variants` generates the variants (each a shipped base scenario with some fields changed:
+traffic density up to what fits, IDM, driver imperfection, speed factor, AV and background
+braking, short lanes, obstacle placement, decision period, SUMO step, spawn, V2V loss and delay).
+:func:`run_suite` runs every (variant, layer, policy) for a number of episodes, in worker
+processes, and appends one row per episode to a CSV as results come (rewritten atomically;
+resumable: a rerun skips what the CSV has). :func:`summarise` turns the rows into a table with
+confidence bounds, :func:`plot_curves` into the robustness curves (crashes and arrivals against
+density, sigma and V2V loss). A variant whose env refuses to start (the scenario is rejected at
+load, with one line saying why) is a row of its own with that reason.
+
+    ttc-sumo stress --episodes 50 --out stress/      # the whole suite (see the CLI's --help)
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import multiprocessing as mp
+from collections.abc import Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ttc_sumo.atomic_files import atomic_path
+from ttc_sumo.envs.metrics import METRIC_FIELDS
+from ttc_sumo.road.data import shipped_dir
+from ttc_sumo.road.scenario import Scenario, scenario_from_dict
+
+log = logging.getLogger(__name__)
+
+LAYERS = ("none", "scs", "sumo", "shield")
+POLICIES = ("random", "idle")
+#: Per-episode columns of the CSV besides the metrics.
+KEYS = ("variant", "base", "layer", "policy", "seed", "status")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A shipped ``base`` scenario with ``overrides`` (nested mappings merged into its fields).
+
+    ``axis``/``x``: the robustness curve it is a point of (``density``: background vehicles,
+    ``sigma``, ``v2v_loss``), if any.
+    """
+
+    name: str
+    base: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+    axis: str = ""
+    x: float = math.nan
+
+    def scenario(self) -> Scenario:
+        """The variant as a validated scenario (:class:`~ttc_sumo.road.scenario.ScenarioError` if not)."""
+        with (shipped_dir("scenarios") / f"{self.base}.yaml").open() as f:
+            data = yaml.safe_load(f)
+        return scenario_from_dict(_merged(data, {"name": self.name, **self.overrides}), source=f"variant {self.name}")
+
+
+def _merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def variants() -> list[Variant]:
+    """Every variant of the suite (names are unique)."""
+    out: list[Variant] = []
+    for base, n_av in (("hard", (5, 3)), ("simple", (2, 2))):
+        out += _density(base, n_av)
+        out += [
+            Variant(f"{base}/sigma_{s}", base, {"environmental": {"sigma": s}}, "sigma", s) for s in (0.0, 0.5, 1.0)
+        ]
+        out += [Variant(f"{base}/v2v_loss_{p}", base, {"v2v": {"loss": p}}, "v2v_loss", p) for p in (0.1, 0.3, 0.5)]
+        out += _one_offs(base)
+    out.append(  # the dense IDM case of the guarantee issue
+        Variant(
+            "hard/dense_idm",
+            "hard",
+            {
+                "environmental": {"main": 33, "ramp": 10, "model": "idm", "sigma": 1.0, "speed_factor": 1.2},
+                "autonomous": {"main": 5, "ramp": 3},
+            },
+        )
+    )
+    return out
+
+
+def _density(base: str, n_av: tuple[int, int]) -> list[Variant]:
+    """Background traffic from none to what fits on the start edges (spawn.min_spacing 15 m)."""
+    sc = Variant(base, base).scenario()
+    room_main = 2 * (int((sc.network.upstream_length - 2 * sc.spawn.margin) // sc.spawn.min_spacing) + 1) - n_av[0]
+    room_ramp = int((sc.network.ramp_length - 2 * sc.spawn.margin) // sc.spawn.min_spacing) + 1 - n_av[1]
+    out = []
+    for frac in (0.0, 0.25, 0.5, 0.75, 1.0):
+        main, ramp = round(frac * room_main), round(frac * room_ramp)
+        out.append(
+            Variant(
+                f"{base}/density_{main + ramp}",
+                base,
+                {"environmental": {"main": main, "ramp": ramp}},
+                "density",
+                main + ramp,
+            )
+        )
+    return out
+
+
+def _one_offs(base: str) -> list[Variant]:
+    v = [
+        ("idm", {"environmental": {"model": "idm"}}),
+        ("speed_factor_0.8", {"environmental": {"speed_factor": 0.8}}),
+        ("speed_factor_1.2", {"environmental": {"speed_factor": 1.2}}),
+        ("av_decel_2", {"autonomous": {"vehicle": {"decel": 2.0}}}),
+        ("av_decel_1", {"autonomous": {"vehicle": {"decel": 1.0}}}),
+        ("env_decel_2.5", {"environmental": {"vehicle": {"decel": 2.5}}}),
+        ("env_emergency_12", {"environmental": {"vehicle": {"emergency_decel": 12.0}}}),
+        ("accel_lane_60", {"network": {"accel_length": 60.0}}),
+        ("accel_lane_40", {"network": {"accel_length": 40.0}}),
+        ("decel_lane_60", {"network": {"decel_length": 60.0}}),
+        ("obstacle_left_lane", {"obstacles": [{"lane": 1, "position": 150.0}]}),
+        ("obstacle_at_merge", {"obstacles": [{"lane": 0, "position": 10.0}]}),
+        ("obstacle_before_exit", {"obstacles": [{"lane": 0, "position": 295.0}]}),
+        ("two_obstacles", {"obstacles": [{"lane": 0, "position": 80.0}, {"lane": 1, "position": 220.0}]}),
+        ("decision_0.5", {"decision_period": 0.5}),
+        ("decision_2", {"decision_period": 2.0}),
+        ("step_0.05", {"step_length": 0.05}),
+        ("step_0.2", {"step_length": 0.2}),
+        ("tight_spawn", {"spawn": {"min_spacing": 6.0}}),
+        ("fast_spawn", {"spawn": {"main_speed": 33.0, "ramp_speed": 30.0}}),
+        ("v2v_delay_1", {"v2v": {"delay": 1}}),
+        ("v2v_delay_2_loss_0.1", {"v2v": {"delay": 2, "loss": 0.1}}),
+    ]
+    return [Variant(f"{base}/{name}", base, over) for name, over in v]
+
+
+# -- running --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Task:
+    """``episodes`` episodes of one variant, layer and policy, seeded ``seed + k``."""
+
+    variant: Variant
+    layer: str
+    policy: str
+    episodes: int
+    seed: int
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        return (self.variant.name, self.layer, self.policy)
+
+
+def tasks(
+    vs: Iterable[Variant], layers: Iterable[str], policies: Iterable[str], episodes: int, seed: int
+) -> list[Task]:
+    """Every combination; a layer wrapping a policy's actions is skipped for the ``sumo`` policy."""
+    return [
+        Task(v, layer, pol, episodes, seed)
+        for v in vs
+        for layer in layers
+        for pol in policies
+        if not (pol == "sumo" and layer != "none")
+    ]
+
+
+def run_task(task: Task) -> list[dict[str, Any]]:
+    """The task's rows (in a worker: one env, one SUMO)."""
+    import torch
+
+    torch.set_num_threads(1)
+    from agents.evaluate import run_episodes
+    from agents.reference import make_policy
+    from ttc_sumo.envs.ramp_merge import RampMergeEnv
+
+    base = {"variant": task.variant.name, "base": task.variant.base, "layer": task.layer, "policy": task.policy}
+    try:
+        pol = make_policy(task.policy)
+        obs = _policy_obs(task.policy)
+        env = RampMergeEnv(task.variant.scenario(), obs=obs, safety=task.layer, av_driver=pol.av_driver)
+    except ValueError as exc:  # ScenarioError and the env's refusals are ValueErrors
+        return [{**base, "seed": task.seed, "status": f"rejected: {exc}"}]
+    try:
+        rows = []
+        for k, (m, violations) in enumerate(_episodes(env, pol, task, run_episodes)):
+            rows.append({**base, "seed": task.seed + k, "status": "ok", **m, "violation_causes": violations})
+        return rows
+    finally:
+        env.close()
+
+
+def _policy_obs(policy: str) -> str:
+    if policy.startswith("ppo:"):
+        from agents.model_files import model_config
+
+        cfg = model_config(policy[4:]) or {}
+        return str(cfg.get("train", {}).get("env", {}).get("obs", "ttc"))
+    return "ttc"
+
+
+def _episodes(env: Any, pol: Any, task: Task, run_episodes: Any) -> Iterator[tuple[dict[str, Any], str]]:
+    for k in range(task.episodes):
+        (m,) = run_episodes(env, pol, 1, task.seed + k)
+        sup = env._episode.supervision
+        yield m, " ".join(sorted(v.cause for v in sup.violations))
+
+
+def run_suite(todo: list[Task], csv_path: Path, workers: int = 2) -> list[dict[str, Any]]:
+    """Run the tasks not yet in ``csv_path`` (appending their rows as they finish); all rows."""
+    rows = read_rows(csv_path)
+    done = {(r["variant"], r["layer"], r["policy"]) for r in rows}
+    left = [t for t in todo if t.key not in done]
+    log.info("stress: %d tasks (%d done before)", len(left), len(todo) - len(left))
+    if not left:
+        return rows
+    with ProcessPoolExecutor(max(workers, 1), mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(run_task, t) for t in left]
+        for f in as_completed(futures):
+            rows += f.result()
+            write_rows(rows, csv_path)
+    return rows
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return [_parsed(r) for r in csv.DictReader(f)]
+
+
+def _parsed(r: dict[str, str]) -> dict[str, Any]:
+    out: dict[str, Any] = dict(r)
+    for k in (*METRIC_FIELDS, "seed"):
+        if r.get(k) not in (None, ""):
+            out[k] = float(r[k])
+    return out
+
+
+def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
+    cols = [*KEYS, *METRIC_FIELDS, "violation_causes"]
+    ordered = sorted(rows, key=lambda r: (r["variant"], r["layer"], r["policy"], float(r["seed"])))
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(ordered)
+
+
+# -- statistics -------------------------------------------------------------------------
+
+
+def binomial_upper(k: int, n: int, confidence: float = 0.95) -> float:
+    """Exact (Clopper-Pearson) one-sided upper bound of a rate seen ``k`` times in ``n`` trials:
+    the largest ``p`` with ``P(X <= k | n, p) >= 1 - confidence``. ``k = 0``: ``1 - (1 - c)^(1/n)``."""
+    if n <= 0:
+        return 1.0
+    if k >= n:
+        return 1.0
+    alpha = 1.0 - confidence
+    if k == 0:
+        return 1.0 - alpha ** (1.0 / n)
+    lo, hi = k / n, 1.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if _binom_cdf(k, n, mid) >= alpha:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _binom_cdf(k: int, n: int, p: float) -> float:
+    logs = [math.lgamma(n + 1) - math.lgamma(i + 1) - math.lgamma(n - i + 1) for i in range(k + 1)]
+    return float(sum(math.exp(c + i * math.log(p) + (n - i) * math.log1p(-p)) for i, c in enumerate(logs)))
+
+
+def mean_interval(
+    values: np.ndarray, confidence: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
+    """Mean and a percentile-bootstrap interval of it (``resamples`` draws, seeded)."""
+    if values.size == 0:
+        return (math.nan, math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    means = rng.choice(values, (resamples, values.size)).mean(axis=1)
+    lo, hi = np.quantile(means, [(1 - confidence) / 2, 1 - (1 - confidence) / 2])
+    return float(values.mean()), float(lo), float(hi)
+
+
+def summarise(rows: list[dict[str, Any]], n_avs: dict[str, int]) -> list[dict[str, Any]]:
+    """One row per (variant, layer, policy): episodes, crashed AVs (total, per episode, the exact
+    95 % upper bound per AV-episode), invariant violations (total, causes), arrivals and speed
+    (mean with a 95 % bootstrap interval), timeouts; a rejected one with its reason."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["variant"], r["layer"], r["policy"]), []).append(r)
+    out = []
+    for (variant, layer, policy), rs in sorted(groups.items()):
+        ok = [r for r in rs if r["status"] == "ok"]
+        head = {"variant": variant, "layer": layer, "policy": policy, "episodes": len(ok)}
+        if not ok:
+            out.append({**head, "status": rs[0]["status"]})
+            continue
+        out.append({**head, "status": "ok", **_stats(ok, n_avs.get(variant, 1))})
+    return out
+
+
+def _stats(ok: list[dict[str, Any]], n_av: int) -> dict[str, Any]:
+    crashed = int(sum(r["collisions"] for r in ok))
+    arrivals = mean_interval(np.array([r["arrivals"] for r in ok]))
+    speed = mean_interval(np.array([r["mean_speed"] for r in ok]))
+    causes: dict[str, int] = {}
+    for r in ok:
+        for c in str(r.get("violation_causes") or "").split():
+            causes[c] = causes.get(c, 0) + 1
+    return {
+        "crashed_avs": crashed,
+        "crashed_per_episode": crashed / len(ok),
+        "crash_rate_upper95": binomial_upper(crashed, len(ok) * n_av),
+        "violations": int(sum(r.get("invariant_violations", 0) for r in ok)),
+        "violation_causes": " ".join(f"{c}:{n}" for c, n in sorted(causes.items())),
+        "arrivals": arrivals[0],
+        "arrivals_lo": arrivals[1],
+        "arrivals_hi": arrivals[2],
+        "mean_speed": speed[0],
+        "speed_lo": speed[1],
+        "speed_hi": speed[2],
+        "timeouts": float(np.mean([r["timeouts"] for r in ok])),
+    }
+
+
+def markdown(summary: list[dict[str, Any]]) -> str:
+    """The summary as a markdown table."""
+    head = "| variant | layer | policy | episodes | crashed AVs (≤ rate, 95 %) | violations | arrivals (95 % CI) | speed | timeouts |"
+    lines = [head, "|---|---|---|---|---|---|---|---|---|"]
+    for s in summary:
+        if s["status"] != "ok":
+            lines.append(f"| {s['variant']} | {s['layer']} | {s['policy']} | 0 | {s['status']} | | | | |")
+            continue
+        lines.append(
+            f"| {s['variant']} | {s['layer']} | {s['policy']} | {s['episodes']} | "
+            f"{s['crashed_avs']} (≤ {100 * s['crash_rate_upper95']:.2g} %) | {s['violations']} | "
+            f"{s['arrivals']:.2f} ({s['arrivals_lo']:.2f}–{s['arrivals_hi']:.2f}) | {s['mean_speed']:.1f} | "
+            f"{s['timeouts']:.2f} |"
+        )
+    return "\n".join(lines) + "\n"
