@@ -27,6 +27,7 @@ class ReplayResult:
     decisions: int = 0
     frames: list[Path] = field(default_factory=list)
     gif: Path | None = None
+    violations: list[dict[str, float | str]] = field(default_factory=list)
 
 
 def replay_episode(
@@ -60,6 +61,7 @@ def replay_episode(
     watcher = _Watcher(Path(record) if record is not None else None, gui, expected)
     try:
         watcher.result.metrics = run_episode(env, policy, seed, trace=save_trace, on_decision=watcher.on_decision)
+        watcher.result.violations = [v.as_dict() for v in env.violations]
         if record is not None:
             env.flush_gui()  # write the last screenshot
     finally:

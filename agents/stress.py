@@ -113,7 +113,7 @@ def _density(base: str, n_av: tuple[int, int]) -> list[Variant]:
 
 
 def _one_offs(base: str) -> list[Variant]:
-    v = [
+    v: list[tuple[str, dict[str, Any]]] = [
         ("idm", {"environmental": {"model": "idm"}}),
         ("speed_factor_0.8", {"environmental": {"speed_factor": 0.8}}),
         ("speed_factor_1.2", {"environmental": {"speed_factor": 1.2}}),
@@ -336,7 +336,10 @@ def _stats(ok: list[dict[str, Any]], n_av: int) -> dict[str, Any]:
 
 def markdown(summary: list[dict[str, Any]]) -> str:
     """The summary as a markdown table."""
-    head = "| variant | layer | policy | episodes | crashed AVs (≤ rate, 95 %) | violations | arrivals (95 % CI) | speed | timeouts |"
+    head = (
+        "| variant | layer | policy | episodes | crashed AVs (≤ rate, 95 %) | violations | arrivals (95 % CI) | speed "
+        "| timeouts |"
+    )
     lines = [head, "|---|---|---|---|---|---|---|---|---|"]
     for s in summary:
         if s["status"] != "ok":
@@ -349,3 +352,87 @@ def markdown(summary: list[dict[str, Any]]) -> str:
             f"{s['timeouts']:.2f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def plot_curves(summary: list[dict[str, Any]], vs: list[Variant], path: Path, policy: str = "random") -> Path | None:
+    """Crashed AVs per episode and arrivals (95 % interval bands) against each axis of the suite
+    (density, sigma, V2V loss), one line per layer, for ``policy``; two rows of panels per base."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    by = {(s["variant"], s["layer"]): s for s in summary if s["policy"] == policy and s["status"] == "ok"}
+    curves = _curves(vs)
+    if not curves or not by:
+        return None
+    bases, axes_of = sorted({b for b, _ in curves}), sorted({a for _, a in curves})
+    size = (4.2 * len(axes_of), 6.0 * len(bases))
+    fig, grid = plt.subplots(2 * len(bases), len(axes_of), figsize=size, squeeze=False)
+    for (base, axis), points in curves.items():
+        b, a = bases.index(base), axes_of.index(axis)
+        _panels(grid[2 * b][a], grid[2 * b + 1][a], points, by)
+        grid[2 * b][a].set(title=f"{base}: {axis}", ylabel="crashed AVs / episode")
+        grid[2 * b + 1][a].set(xlabel=axis.replace("_", " "), ylabel="arrivals / episode")
+    grid[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+
+def _curves(vs: list[Variant]) -> dict[tuple[str, str], list[tuple[float, str]]]:
+    """(base, axis) -> its points (x, variant name), sorted."""
+    out: dict[tuple[str, str], list[tuple[float, str]]] = {}
+    for v in vs:
+        if v.axis:
+            out.setdefault((v.base, v.axis), []).append((v.x, v.name))
+    return {k: sorted(p) for k, p in out.items()}
+
+
+def _panels(crashes: Any, arrivals: Any, points: list[tuple[float, str]], by: dict) -> None:
+    """One axis's lines, a line per layer: crashed AVs, and arrivals with their interval band."""
+    for layer in LAYERS:
+        rows = [(x, by[(name, layer)]) for x, name in points if (name, layer) in by]
+        if not rows:
+            continue
+        x = [p for p, _ in rows]
+        crashes.plot(x, [r["crashed_per_episode"] for _, r in rows], marker="o", label=layer)
+        arrivals.plot(x, [r["arrivals"] for _, r in rows], marker="o", label=layer)
+        arrivals.fill_between(x, [r["arrivals_lo"] for _, r in rows], [r["arrivals_hi"] for _, r in rows], alpha=0.2)
+
+
+def select(vs: list[Variant], patterns: list[str] | None) -> list[Variant]:
+    """The variants whose names match any of the shell-style ``patterns`` (all without)."""
+    from fnmatch import fnmatch
+
+    if not patterns:
+        return vs
+    out = [v for v in vs if any(fnmatch(v.name, p) for p in patterns)]
+    if not out:
+        raise ValueError(f"no variant matches {' '.join(patterns)} (ttc-sumo stress --list shows them)")
+    return out
+
+
+def write_outputs(rows: list[dict[str, Any]], vs: list[Variant], out: Path) -> dict[str, Path]:
+    """``summary.csv``, ``summary.md`` and ``curves.png`` of ``rows`` in ``out`` (atomically)."""
+    n_avs = {}
+    for v in vs:
+        try:
+            n_avs[v.name] = v.scenario().n_avs
+        except ValueError:
+            n_avs[v.name] = 1
+    summary = summarise(rows, n_avs)
+    paths = {"summary_csv": out / "summary.csv", "summary_md": out / "summary.md"}
+    cols = sorted({k for s in summary for k in s}, key=lambda k: (k not in ("variant", "layer", "policy"), k))
+    with atomic_path(paths["summary_csv"]) as tmp, tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        w.writerows(summary)
+    with atomic_path(paths["summary_md"]) as tmp:
+        tmp.write_text(markdown(summary))
+    curves = plot_curves(summary, vs, out / "curves.png")
+    if curves is not None:
+        paths["curves"] = curves
+    return paths

@@ -24,12 +24,12 @@ from ttc_sumo.road.network import NetworkError
 from ttc_sumo.road.scenario import ScenarioError
 from ttc_sumo.sim.errors import SimulationError
 from ttc_sumo.version import __version__
-from ttc_sumo_cli import experiment, replay, run, tools, train
+from ttc_sumo_cli import experiment, replay, run, stress, tools, train
 from ttc_sumo_cli.common import PROG, CliParser, fail
 from ttc_sumo_cli.flags import speak
 
 #: The command modules, in the order of ``--help``; each adds its subcommands (``register``).
-COMMANDS = (run, train, experiment, replay, tools)
+COMMANDS = (run, train, experiment, stress, replay, tools)
 #: What a command fails with that the user can fix: one line, exit 2.
 USER_ERRORS = (ScenarioError, SimulationError, NetworkError, ValueError, OSError)
 

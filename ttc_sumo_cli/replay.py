@@ -68,6 +68,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print(f"ttc-sumo: replay differs from {args.trace}: {exc}", file=sys.stderr)
         return 1
     print(metrics_table([("replay", res.metrics)]))
+    for v in res.violations:  # the shield's monitor: a violation is a bug to be found
+        behind = v["leader"] or "-"
+        print(f"invariant violation at {v['time']} s: {v['av']} gap {v['gap']} m behind {behind} ({v['cause']})")
     if episode.expected is not None:
         print(f"reproduced all {res.decisions} recorded decisions of {args.trace} exactly")
     if res.frames:

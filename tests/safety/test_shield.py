@@ -19,11 +19,10 @@ from ttc_sumo.kernels.failsafe import (
     idm_secure_gap,
     max_safe_speed,
     next_speed,
-    safe_next_speeds,
     secure_gap,
 )
 from ttc_sumo.road.geometry import Road
-from ttc_sumo.safety.base import Following
+from ttc_sumo.safety.base import StepView
 from ttc_sumo.safety.scs import SafetyCheck
 from ttc_sumo.safety.shield import Shield
 from ttc_sumo.state.actions import BRAKE, Action
@@ -48,6 +47,27 @@ def shield() -> Shield:
     return Shield(DT, 10, margin=MARGIN, barrier_clearance=1.0)
 
 
+def supervised(
+    gap: float, v: float, desired: float, lead_speed: float, lead_worst: float, static: bool = False, b: float = DECEL
+) -> float:
+    """The shield's next speed for an ego in lane 1 whose leader is ``gap`` m ahead (bumpers)."""
+    view = StepView(
+        s=np.array([100.0, 100.0 + gap + 5.0]),
+        lane=np.array([1, 1]),
+        speed=np.array([v, 0.0 if static else lead_speed]),
+        length=np.array([5.0, 5.0]),
+        worst_decel=np.array([b, 0.0 if static else lead_worst]),
+        is_static=np.array([False, static]),
+        changer=np.array([False, not static]),
+        ego=np.array([0]),
+        accel=np.array([ACCEL]),
+        decel=np.array([b]),
+        desired=np.array([desired]),
+        barrier=450.0,
+    )
+    return float(shield().supervise(view).speeds[0])
+
+
 def test_sumo_euler_kinematics_by_hand():
     assert brake_gap(20.0, DECEL, DT, 0.0) == pytest.approx(43.45)
     assert brake_gap(25.0, DECEL, DT, 0.0) == pytest.approx(68.2)
@@ -67,12 +87,7 @@ def test_a_leader_braking_to_a_stop_between_decisions():
     # ego must still stop behind it: v1 * 0.1 + brake_gap(v1) < gap + brake_gap(20) - 0.5
     # (the leader's one braking step and brake_gap(19.55) add up to brake_gap(20) = 43.45).
     def speeds(gap: float) -> float:
-        f = Following(
-            *(np.array([x]) for x in (gap, 25.0, ACCEL, DECEL, 25.0, 20.0, DECEL)),
-            np.array([False]),
-            np.array([np.inf]),
-        )
-        return float(shield().supervise(f)[0])
+        return supervised(gap, 25.0, 25.0, 20.0, DECEL)
 
     # 40 m: 2.5 + 68.2 = 70.7 < 40 + 43.45 - 0.5 = 82.95, so no braking
     assert speeds(40.0) == 25.0
@@ -150,10 +165,17 @@ def test_a_ramp_av_at_the_end_of_the_acceleration_lane():
     res = shield().check(busy, ROAD, {0: IDLE})
     assert res.executed == {0: BRAKE} and res.replacements[0].kind == "fallback"
     # Between decisions a ramp AV 30 m before the end at 20 m/s brakes: 2.0 + 43.45 > 30 - 1.5
-    f = Following(
-        *(np.array([x]) for x in (np.inf, 20.0, ACCEL, DECEL, 20.0, 0.0, DECEL)), np.array([False]), np.array([30.0])
+    view = StepView(
+        *(np.array([x]) for x in (420.0, 0, 20.0, 5.0, DECEL)),
+        np.array([False]),
+        np.array([False]),
+        np.array([0]),
+        np.array([ACCEL]),
+        np.array([DECEL]),
+        np.array([20.0]),
+        450.0,
     )
-    assert shield().supervise(f)[0] == pytest.approx(19.55)
+    assert shield().supervise(view).speeds[0] == pytest.approx(19.55)
 
 
 def test_no_lane_change_into_the_acceleration_lane_past_its_wall():
@@ -229,29 +251,22 @@ def test_priority_and_broadcast_two_avs_do_not_swap_or_merge_into_each_other():
 
 
 def test_invariant_is_kept_by_induction_on_random_scenes():
-    # Where the fail-safe exists now and the leader brakes at its decel (the worst case),
+    # Where the fail-safe exists now and the leader brakes at its worst (any braking within it),
     # the shield's next speed leaves no contact after the step and the fail-safe still exists.
     rng = np.random.default_rng(7)
     checked = 0
     for _ in range(3000):
         v, vl = rng.uniform(0, 35), rng.uniform(0, 35)
-        b, bl = rng.choice([3.0, 4.5, 7.5]), rng.choice([3.0, 4.5, 7.5])
+        b, bl = rng.choice([3.0, 4.5, 7.5]), rng.choice([3.0, 4.5, 7.5, 9.0])
         gap = rng.uniform(0.6, 120)
         static = rng.random() < 0.1
         if braking_min_gap(0.0, v, b, gap, 0.0 if static else vl, bl, static, DT) <= MARGIN:
             continue  # the invariant does not hold: nothing is promised
         checked += 1
         desired = next_speed(v, rng.uniform(0, 40), ACCEL, b, DT)
-        v1 = safe_next_speeds(
-            *(np.array([x]) for x in (gap, v, ACCEL, b, desired, vl, bl)),
-            np.array([static]),
-            np.array([np.inf]),
-            DT,
-            MARGIN,
-            0.01,
-        )[0]
+        v1 = supervised(gap, v, desired, vl, bl, static, b)
         assert max(v - b * DT, 0) - 1e-9 <= v1 <= desired + 1e-9
-        vl1 = 0.0 if static else max(vl - bl * DT, 0.0)
+        vl1 = 0.0 if static else max(vl - rng.uniform(0.0, bl) * DT, 0.0)
         gap1 = gap + vl1 * DT - v1 * DT
         assert gap1 > 0
         assert braking_min_gap(0.0, v1, b, gap1, vl1, bl, static, DT) > MARGIN - 1e-9

@@ -9,14 +9,14 @@ may hold a change back, so it is asked for during the whole decision period.
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from ttc_sumo.envs.episode import Episode
 from ttc_sumo.road.lanes import LaneMap
 from ttc_sumo.road.scenario import Scenario, ScenarioError
-from ttc_sumo.road.spawn import START_LANES, Start
+from ttc_sumo.road.spawn import START_LANES, Start, check_start_capacity, custom_starts, random_starts, start_edges
 from ttc_sumo.safety.base import StepView
 from ttc_sumo.safety.worst_case import lane_change_headway, worst_braking
 from ttc_sumo.sim.simulation import SumoSimulation
@@ -25,6 +25,10 @@ from ttc_sumo.state.readings import VehicleParams, VehicleReadings
 
 #: The start edge of each origin (the edge of :data:`~ttc_sumo.road.spawn.START_LANES`).
 START_EDGES = {origin: lane.rsplit("_", 1)[0] for origin, lane in START_LANES.items()}
+
+
+def _obstacle(length: float) -> VehicleParams:
+    return VehicleParams(length, 1.0, 1.0, 0.0, False, True, 0.0, False, 0.0)
 
 
 class FailSafeStarts(Protocol):
@@ -48,6 +52,16 @@ def env_params(scenario: Scenario) -> VehicleParams:
     e, idm = scenario.environmental.vehicle, scenario.environmental.model == "idm"
     worst = worst_braking(e.decel, e.emergency_decel, False)
     return VehicleParams(e.length, e.accel, e.decel, e.max_speed, False, False, e.min_gap, idm, worst)
+
+
+def _check_spacing(scenario: Scenario, margin: float) -> None:
+    """Refuse a spawn whose closest starts leave no fail-safe even standing."""
+    sp, longest = scenario.spawn, max(scenario.autonomous.vehicle.length, scenario.environmental.vehicle.length)
+    if sp.min_spacing - longest <= margin:
+        raise ScenarioError(
+            f"scenario '{scenario.name}': spawn.min_spacing {sp.min_spacing} m leaves "
+            f"{sp.min_spacing - longest:.2f} m between bumpers; the shield's fail-safe needs more than {margin} m"
+        )
 
 
 class Actuation:
@@ -77,8 +91,12 @@ class Actuation:
         self.policy_driven = policy_driven
         self.sumo_guarded = sumo_guarded
         self.failsafe = failsafe
+        self.start_edges = start_edges(scenario, lane_map.lanes)
+        check_start_capacity(scenario, self.start_edges)
         self.av = av_params(scenario, bounded=failsafe is not None)
         self.tau = None if failsafe is None else self._headway(failsafe.margin)
+        if failsafe is not None:
+            _check_spacing(scenario, failsafe.margin)
 
     def _headway(self, margin: float) -> float:
         av, env, e = self.scenario.autonomous.vehicle, env_params(self.scenario), self.scenario.environmental.vehicle
@@ -92,23 +110,12 @@ class Actuation:
         the new episode (number ``index``)."""
         sc, sim = self.scenario, self.sim
         ep = Episode(index=index, default=env_params(sc))
-        n_av = n_env = 0
-        for kind, origin, lane, pos, speed in starts:
-            if kind == "av":
-                vid = f"av_{n_av}"
-                n_av += 1
-                sim.add_vehicle(vid, f"av_{origin}", "av", lane, pos, speed)
-                ep.params[vid] = self.av
-                ep.target[vid] = closest_target_index(speed, self.target_speeds)
-            else:
-                vid = f"env_{n_env}"
-                n_env += 1
-                sim.add_vehicle(vid, f"env_{origin}", "env", lane, pos, speed)
-                ep.params[vid] = ep.default
+        for st in starts:
+            self._add(ep, st)
         for k, ob in enumerate(sc.obstacles):
             vid = f"obstacle_{k}"
             sim.add_vehicle(vid, "obstacle", f"obstacle_{k}", ob.lane, ob.position, 0.0)
-            ep.params[vid] = VehicleParams(ob.length, 1.0, 1.0, 0.0, False, True, 0.0, False, 0.0)
+            ep.params[vid] = _obstacle(ob.length)
         ep.obstacles = tuple(f"obstacle_{k}" for k in range(len(sc.obstacles)))
         sim.step()  # inserts everything (insertion checks are off)
         missing = set(ep.params) - set(sim.vehicle_ids())
@@ -129,49 +136,59 @@ class Actuation:
         ep.t0 = sim.time
         return ep
 
-    def settle_starts(self, starts: list[Start], obstacles: list[tuple[int, float, float]]) -> list[Start]:
-        """The starts with each AV's speed lowered where the fail-safe layer needs it (its
-        ``start_speeds``, the induction base); unchanged without one. ``obstacles``: (main lane
-        index, position, length) of the static obstacles."""
-        if self.failsafe is None:
-            return starts
-        sc, lm = self.scenario, self.lane_map
-        lanes = [f"{START_EDGES[st.origin]}_{st.lane}" for st in starts] + [f"main_{lane}" for lane, _, _ in obstacles]
-        pos = np.array([st.pos for st in starts] + [p for _, p, _ in obstacles], dtype=float)
-        s, road_lane = lm.locate(lanes, pos)
-        params = [self.av if st.kind == "av" else env_params(sc) for st in starts]
-        n = len(starts)
-        length = np.array([p.length for p in params] + [ln for _, _, ln in obstacles])
-        worst = np.array([p.worst_decel for p in params] + [0.0] * len(obstacles))
-        static = np.array([False] * n + [True] * len(obstacles))
-        speed = np.array([st.speed for st in starts] + [0.0] * len(obstacles))
-        ego = np.array([k for k, st in enumerate(starts) if st.kind == "av"], dtype=np.int64)
-        ones = np.ones(ego.size)
-        view = StepView(
-            s,
-            road_lane,
-            speed,
-            length,
-            worst,
-            static,
-            ~static,
-            ego,
-            ones * self.av.accel,
-            ones * self.av.decel,
-            speed[ego],
+    def starts(self, rng: np.random.Generator, placements: list[dict[str, Any]] | None) -> list[Start]:
+        """An episode's start: the scenario's random one (or the given ``placements``), each AV's
+        speed lowered where the fail-safe layer needs it (:meth:`settle_starts`)."""
+        sc = self.scenario
+        starts = random_starts(sc, self.start_edges, rng)
+        if placements is not None:
+            starts = custom_starts(placements, self.start_edges, sc.n_avs)
+        return self.settle_starts(starts) if self.failsafe is not None else starts
+
+    def settle_starts(self, starts: list[Start]) -> list[Start]:
+        """The starts with speeds lowered where the fail-safe layer needs it (its ``start_speeds``,
+        the induction base): every AV, and every background vehicle too (so that none starts where
+        it cannot keep from running into the AV ahead: SUMO would crash it into a slowed AV)."""
+        assert self.failsafe is not None
+        settled = self.failsafe.start_speeds(self._start_view(starts))
+        if (settled[: len(starts)] < 0).any():
+            raise ScenarioError(
+                f"scenario '{self.scenario.name}': a vehicle starts with no fail-safe even standing "
+                "(spawn.min_spacing too small for the vehicles' length and the shield's margin)"
+            )
+        # down to the mm/s SUMO takes (sim.add_vehicle), never up
+        return [
+            st._replace(speed=min(st.speed, math.floor(float(v) * 1000) / 1000))
+            for st, v in zip(starts, settled[: len(starts)], strict=True)
+        ]
+
+    def _start_view(self, starts: list[Start]) -> StepView:
+        """The starts, then the static obstacles, in the road frame; every start an ego of the
+        view (braking at its decel, behind its leader braking at its worst)."""
+        sc, lm, env = self.scenario, self.lane_map, env_params(self.scenario)
+        rows = [
+            (f"{START_EDGES[st.origin]}_{st.lane}", st.pos, st.speed, self.av if st.kind == "av" else env)
+            for st in starts
+        ]
+        rows += [(f"main_{ob.lane}", ob.position, 0.0, _obstacle(ob.length)) for ob in sc.obstacles]
+        s, road_lane = lm.locate([r[0] for r in rows], np.array([r[1] for r in rows], dtype=float))
+        speed = np.array([r[2] for r in rows], dtype=float)
+        cols = np.array([(p.length, p.worst_decel, p.is_static, p.accel, p.decel) for *_, p in rows], dtype=float)
+        cols = cols.reshape(-1, 5)
+        static, ego = cols[:, 2].astype(bool), np.arange(len(starts))
+        return StepView(
+            s, road_lane, speed, cols[:, 0], cols[:, 1], static, ~static, ego, cols[ego, 3], cols[ego, 4], speed[ego],
             float(lm.road.barriers[0]),
-        )
-        settled = self.failsafe.start_speeds(view)
-        out = list(starts)
-        for k, row in enumerate(ego.tolist()):
-            if settled[k] < 0:
-                raise ScenarioError(
-                    f"scenario '{sc.name}': an AV starts {s[row]:.1f} m along lane {road_lane[row]} with no "
-                    "fail-safe even standing (spawn.min_spacing too small for the AVs' length and the shield's margin)"
-                )
-            # down to the mm/s SUMO takes (sim.add_vehicle), never up
-            out[row] = starts[row]._replace(speed=min(starts[row].speed, math.floor(float(settled[k]) * 1000) / 1000))
-        return out
+        )  # fmt: skip
+
+    def _add(self, ep: Episode, st: Start) -> None:
+        """Add one start's vehicle (ids in order of kind: av_0, av_1, ..., env_0, ...)."""
+        kind = "av" if st.kind == "av" else "env"
+        vid = f"{kind}_{sum(1 for v in ep.params if v.startswith(kind + '_'))}"
+        self.sim.add_vehicle(vid, f"{kind}_{st.origin}", kind, st.lane, st.pos, st.speed)
+        ep.params[vid] = self.av if kind == "av" else ep.default
+        if kind == "av":
+            ep.target[vid] = closest_target_index(st.speed, self.target_speeds)
 
     def command(self, ep: Episode, agent: str) -> float:
         """The speed the AV's executed action commands (0 while it brakes)."""

@@ -22,11 +22,10 @@ from ttc_sumo.observations import OBSERVATIONS, observe_agents
 from ttc_sumo.road.geometry import Road
 from ttc_sumo.road.lanes import LaneMap
 from ttc_sumo.road.scenario import Scenario, load_scenario
-from ttc_sumo.road.spawn import check_start_capacity, custom_starts, random_starts, start_edges
 from ttc_sumo.road.traffic import write_route_file
 from ttc_sumo.safety import LayerContext, SafetyLayer, Supervisor
 from ttc_sumo.safety.base import check_agents
-from ttc_sumo.safety.supervision import StepSupervision
+from ttc_sumo.safety.supervision import StepSupervision, Violation
 from ttc_sumo.safety.v2v import V2VChannel
 from ttc_sumo.sim.outputs import episode_output_args
 from ttc_sumo.sim.simulation import SumoSimulation
@@ -119,8 +118,6 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self._action_space: spaces.Discrete = spaces.Discrete(N_ACTIONS)
         files = sc.net_files()
         self.lane_map = LaneMap.from_net(files.net, np.asarray(sc.autonomous.target_speeds, dtype=float))
-        self._start_edges = start_edges(sc, self.lane_map.lanes)
-        check_start_capacity(sc, self._start_edges)
         self._tmp = Path(tempfile.mkdtemp(prefix="ttc_sumo_"))
         routes = write_route_file(sc, self._tmp / "traffic.rou.xml")
         show = gui or render_mode == "human"
@@ -131,11 +128,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self._actuation = Actuation(self.sim, self.lane_map, sc, policy, guarded, failsafe)  # type: ignore[arg-type]
         self._outcomes = Outcomes(self.sim, self.lane_map, sc, policy and not guarded)
         self._supervision = self._supervision_of(self.safety)
-        self._v2v = V2VChannel(sc.v2v)
-        if not (self._v2v.perfect or layer.v2v):
-            raise ValueError(
-                f"safety layer {cfg.safety!r} does not model a faulty V2V channel (scenario v2v: {sc.v2v})"
-            )
+        self._v2v = V2VChannel(sc.v2v, layer_models_faults=layer.v2v, layer=cfg.safety)
         self._rgb: Any = None  # the RgbView, made at the first rgb_array render
         self._positions = self._observation.needs_positions or render_mode == "rgb_array"
         self.sumo_output = Path(sumo_output).resolve() if sumo_output is not None else None
@@ -157,6 +150,11 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     def road(self) -> Road:
         """The road-frame geometry of the net."""
         return self.lane_map.road
+
+    @property
+    def violations(self) -> list[Violation]:
+        """The monitor's findings of this episode so far (moment, AV, gap, leader, cause)."""
+        return list(self._episode.supervision.violations)
 
     @property
     def metrics(self) -> EpisodeMetrics:
@@ -184,11 +182,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
             self.sim.clear()
         else:  # per-episode SUMO output files need a reload
             self.sim.start(seed=sumo_seed, extra_args=outputs)
-        starts = random_starts(self.scenario, self._start_edges, self._rng)
-        if options and "placements" in options:
-            starts = custom_starts(options["placements"], self._start_edges, len(self.possible_agents))
-        obstacles = [(ob.lane, ob.position, ob.length) for ob in self.scenario.obstacles]
-        starts = self._actuation.settle_starts(starts, obstacles)
+        starts = self._actuation.starts(self._rng, (options or {}).get("placements"))
         self._episode = self._actuation.insert(starts, self.possible_agents, self.episode_index)
         self.agents = list(self.possible_agents)
         self._gui.start(self.agents)
@@ -243,14 +237,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         ep = self._episode
         executed, records = dict(proposed), dict[str, dict[str, Any]]()
         if self.safety is not None:
-            index = self._readings.index
-            heard = (
-                None
-                if self._v2v.perfect
-                else self._v2v.broadcasts(self._readings.ids, [index[a] for a in proposed if a in index])
-            )
-            executed, records = check_agents(self.safety, self.snapshot(), self.road, proposed, index, heard)
-            self._v2v.record(executed)
+            snap, index = self.snapshot(), self._readings.index
+            executed, records = check_agents(self.safety, snap, self.road, proposed, index, self._v2v)
             ep.metrics.interventions += len(records)
             ep.metrics.fallbacks += sum(1 for r in records.values() if r["kind"] == "fallback")
         live = set(self.agents) & set(self._readings.index)

@@ -7,6 +7,7 @@ Format ``ttc-sumo-trace/2``: JSON Lines, one object per line.
   av_driver, safety, ttc_threshold, ttc_horizon, ttc_bin_width);
 * ``{"decision": k, "time": s, "vehicles": {...}, "proposed": {...}, "executed": {...},
   "scs": {agent: record}, "braked": {agent: steps}, "rewards": {...}, "outcomes": {...}}``
+  (and ``"violations": [{time, av, gap, leader, cause}]`` where the shield's monitor found any)
   per decision, where ``scs`` has the safety layer's record of each AV whose action it
   replaced at the decision (proposed, chosen, ttc_before, ttc_after, kind: ``replaced`` or
   ``fallback``; an infinite TTC is ``null``), ``braked`` the SUMO steps in which it braked
@@ -56,6 +57,7 @@ class TraceWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f: TextIO = self.path.open("w")
         self._k = 0
+        self._violations = 0
         self._write(
             {
                 "format": FORMAT,
@@ -82,9 +84,16 @@ class TraceWriter:
                 "braked": braked_steps(infos),
                 "rewards": {a: round(float(r), 9) for a, r in sorted(rewards.items())},
                 "outcomes": {a: infos[a]["outcome"] for a in sorted(infos)},
+                **self._new_violations(env),
             }
         )
         self._k += 1
+
+    def _new_violations(self, env: RampMergeEnv) -> dict[str, list[dict]]:
+        """The monitor's violations since the last decision (none: no key)."""
+        found = env.violations[self._violations :]
+        self._violations += len(found)
+        return {"violations": [v.as_dict() for v in found]} if found else {}
 
     def close(self, metrics: dict | None) -> None:
         if metrics is not None:

@@ -451,55 +451,6 @@ def _leaves_lane0_in_time(
 
 
 @njit(cache=True)
-def safe_next_speeds(
-    gap: np.ndarray,
-    ego_speed: np.ndarray,
-    ego_accel: np.ndarray,
-    ego_decel: np.ndarray,
-    desired: np.ndarray,
-    lead_speed: np.ndarray,
-    lead_decel: np.ndarray,
-    lead_static: np.ndarray,
-    wall_gap: np.ndarray,
-    dt: float,
-    margin: float,
-    tol: float,
-) -> np.ndarray:
-    """Per AV, the highest next speed up to ``desired`` after which its fail-safe toward its
-    leader (bumper ``gap`` m ahead; ``inf``: none) and its wall (``wall_gap`` m; ``inf``:
-    none) still exists (:func:`max_safe_speed`)."""
-    m = gap.size
-    out = np.empty(m)
-    rear = np.empty(2)
-    spd = np.empty(2)
-    dec = np.empty(2)
-    stat = np.empty(2, dtype=np.bool_)
-    for k in range(m):
-        n = 0
-        if np.isfinite(gap[k]):
-            rear[n], spd[n], dec[n], stat[n] = gap[k], lead_speed[k], lead_decel[k], lead_static[k]
-            n += 1
-        if np.isfinite(wall_gap[k]):
-            rear[n], spd[n], dec[n], stat[n] = wall_gap[k], 0.0, 0.0, True
-            n += 1
-        out[k] = max_safe_speed(
-            0.0,
-            ego_speed[k],
-            ego_accel[k],
-            ego_decel[k],
-            desired[k],
-            rear[:n],
-            spd[:n],
-            dec[:n],
-            stat[:n],
-            dt,
-            margin,
-            tol,
-        )
-    return out
-
-
-@njit(cache=True)
 def _can_change(lane: int, target: int, s: float, adjacent: np.ndarray) -> bool:
     """Whether a vehicle at ``s`` in road-frame ``lane`` can change to the next lane ``target``:
     the main lanes always; lane 0 and 1 only where they run side by side (``adjacent``:
@@ -766,7 +717,8 @@ def failsafe_start_speeds(
     """The induction base: for the AVs at rows ``ego`` (in any order), the highest start speed up
     to their ``speed`` with which each has a fail-safe (braking at its ``decel``) toward its leader
     braking at its ``worst`` and toward its ``wall``; AVs are settled front to back, each behind
-    its leader's settled speed. ``-1`` for an AV that has none even standing."""
+    its leader's settled speed (lowered ones to the mm/s below). ``-1`` for an AV that has none
+    even standing."""
     speed = speed.copy()
     out = np.empty(ego.size)
     order = np.argsort(-s[ego])
@@ -788,6 +740,6 @@ def failsafe_start_speeds(
                     lo = mid
                 else:
                     hi = mid
-            out[k] = lo
+            out[k] = np.floor(lo * 1000.0) / 1000.0  # SUMO takes start speeds to the mm/s: never round up
         speed[i] = max(out[k], 0.0)
     return out

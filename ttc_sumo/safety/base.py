@@ -83,19 +83,21 @@ def check_agents(
     road: Road,
     proposed: Mapping[str, int],
     row: Mapping[str, int],
-    broadcasts: Any = None,
+    channel: Any = None,
 ) -> tuple[dict[str, int], dict[str, dict[str, Any]]]:
     """Run ``layer`` on the agents' ``proposed`` actions (``row``: each agent's snapshot row; an
-    agent without one keeps its action; ``broadcasts``: a faulty V2V channel's receptions, see
-    :mod:`ttc_sumo.safety.v2v`): the actions to execute, and per agent whose action was replaced
-    its record ``{proposed, chosen, ttc_before, ttc_after, kind}``."""
+    agent without one keeps its action; ``channel``: the V2V channel, see
+    :mod:`ttc_sumo.safety.v2v`; a faulty one hands the layer its receptions): the actions to
+    execute, and per agent whose action was replaced its record ``{proposed, chosen, ttc_before,
+    ttc_after, kind}``."""
     executed = dict(proposed)
     idx = {a: row[a] for a in proposed if a in row}
     by_row = {i: proposed[a] for a, i in idx.items()}
-    if broadcasts is None:
+    if channel is None or channel.perfect:
         result = layer.check(snap, road, by_row)
     else:
-        result = layer.check(snap, road, by_row, broadcasts=broadcasts)  # type: ignore[call-arg]
+        got = channel.broadcasts(snap.ids, list(idx.values()))
+        result = layer.check(snap, road, by_row, broadcasts=got)  # type: ignore[call-arg]
     replaced = result.replaced
     records: dict[str, dict[str, Any]] = {}
     for a, i in idx.items():
@@ -109,6 +111,8 @@ def check_agents(
                 "ttc_after": float(r.ttc_after),
                 "kind": getattr(r, "kind", "replaced"),
             }
+    if channel is not None:
+        channel.record(executed)
     return executed, records
 
 

@@ -212,8 +212,8 @@ class Shield:
 
     def start_speeds(self, view: StepView) -> np.ndarray:
         """The induction base: the highest start speed up to its spawn speed (``view.speed``) with
-        which each AV ``view.ego`` starts with a fail-safe; ``-1`` for one that has none even
-        standing (:func:`~ttc_sumo.kernels.failsafe.failsafe_start_speeds`)."""
+        which each vehicle ``view.ego`` starts with a fail-safe (braking at its ``view.decel``);
+        ``-1`` for one that has none even standing (:func:`~ttc_sumo.kernels.failsafe.failsafe_start_speeds`)."""
         v, f, i = view, _floats, np.ascontiguousarray
         return failsafe_start_speeds(
             i(v.ego, dtype=np.int64),

@@ -45,7 +45,9 @@ class Broadcasts:
 class V2VChannel:
     """The channel of one env: its loss draws and what each AV executed (for late messages)."""
 
-    def __init__(self, spec: V2V) -> None:
+    def __init__(self, spec: V2V, layer_models_faults: bool = True, layer: str = "") -> None:
+        if not (layer_models_faults or (spec.loss == 0.0 and spec.delay == 0)):
+            raise ValueError(f"safety layer {layer!r} does not model a faulty V2V channel (scenario v2v: {spec})")
         self.spec = spec
         self._rng = np.random.default_rng(0)
         self._history: deque[dict[str, int]] = deque(maxlen=max(spec.delay, 1))

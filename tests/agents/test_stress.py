@@ -1,0 +1,73 @@
+"""The stress suite: its variants, its statistics (by hand), a slice of it under the shield, the CLI."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents import stress
+from ttc_sumo_cli.main import main
+
+
+def test_every_variant_is_schema_valid_and_named_once():
+    vs = stress.variants()
+    names = [v.name for v in vs]
+    assert len(names) == len(set(names)) > 50
+    for v in vs:
+        v.scenario()  # raises ScenarioError naming the field if not
+    dense = next(v for v in vs if v.name == "hard/dense_idm").scenario()
+    assert dense.environmental.main == 33 and dense.environmental.model == "idm"
+    curves = {v.axis for v in vs if v.axis}
+    assert curves == {"density", "sigma", "v2v_loss"}
+
+
+def test_the_exact_upper_bound_of_a_rate_by_hand():
+    # 0 in 4000 AV-episodes: 1 - 0.05 ** (1 / 4000) = 0.0749 %
+    assert stress.binomial_upper(0, 4000) == pytest.approx(1 - 0.05 ** (1 / 4000))
+    assert 100 * stress.binomial_upper(0, 4000) == pytest.approx(0.0749, abs=1e-4)
+    # 1 in 10: the p with P(X <= 1 | 10, p) = 0.05 is 0.3942 (Clopper-Pearson, one-sided)
+    p = stress.binomial_upper(1, 10)
+    assert p == pytest.approx(0.3942, abs=1e-4)
+    assert (1 - p) ** 10 + 10 * p * (1 - p) ** 9 == pytest.approx(0.05, abs=1e-9)
+    assert stress.binomial_upper(10, 10) == 1.0
+
+
+def test_the_bootstrap_interval_of_a_mean():
+    assert stress.mean_interval(np.full(20, 3.0)) == (3.0, 3.0, 3.0)
+    m, lo, hi = stress.mean_interval(np.array([0.0, 1.0] * 50))
+    assert m == 0.5 and 0.38 < lo < 0.5 < hi < 0.62
+    assert all(math.isnan(x) for x in stress.mean_interval(np.zeros(0)))
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_a_slice_of_the_suite_under_the_shield_keeps_every_av(tmp_path):
+    names = ("hard/dense_idm", "hard/av_decel_1", "hard/tight_spawn", "simple/v2v_loss_0.5", "hard/step_0.2")
+    vs = [v for v in stress.variants() if v.name in names]
+    rows = []
+    for task in stress.tasks(vs, ["shield"], ["random"], 2, 7_100_000):
+        rows += stress.run_task(task)
+    assert len(rows) == 2 * len(names) and all(r["status"] == "ok" for r in rows)
+    assert sum(r["collisions"] for r in rows) == 0
+    assert sum(r["invariant_violations"] for r in rows) == 0
+    summary = stress.summarise(rows, {v.name: v.scenario().n_avs for v in vs})
+    assert all(s["crash_rate_upper95"] < 0.2 for s in summary)
+
+
+@pytest.mark.sumo
+def test_the_cli_lists_runs_and_refuses_a_file_for_its_output(tmp_path, capsys):
+    assert main(["stress", "--list", "--variants", "hard/v2v*"]) == 0
+    assert "hard/v2v_loss_0.5" in capsys.readouterr().out
+    assert main(["stress", "--variants", "nothing*", "--out", str(tmp_path)]) == 2
+    assert "no variant matches" in capsys.readouterr().err
+    f = tmp_path / "f"
+    f.write_text("")
+    assert main(["stress", "--variants", "hard/sigma_0.0", "--out", str(f)]) == 2
+    out = tmp_path / "run"
+    args = ["stress", "--variants", "hard/sigma_0.0", "--layers", "shield", "--policies", "idle", "--episodes", "1"]
+    assert main([*args, "--workers", "1", "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} >= {"episodes.csv", "summary.csv", "summary.md"}
+    rows = stress.read_rows(out / "episodes.csv")
+    assert len(rows) == 1 and rows[0]["layer"] == "shield" and rows[0]["collisions"] == 0
