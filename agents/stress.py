@@ -70,8 +70,9 @@ def _merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 
 
 def variants() -> list[Variant]:
-    """Every variant of the suite (names are unique)."""
-    out: list[Variant] = []
+    """Every variant of the suite (names are unique): the shipped scenarios as they are
+    (``<name>/base``), then the changed ones."""
+    out: list[Variant] = [Variant(f"{base}/base", base) for base in ("hard", "simple", "single")]
     for base, n_av in (("hard", (5, 3)), ("simple", (2, 2))):
         out += _density(base, n_av)
         out += [

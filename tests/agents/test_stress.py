@@ -52,8 +52,9 @@ def test_a_slice_of_the_suite_under_the_shield_keeps_every_av(tmp_path):
     assert len(rows) == 2 * len(names) and all(r["status"] == "ok" for r in rows)
     assert sum(r["collisions"] for r in rows) == 0
     assert sum(r["invariant_violations"] for r in rows) == 0
-    summary = stress.summarise(rows, {v.name: v.scenario().n_avs for v in vs})
-    assert all(s["crash_rate_upper95"] < 0.2 for s in summary)
+    n_avs = {v.name: v.scenario().n_avs for v in vs}
+    for s in stress.summarise(rows, n_avs):  # 0 in 2 episodes: the bound of 2 n AV-episodes
+        assert s["crash_rate_upper95"] == pytest.approx(1 - 0.05 ** (1 / (2 * n_avs[s["variant"]])))
 
 
 @pytest.mark.sumo

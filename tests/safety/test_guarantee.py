@@ -63,7 +63,7 @@ def _one_lane(gap: float, v: float, vl: float, worst: float) -> tuple:
 
 def test_failsafe_step_brakes_exactly_enough_behind_a_car_that_may_brake_at_9():
     s, lane, speed, length, worst, static = _one_lane(36.0, 25.0, 25.0, 9.0)
-    args = (np.array([2.6]), np.array([4.5]), np.array([25.0]), np.array([np.inf]), DT, MARGIN, 0.001)
+    args = (np.array([2.6]), np.array([4.5]), np.array([25.0]), -np.inf, 1.0, DT, MARGIN, 0.001)
     leader, gap, safe, block = failsafe_step(np.array([0]), s, lane, speed, length, worst, static, ~static, *args)
     assert leader[0] == 1 and gap[0] == pytest.approx(36.0 - 34.72)
     # keeping 25 m/s for a step would leave 36 + 24.1 * 0.1 - 2.5 - ... below the margin: it brakes a bit
@@ -77,7 +77,7 @@ def test_failsafe_step_brakes_exactly_enough_behind_a_car_that_may_brake_at_9():
 def test_a_car_alongside_ahead_may_not_cut_in_where_it_breaks_the_fail_safe():
     # the AV at 25 m/s in lane 1; a car in lane 2 at 25 m/s, 20 m ahead: in lane 1 it would need 35.22 m
     s = np.array([100.0, 125.0])
-    args = (np.array([2.6]), np.array([4.5]), np.array([25.0]), np.array([np.inf]), DT, MARGIN, 0.001)
+    args = (np.array([2.6]), np.array([4.5]), np.array([25.0]), -np.inf, 1.0, DT, MARGIN, 0.001)
     common = (np.full(2, 5.0), np.array([4.5, 9.0]), np.zeros(2, dtype=bool), np.array([False, True]))
     *_, block = failsafe_step(np.array([0]), s, np.array([1, 2]), np.array([25.0, 25.0]), *common, *args)
     assert block.tolist() == [False, True]
@@ -136,7 +136,7 @@ def test_invariant_holds_on_random_scenes_where_everyone_keeps_the_worst_case_mo
             desired = np.minimum(speed[ego] + 0.26, 30.0)
             _, gap, safe, _ = failsafe_step(
                 ego, s, lane, speed, length, worst, static, np.zeros(n, dtype=bool), ones * 2.6, ones * 4.5, desired,
-                ones * np.inf, DT, MARGIN, 1e-3,
+                -np.inf, 1.0, DT, MARGIN, 1e-3,
             )  # fmt: skip
             assert (gap > MARGIN - 1e-6).all()
             lead = 0.0 if static[0] else max(speed[0] + rng.uniform(-worst[0], 2.6) * DT, 0.0)
@@ -199,8 +199,11 @@ def test_a_leader_braking_beyond_its_emergency_decel_is_caught_and_named(make_en
     assert env.metrics.invariant_violations >= 1 and causes == {"leader_braking"}
 
 
-def test_an_idm_car_braking_hard_after_its_start_keeps_the_av_fail_safe(make_env):
-    # env_1 starts 7 m behind env_0 and 12 m/s faster: IDM brakes it far beyond its decel
+def test_an_idm_car_that_would_brake_hard_after_its_start_starts_slower(make_env):
+    # env_0 is placed 7 m (bumpers) behind env_1 and 12 m/s faster: IDM would brake it at up to
+    # 9 m/s^2 at once (the old start; 46 % of random hard episodes had a leader braking beyond its
+    # decel). The induction base settles every start, the background's too: env_0 starts slow enough
+    # to stop behind env_1 braking at its worst, so nobody needs more than its decel.
     sc = tiny_scenario_dict(
         autonomous={"main": 1, "ramp": 0}, environmental={"main": 2, "ramp": 0, "model": "idm"}, time_limit=6.0
     )
@@ -213,10 +216,12 @@ def test_an_idm_car_braking_hard_after_its_start_keeps_the_av_fail_safe(make_env
     ]
     env.reset(seed=2, options={"placements": placements})
     start = env.vehicle_states()
-    av_speed = start["speed"][start["ids"].index("av_0")]
-    assert av_speed < 30.0  # the induction base: its leader may brake at 9
+    v0 = {vid: start["speed"][k] for k, vid in enumerate(start["ids"])}
+    # env_0, 7 m behind env_1 (18 m/s, may brake at 9): brake_gap(v, 4.5) - brake_gap(18, 9) =
+    # brake_gap(v, 4.5) - 17.1 < 7 - 0.5, so brake_gap(v, 4.5) < 23.6: v = 14.79 (brake_gap 23.6)
+    assert 14.7 < v0["env_0"] < 14.8 and v0["env_1"] == 18.0 and v0["av_0"] < 30.0
     decels: list[float] = []
-    last = {}
+    last: dict[str, float] = {}
 
     def watch(t: float) -> None:
         if "env_0" in libsumo.vehicle.getIDList():
@@ -228,7 +233,7 @@ def test_an_idm_car_braking_hard_after_its_start_keeps_the_av_fail_safe(make_env
     _step_hook(env, watch)
     while env.agents:
         env.step({"av_0": FASTER})
-    assert max(decels) > 4.5  # the premise the old shield assumed is false here
+    assert max(decels) <= 4.5
     assert env.metrics.invariant_violations == 0 and env.metrics.collisions == 0
 
 

@@ -218,7 +218,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         executed, records = self._apply_safety(proposed)
         before = self._readings
         lane_changed, planned_lane = self._actuation.apply(ep, self.agents, executed, before)
-        ep.supervision.new_period()
+        ep.supervision.new_period({a: self._actuation.command(ep, a) for a in self.agents})
         outcome = self._simulate(planned_lane)
         ep.metrics.brakings += len(ep.supervision.braked)
         if self.config.layer.sumo_guarded:  # SUMO changes lanes only when it is safe: count what happened
@@ -257,9 +257,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         for k in range(self.scenario.steps_per_decision):
             if self._supervision is not None:
                 driving = [a for a in self.agents if a not in outcome]
-                command = lambda a: self._actuation.command(ep, a)  # noqa: E731
                 now = self.sim.time - ep.t0
-                self._gui.braked(self._supervision.step(ep.supervision, driving, command, ep.params_of, now))
+                self._gui.braked(self._supervision.step(ep.supervision, driving, ep.params_of, now))
             out.collide(self.sim.step(), agents, outcome, ep)
             if k == 0 and changing:
                 out.hand_over(changing, outcome)

@@ -8,16 +8,16 @@ vehicles follow exactly (checked against libsumo):
 * position: ``x[j] = x[j-1] + v[j] * dt`` (the new speed moves the vehicle).
 
 A **fail-safe** of an ego vehicle is braking in its lane at its own ``decel`` to a
-standstill. It *exists* toward a vehicle ahead if, with that vehicle braking at its own
-``decel`` from the same moment on (a static obstacle or a wall never moves), the
-bumper-to-bumper gap stays above ``margin`` until both stand (:func:`braking_min_gap`).
-Full braking is the worst a leader can do within its ``decel``: its position is then the
-lowest possible at every later time.
+standstill. It *exists* toward a vehicle ahead if, with that vehicle braking at its worst
+(``worst``, the model of :mod:`ttc_sumo.safety.worst_case`) from the same moment on (a static
+obstacle or a wall never moves), the bumper-to-bumper gap stays above ``margin`` until both
+stand (:func:`braking_min_gap`). Braking at its worst is the worst a leader can do: its
+position is then the lowest possible at every later time.
 
-* **The invariant** (:func:`max_safe_speed`, between decisions): the next speed must keep
-  the fail-safe toward the leader braking *from now*. Full braking always keeps it when
-  it held a step before, so the invariant is kept by induction whatever the leader does
-  within its ``decel``.
+* **The invariant** (:func:`failsafe_step` and :func:`max_safe_speed`, between decisions): the
+  next speed must keep the fail-safe toward the leader braking *from now*. Full braking always
+  keeps it when it held a step before, so the invariant is kept by induction whatever the
+  leader does within its worst; :func:`failsafe_start_speeds` is the induction base.
 * **A plan** (:func:`plan_min_gap`, at a decision): the ego drives its action's speeds over
   the period while the others drive their predicted speeds (planned AVs their plans,
   background vehicles their current speed); at every step the fail-safe from that step
@@ -46,6 +46,15 @@ def next_speed(v: float, v_cmd: float, accel: float, decel: float, dt: float) ->
     lo = max(v - decel * dt, 0.0)
     hi = v + accel * dt
     return min(max(v_cmd, lo), hi)
+
+
+@njit(cache=True)
+def next_speeds(v: np.ndarray, v_cmd: np.ndarray, accel: np.ndarray, decel: np.ndarray, dt: float) -> np.ndarray:
+    """:func:`next_speed` of several vehicles."""
+    out = np.empty(v.size)
+    for k in range(v.size):
+        out[k] = next_speed(v[k], v_cmd[k], accel[k], decel[k], dt)
+    return out
 
 
 @njit(cache=True)
@@ -624,15 +633,17 @@ def failsafe_step(
     accel: np.ndarray,
     decel: np.ndarray,
     desired: np.ndarray,
-    wall: np.ndarray,
+    barrier: float,
+    clearance: float,
     dt: float,
     margin: float,
     tol: float,
 ):
     """One SUMO step of the invariant for the AVs at rows ``ego`` (``s`` .. ``changer``: arrays
-    over every vehicle, road frame; ``accel`` .. ``wall``: one entry per AV): each one's leader
+    over every vehicle, road frame; ``accel`` .. ``desired``: one entry per AV): each one's leader
     (:func:`road_leader`), the smallest gap of its fail-safe now (braking at its ``decel`` behind
-    the leader braking at its ``worst`` and before its ``wall``, ``inf``: none; the monitor's
+    the leader braking at its ``worst`` and, in lane 0 before the ``barrier``, before the wall
+    ``clearance`` ahead of it; ``inf``: nothing ahead; the monitor's
     number), the least braking next speed up to ``desired`` that keeps the fail-safe one step on
     (:func:`max_safe_speed`), and which vehicles must not change lanes this step: a ``changer``
     (a vehicle SUMO may change lanes) ahead in a lane next to an AV's whose change into it would
@@ -654,8 +665,8 @@ def failsafe_step(
         if j >= 0:
             rear[n], spd[n], dec[n], stat[n] = s[j] - length[j], speed[j], worst[j], static[j]
             n += 1
-        if np.isfinite(wall[k]):
-            rear[n], spd[n], dec[n], stat[n] = wall[k], 0.0, 0.0, True
+        if lane[i] == 0 and s[i] <= barrier:
+            rear[n], spd[n], dec[n], stat[n] = barrier - clearance, 0.0, 0.0, True
             n += 1
         for q in range(n):
             v_lead = 0.0 if stat[q] else spd[q]

@@ -67,5 +67,13 @@ class LaneMap:
 
     def locate(self, lane_ids: list[str], pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Road-frame ``s`` and lane of vehicles on SUMO lanes ``lane_ids`` at ``pos``."""
-        rows = np.array([self._row[lane] for lane in lane_ids], dtype=np.intp)
+        return self.at(self.rows(lane_ids), pos)
+
+    def rows(self, lane_ids: list[str]) -> np.ndarray:
+        """The table rows of SUMO lanes ``lane_ids`` (for :meth:`at`; a caller may keep them while
+        the lanes stay the same)."""
+        return np.array([self._row[lane] for lane in lane_ids], dtype=np.intp)
+
+    def at(self, rows: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Road-frame ``s`` and lane at lane positions ``pos`` on the lanes of ``rows``."""
         return self._offset[rows] + pos, self._road_lane[rows]

@@ -1,28 +1,35 @@
 """The fail-safe shield (``--safety shield``): a safety layer that keeps every AV able to stop.
 
-**Invariant.** At every SUMO step every AV keeps a fail-safe manoeuvre: braking in its
-lane at its own ``decel`` to a standstill without touching anything ahead, even if that
-vehicle brakes at its own vType ``decel`` from now on; static obstacles and the end of the
-acceleration lane (``barrier_clearance`` before it, so that a waiting AV is not counted as
-a barrier hit) are walls. The math is in :mod:`ttc_sumo.kernels.failsafe`, at SUMO-step resolution
-with SUMO's own update rule.
+**Invariant.** At every SUMO step every AV keeps a fail-safe manoeuvre: braking in its lane at
+its own ``decel`` to a standstill without touching anything ahead, even if that vehicle brakes
+from now on at the hardest the worst-case model of :mod:`ttc_sumo.safety.worst_case` allows it
+(a background car at its ``emergencyDecel``, an AV at its ``decel``); static obstacles and the
+end of the acceleration lane (``barrier_clearance`` before it, so that a waiting AV is not
+counted as a barrier hit) are walls. The math is in :mod:`ttc_sumo.kernels.failsafe`, at
+SUMO-step resolution with SUMO's own update rule. The env enforces the model's premises and
+monitors the invariant at every step (:mod:`ttc_sumo.safety.supervision`); the induction base
+is :meth:`Shield.start_speeds`.
 
 **At a decision** (:meth:`Shield.check`), AVs are resolved in the paper's priority order
 (the TTC of their proposed plans, lowest first, as the SCS orders them) with V2V
 broadcast: the plans of resolved AVs are final, the others' are their proposed ones (an
-unresolved AV counts in its lane and in the one it proposes). An action is *admissible*
-if, executed for the whole decision period step by step, the fail-safe exists at every
-step; a lane change also needs it in the target lane toward the new leader, and the new
-follower must keep its gap: a planned AV its own fail-safe toward the AV, a SUMO-driven
-vehicle the secure gap of its own car-following model (SUMO's ``getSecureGap`` formula for
-Krauss or IDM) and a gap in which it stops braking at its ``decel``. The proposed action
-stays if admissible; otherwise the admissible action closest to it that does not lead
-away from the exit wins (ties: one toward the exit, then the faster one); if none is
-admissible, the fail-safe itself (``BRAKE``, a ``fallback``).
+unresolved AV counts in its lane). An action is *admissible* if, executed for the whole
+decision period step by step, the fail-safe exists at every step; a lane change also needs it
+in the target lane toward the new leader, no contact in its first step (still in the old lane),
+to leave lane 0 before that step's move would reach the lane's end, and the new follower must
+keep its gap: a planned AV its own fail-safe toward the AV, a SUMO-driven vehicle the secure
+gap of its own car-following model (SUMO's ``getSecureGap`` formula for Krauss or IDM) and a
+gap in which it stops braking at its ``decel``. With a faulty V2V channel
+(:mod:`ttc_sumo.safety.v2v`), an AV whose plan was not heard in time may do the worst its
+dynamics allow (any lane it can reach; braking ahead, accelerating behind). The proposed action
+stays if admissible; otherwise the admissible action closest to it that does not lead away
+from the exit wins (ties: one toward the exit, then the faster one); if none is admissible,
+the fail-safe itself (``BRAKE``, a ``fallback``).
 
 **Between decisions** (:meth:`Shield.supervise`, every SUMO step), an AV whose next step
-would break the invariant (a car cut in, a leader braked harder than it may) gets the
-least braking that keeps it (RSS's proper response), at most its ``decel``.
+would break the invariant gets the least braking that keeps it (RSS's proper response), at
+most its ``decel``; and a vehicle SUMO drives that would change lanes in front of an AV closer
+than its fail-safe allows is held in its lane for that step.
 
 A ramp AV that cannot merge therefore stops before the end of the acceleration lane (the
 wall) and changes lanes when a gap admits it; it waits at most until the episode's time
@@ -185,25 +192,25 @@ class Shield:
 
     def supervise(self, view: StepView) -> SupervisorStep:
         """The least braking of each AV that keeps its fail-safe, and its fail-safe gap now
-        (see the module docstring)."""
+        (see the module docstring). The view's arrays go to the compiled kernel as they are:
+        contiguous, float (``ego``, ``lane``: int64; ``is_static``, ``changer``: bool)."""
         v = view
         if v.ego.size == 0:
             return SupervisorStep(np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(v.s.size, dtype=bool))
-        wall = _wall(v, self.barrier_clearance)
-        f, i = _floats, np.ascontiguousarray
         leader, gap, speeds, block = failsafe_step(
-            i(v.ego, dtype=np.int64),
-            f(v.s),
-            i(v.lane, dtype=np.int64),
-            f(v.speed),
-            f(v.length),
-            f(v.worst_decel),
-            i(v.is_static, dtype=bool),
-            i(v.changer, dtype=bool),
-            f(v.accel),
-            f(v.decel),
-            f(v.desired),
-            f(wall),
+            v.ego,
+            v.s,
+            v.lane,
+            v.speed,
+            v.length,
+            v.worst_decel,
+            v.is_static,
+            v.changer,
+            v.accel,
+            v.decel,
+            v.desired,
+            float(v.barrier),
+            self.barrier_clearance,
             self.dt,
             self.margin,
             self.speed_tol,

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ttc_sumo.kernels.failsafe import next_speeds
 from ttc_sumo.road.lanes import LaneMap
 from ttc_sumo.safety.base import StepView, Supervisor
 from ttc_sumo.sim.simulation import SumoSimulation
@@ -53,32 +54,47 @@ class SupervisionState:
     """The supervision's marks of an episode.
 
     Attributes:
+        commands: each AV's commanded speed in this decision period (what its action asks).
         capped: AVs it is braking below their command now.
         braked: SUMO steps of this decision period in which it braked each AV.
         violations: every violation of the episode, in order.
         violated: AVs whose gap is below the margin now.
-        last: per AV at the last step: its road lane, its leader's id and that leader's speed.
-        min_gap: the smallest fail-safe gap of each AV in this decision period.
         period_violations: each AV's violations in this decision period.
         held: the vehicles whose lane changes are switched off now.
+        last: the previous step's AVs, ids, leader rows, AV lanes and speeds (for the causes).
     """
 
+    commands: dict[str, float] = field(default_factory=dict)
     capped: set[str] = field(default_factory=set)
     braked: dict[str, int] = field(default_factory=dict)
     violations: list[Violation] = field(default_factory=list)
     violated: set[str] = field(default_factory=set)
-    last: dict[str, tuple[int, str, float]] = field(default_factory=dict)
-    min_gap: dict[str, float] = field(default_factory=dict)
     period_violations: dict[str, int] = field(default_factory=dict)
     held: set[str] = field(default_factory=set)
+    last: tuple | None = None
 
-    def new_period(self) -> None:
-        """A new decision period: its braking marks, gaps and counts start empty (the episode's
-        violations stay)."""
+    def new_period(self, commands: dict[str, float]) -> None:
+        """A new decision period with these commands: its braking marks and counts start empty
+        (the episode's violations stay)."""
+        self.commands = commands
         self.capped = set()
         self.braked = {}
-        self.min_gap = {}
         self.period_violations = {}
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """What stays the same while neither the vehicles nor the driving AVs change (contiguous
+    columns: the compiled kernels take them as they are)."""
+
+    live: list[str]
+    ego: np.ndarray
+    length: np.ndarray
+    worst: np.ndarray
+    static: np.ndarray
+    changer: np.ndarray
+    accel: np.ndarray  # of the AVs
+    decel: np.ndarray
 
 
 class StepSupervision:
@@ -95,47 +111,67 @@ class StepSupervision:
         self.sim = sim
         self.lane_map = lane_map
         self.barrier = float(lane_map.road.barriers[0]) if len(lane_map.road.barriers) else -np.inf
-        self._columns: tuple[tuple[str, ...] | None, np.ndarray] = (None, np.zeros((0, 6)))
+        self._frame: tuple[tuple, _Frame] | None = None
+        self._rows: tuple[list[str], np.ndarray] = ([], np.zeros(0, dtype=np.intp))
 
     def start(self, readings: VehicleReadings) -> None:
         """A new episode: read these vehicles at every step from now on."""
         self.sim.watch(readings.ids)
+        self._frame = None
 
     def step(
-        self,
-        state: SupervisionState,
-        agents: list[str],
-        command: Callable[[str], float],
-        params_of: Callable[[str], VehicleParams],
-        time: float,
+        self, state: SupervisionState, agents: list[str], params_of: Callable[[str], VehicleParams], time: float
     ) -> list[str]:
-        """One SUMO step for the driving ``agents`` (``command``: the speed each one's executed
-        action commands; ``time``: seconds into the episode); returns the AVs it started to
-        brake now."""
+        """One SUMO step for the driving ``agents`` (``time``: seconds into the episode); returns
+        the AVs it started to brake now."""
         ids, lanes, pos, speed = self.sim.read_watched()
-        row = {vid: k for k, vid in enumerate(ids)}
-        live = [a for a in agents if a in row]
-        if not live:
+        fr = self._frame_of(ids, agents, params_of)
+        if not fr.live:
             return []
-        s, lane = self.lane_map.locate(lanes, pos)
-        cols = self._params(ids, params_of)
-        ego = np.array([row[a] for a in live], dtype=np.int64)
-        accel, decel = cols[ego, 1], cols[ego, 2]
-        commanded = np.array([command(a) for a in live])
-        v = speed[ego]
-        desired = np.minimum(
-            np.maximum(commanded, np.maximum(v - decel * self.sim.step_length, 0.0)), v + accel * self.sim.step_length
-        )
-        static = cols[:, 4].astype(bool)
-        changer = ~static
-        changer[ego] = False  # the policy's AVs change lanes only at decisions, checked there
+        if self._rows[0] != lanes:  # the lanes change far less often than the positions
+            self._rows = (lanes, self.lane_map.rows(lanes))
+        s, lane = self.lane_map.at(self._rows[1], pos)
+        commanded = np.array([state.commands[a] for a in fr.live])
+        desired = next_speeds(speed[fr.ego], commanded, fr.accel, fr.decel, self.sim.step_length)
         view = StepView(
-            s, lane, speed, cols[:, 0], cols[:, 3], static, changer, ego, accel, decel, desired, self.barrier
+            s,
+            lane,
+            speed,
+            fr.length,
+            fr.worst,
+            fr.static,
+            fr.changer,
+            fr.ego,
+            fr.accel,
+            fr.decel,
+            desired,
+            self.barrier,
         )
         out = self.layer.supervise(view)
-        self._monitor(state, live, ids, view, out.gap, out.leader, time)
-        self._hold_lanes(state, ids, out.block)
-        return self._apply(state, live, out.speeds, desired, commanded)
+        if state.violated or out.gap.min() < self.layer.margin - MONITOR_TOLERANCE:
+            self._monitor(state, fr.live, ids, view, out.gap, out.leader, time)
+        state.last = (fr.live, ids, out.leader, lane, speed, fr.ego)
+        if state.held or out.block.any():
+            self._hold_lanes(state, ids, out.block)
+        if state.capped or (out.speeds < desired - 1e-9).any():
+            return self._apply(state, fr.live, out.speeds, desired, commanded)
+        return []
+
+    def _frame_of(self, ids: tuple[str, ...], agents: list[str], params_of: Callable[[str], VehicleParams]) -> _Frame:
+        key = (ids, tuple(agents))
+        if self._frame is None or self._frame[0] != key:
+            row = {vid: k for k, vid in enumerate(ids)}
+            live = [a for a in agents if a in row]
+            ps = [params_of(v) for v in ids]
+            ego = np.array([row[a] for a in live], dtype=np.int64)
+            static = np.array([p.is_static for p in ps], dtype=bool)
+            changer = ~static
+            changer[ego] = False  # the policy's AVs change lanes only at decisions, checked there
+            col = lambda f: np.ascontiguousarray([getattr(p, f) for p in ps], dtype=float)  # noqa: E731
+            accel, decel = col("accel"), col("decel")
+            frame = _Frame(live, ego, col("length"), col("worst_decel"), static, changer, accel[ego], decel[ego])
+            self._frame = (key, frame)
+        return self._frame[1]
 
     def _hold_lanes(self, state: SupervisionState, ids: tuple[str, ...], block: np.ndarray) -> None:
         """Switch SUMO's lane changes off for the vehicles whose change would break an AV's
@@ -148,14 +184,6 @@ class StepSupervision:
                 self.sim.hold_lane(vid, False)
         state.held = now
 
-    def _params(self, ids: tuple[str, ...], params_of: Callable[[str], VehicleParams]) -> np.ndarray:
-        """Columns length, accel, decel, worst decel, static of ``ids`` (rebuilt when they change)."""
-        if self._columns[0] != ids:
-            ps = [params_of(v) for v in ids]
-            cols = np.array([(p.length, p.accel, p.decel, p.worst_decel, p.is_static, 0.0) for p in ps], dtype=float)
-            self._columns = (ids, cols.reshape(len(ids), 6))
-        return self._columns[1]
-
     def _monitor(
         self,
         state: SupervisionState,
@@ -166,25 +194,21 @@ class StepSupervision:
         leader: np.ndarray,
         time: float,
     ) -> None:
+        """Count the AVs whose gap fell below the margin now, with their causes."""
         margin = self.layer.margin - MONITOR_TOLERANCE
-        dt = self.sim.step_length
         for k, a in enumerate(live):
+            if gap[k] >= margin:
+                state.violated.discard(a)
+                continue
+            if a in state.violated:
+                continue
+            state.violated.add(a)
             j = int(leader[k])
             lead_id = ids[j] if j >= 0 else ""
-            lead_speed = float(view.speed[j]) if j >= 0 else 0.0
-            g = float(gap[k])
-            state.min_gap[a] = min(state.min_gap.get(a, np.inf), g)
-            lane = int(view.lane[view.ego[k]])
-            before = state.last.get(a)
-            if g < margin and a not in state.violated:
-                state.violated.add(a)
-                worst = float(view.worst_decel[j]) if j >= 0 else 0.0
-                state.violations.append(
-                    Violation(round(time, 3), a, g, lead_id, _cause(before, lane, lead_id, lead_speed, worst, dt))
-                )
-            elif g >= margin:
-                state.violated.discard(a)
-            state.last[a] = (lane, lead_id, lead_speed)
+            lead = (lead_id, float(view.speed[j]) if j >= 0 else 0.0, float(view.worst_decel[j]) if j >= 0 else 0.0)
+            cause = _cause(_before(state.last, a), int(view.lane[view.ego[k]]), lead, self.sim.step_length)
+            state.violations.append(Violation(round(time, 3), a, float(gap[k]), lead_id, cause))
+            state.period_violations[a] = state.period_violations.get(a, 0) + 1
 
     def _apply(
         self, state: SupervisionState, agents: list[str], safe: np.ndarray, desired: np.ndarray, commanded: np.ndarray
@@ -203,13 +227,23 @@ class StepSupervision:
         return started
 
 
-def _cause(
-    before: tuple[int, str, float] | None, lane: int, leader: str, lead_speed: float, worst: float, dt: float
-) -> str:
-    """Why an AV's fail-safe broke at this step (see the module docstring)."""
+def _before(last: tuple | None, av: str) -> tuple[int, str, float] | None:
+    """``av``'s lane, leader and leader speed at the previous step (None: it was not supervised)."""
+    if last is None or av not in last[0]:
+        return None
+    live, ids, leader, lanes, speed, ego = last
+    k = live.index(av)
+    j = int(leader[k])
+    return int(lanes[ego[k]]), (ids[j] if j >= 0 else ""), (float(speed[j]) if j >= 0 else 0.0)
+
+
+def _cause(before: tuple[int, str, float] | None, lane: int, lead: tuple[str, float, float], dt: float) -> str:
+    """Why an AV's fail-safe broke at this step (see the module docstring); ``lead``: its leader's
+    id, speed and worst braking now."""
     if before is None:
         return "start"
     lane0, leader0, speed0 = before
+    leader, lead_speed, worst = lead
     if lane != lane0:
         return "own_lane_change"
     if leader != leader0:
