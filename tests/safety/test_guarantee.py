@@ -433,3 +433,24 @@ def test_random_avs_under_a_faulty_channel_keep_the_invariant(make_env, v2v):
         while env.agents:
             env.step({a: int(rng.integers(5)) for a in env.agents})
         assert env.metrics.collisions == 0 and env.metrics.invariant_violations == 0
+
+
+def test_a_missed_av_changing_lanes_is_handed_to_sumo_only_after_its_change():
+    # hard/obstacle_left_lane seed 7100004: av_0 misses the exit while changing left at 140 m of
+    # the deceleration lane; handed to SUMO before the step, SUMO's lane changer refused the change
+    # (the target lane's leader on the next edge was closer than its secure gap) and av_5, admitted
+    # into the lane av_0 was leaving, was hit alongside (2 crashed AVs). Now: no crash.
+    from agents.evaluate import run_episodes
+    from agents.reference import make_policy
+    from agents.stress import variants
+    from ttc_sumo.envs.ramp_merge import RampMergeEnv
+
+    (variant,) = [v for v in variants() if v.name == "hard/obstacle_left_lane"]
+    pol = make_policy("random")
+    env = RampMergeEnv(variant.scenario(), obs="ttc", safety="shield", av_driver=pol.av_driver)
+    try:
+        (m,) = run_episodes(env, pol, 1, 7100004)
+    finally:
+        env.close()
+    assert m["collisions"] == 0 and m["invariant_violations"] == 0
+    assert m["missed"] == 7  # av_0 among them, as before

@@ -45,7 +45,11 @@ class Outcomes:
         (:meth:`hand_over`): rerouted still in the exit lane, which does not continue downstream,
         SUMO stops it dead at the lane's end when the step's move reaches it (hard seed 5150029:
         30 -> 0 m/s in one step), and handed to SUMO there it may not find a gap in time (hard
-        seed 20000011: the AV behind crashed into it). Returns those AVs."""
+        seed 20000011: the AV behind crashed into it). One changing between the main lanes is
+        rerouted at once but handed to SUMO only after the first step too: SUMO's own lane changer
+        may refuse its pending change (near the end of an edge it checks the gap to the target
+        lane's leader on the next edge; variant hard/obstacle_left_lane seed 7100004: the AV stayed
+        in its lane, an AV admitted into that lane behind its plan was hit). Returns those AVs."""
         changing: list[str] = []
         for vid in agents:
             lane_id = readings.lane_of(vid)
@@ -57,29 +61,32 @@ class Outcomes:
             i = readings.index[vid]
             reach = readings.speed[i] * self.period + 0.5 * self.av_accel * self.period**2 + 1.0
             if info.length - readings.pos[i] <= reach:
-                if info.index == 0:
+                if info.index > 0:  # both main lanes go on downstream
+                    self.sim.set_route(vid, ("decel", "downstream"))
+                if info.index == 0 or vid in planned_lane:
                     changing.append(vid)
                 else:
-                    self.sim.set_route(vid, ("decel", "downstream"))
                     self.sim.set_sumo_driven(vid)
                 outcome[vid] = MISSED
         return changing
 
     def hand_over(self, changing: list[str], outcome: dict[str, str]) -> None:
-        """After the first step, the AVs that left the exit lane at its end: one now in a main lane
-        goes downstream under SUMO; one the step's move carried onto the off-ramp instead (the
-        move comes before the change) drives on and arrives."""
+        """After the first step, the missed AVs that were changing lanes (:meth:`reroute_missed`):
+        one now in a main lane goes downstream under SUMO; one still in the exit lane or carried
+        onto the off-ramp by the step's move (the move comes before the change) drives on and
+        arrives."""
         present = set(self.sim.vehicle_ids())
         for vid in changing:
             if vid not in present:
                 continue
             lane, _ = self.sim.lane_position(vid)
             info = self.lane_map.lanes[lane]
-            if info.edge == "decel" and info.index > 0:
+            if info.edge == "offramp" or (info.edge == "decel" and info.index == 0):
+                del outcome[vid]  # still bound for the exit (rerouted only out of lane 0)
+                continue
+            if info.edge == "decel":  # an exit-lane leaver's first reroute (the others' again)
                 self.sim.set_route(vid, ("decel", "downstream"))
-                self.sim.set_sumo_driven(vid)
-            else:
-                del outcome[vid]
+            self.sim.set_sumo_driven(vid)
 
     def collide(self, pairs: list[tuple[str, str]], agents: set[str], outcome: dict[str, str], ep: Episode) -> None:
         """SUMO's collisions of one step: every AV involved crashed, whatever its state, and counts
