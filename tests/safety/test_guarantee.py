@@ -420,6 +420,28 @@ def test_the_shield_assumes_the_worst_of_an_av_it_did_not_hear():
     assert sh.check(snap, ROAD, {0: IDLE, 1: IDLE}, broadcasts=late).executed[0] in (SLOWER, BRAKE)
 
 
+def test_two_avs_that_did_not_hear_each_other_never_change_into_one_lane_from_both_sides():
+    # hard/v2v_loss_0.3 seed 7200005: av 6 (lane 0) and av 1 (lane 2), alongside, both changed into
+    # lane 1 and touched side by side: each had left the other out ("its own shield keeps it out").
+    # Alongside may be left out only by an ego that keeps its lane.
+    road = Road(np.array([[0.0, 400.0]]), np.zeros(0), np.array([20.0, 25.0, 30.0]))
+    snap = make_snapshot(
+        {"s": 100.0, "lane": 0, "speed": 20.0, "av": True, "ti": 0, "decel": 4.5, "accel": 2.6},
+        {"s": 101.0, "lane": 2, "speed": 20.0, "av": True, "ti": 0, "decel": 4.5, "accel": 2.6},
+    )
+    sh = Shield(DT, 10)
+    prop = {0: LEFT, 1: RIGHT}
+    heard = sh.check(snap, road, prop, broadcasts=Broadcasts(np.ones((2, 2), dtype=bool))).executed
+    assert sorted(heard.values()) != [LEFT, RIGHT]  # heard: the second to resolve sees the first's plan
+    lost = sh.check(snap, road, prop, broadcasts=Broadcasts(np.eye(2, dtype=bool))).executed
+    assert lost[0] != LEFT and lost[1] != RIGHT
+    # keeping their lanes, neither needs the other's plan: both drive on
+    assert sh.check(snap, road, {0: IDLE, 1: IDLE}, broadcasts=Broadcasts(np.eye(2, dtype=bool))).executed == {
+        0: IDLE,
+        1: IDLE,
+    }
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("v2v", [{"loss": 1.0}, {"loss": 0.3}, {"delay": 1}])
 def test_random_avs_under_a_faulty_channel_keep_the_invariant(make_env, v2v):

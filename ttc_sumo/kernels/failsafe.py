@@ -332,7 +332,8 @@ def _counts_in(
     where its plan puts it (its final lane once resolved; unresolved, where it is: its own change
     is checked when its turn comes); a SUMO-driven vehicle where it is, or beyond the target lane
     if the ego changes (SUMO may change it in the same step); an AV not heard in every lane it
-    can reach, unless it is alongside the ego in another lane (then its own shield keeps it out)."""
+    can reach, unless it is alongside the ego in another lane while the ego keeps its own (then its
+    own shield keeps it out of the ego's lane)."""
     if known or is_static[j]:
         lane_j = lane1[j] if resolved[j] else lane0[j]
         return lane_j == lane_to
@@ -340,8 +341,10 @@ def _counts_in(
         return lane0[j] == lane_to or (change and lane0[j] == beyond)
     if lane0[j] == lane_to:
         return True
+    # alongside, it may be left out only while the ego keeps its lane: its own shield then sees the
+    # ego there; two changing into one lane from both sides would each leave the other out
     alongside = not ahead and s[j] > ego_rear
-    return abs(lane0[j] - lane_to) == 1 and not alongside
+    return abs(lane0[j] - lane_to) == 1 and (change or not alongside)
 
 
 @njit(cache=True)
