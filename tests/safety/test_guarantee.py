@@ -63,7 +63,18 @@ def _one_lane(gap: float, v: float, vl: float, worst: float) -> tuple:
 
 def test_failsafe_step_brakes_exactly_enough_behind_a_car_that_may_brake_at_9():
     s, lane, speed, length, worst, static = _one_lane(36.0, 25.0, 25.0, 9.0)
-    args = (np.array([2.6]), np.array([4.5]), np.array([25.0]), -np.inf, 1.0, DT, MARGIN, 0.001)
+    args = (
+        np.array([2.6]),
+        np.array([4.5]),
+        np.array([25.0]),
+        np.array([2.5]),
+        np.full(2, 2.6),
+        -np.inf,
+        1.0,
+        DT,
+        MARGIN,
+        0.001,
+    )
     leader, gap, safe, block = failsafe_step(np.array([0]), s, lane, speed, length, worst, static, ~static, *args)
     assert leader[0] == 1 and gap[0] == pytest.approx(36.0 - 34.72)
     # keeping 25 m/s for a step would leave 36 + 24.1 * 0.1 - 2.5 - ... below the margin: it brakes a bit
@@ -77,12 +88,55 @@ def test_failsafe_step_brakes_exactly_enough_behind_a_car_that_may_brake_at_9():
 def test_a_car_alongside_ahead_may_not_cut_in_where_it_breaks_the_fail_safe():
     # the AV at 25 m/s in lane 1; a car in lane 2 at 25 m/s, 20 m ahead: in lane 1 it would need 35.22 m
     s = np.array([100.0, 125.0])
-    args = (np.array([2.6]), np.array([4.5]), np.array([25.0]), -np.inf, 1.0, DT, MARGIN, 0.001)
+    args = (
+        np.array([2.6]),
+        np.array([4.5]),
+        np.array([25.0]),
+        np.array([2.5]),
+        np.full(2, 2.6),
+        -np.inf,
+        1.0,
+        DT,
+        MARGIN,
+        0.001,
+    )
     common = (np.full(2, 5.0), np.array([4.5, 9.0]), np.zeros(2, dtype=bool), np.array([False, True]))
     *_, block = failsafe_step(np.array([0]), s, np.array([1, 2]), np.array([25.0, 25.0]), *common, *args)
     assert block.tolist() == [False, True]
     far = np.array([100.0, 145.0])  # 40 m ahead: its change would keep the fail-safe
     *_, block = failsafe_step(np.array([0]), far, np.array([1, 2]), np.array([25.0, 25.0]), *common, *args)
+    assert not block.any()
+    # alongside (its rear 2.4 m behind the AV's front after the step, within the AV's minGap of
+    # 2.5): SUMO's own lane changer refuses that change, so it is not held (it may change away)
+    beside = np.array([100.0, 107.4 - 0.1])
+    *_, block = failsafe_step(np.array([0]), beside, np.array([1, 2]), np.array([25.0, 25.0]), *common, *args)
+    assert not block.any()
+
+
+def test_a_queue_beside_waiting_ramp_avs_is_not_held_for_ever():
+    # hard/obstacle_at_merge seed 7300001 at 60 s: three ramp AVs stand at the end of the
+    # acceleration lane (lane 0); beside them in lane 1 three cars stand behind the obstacle 10 m
+    # into the main road, overlapping the AVs. Held (their change "would break" an AV's fail-safe)
+    # they never moved left, nor could the AVs merge: all timed out. Now none is held.
+    s = np.array([436.6, 442.1, 447.6, 445.0, 437.5, 452.5, 460.0])
+    lane = np.array([0, 0, 0, 1, 1, 1, 1])
+    n = s.size
+    static = np.array([False] * 6 + [True])
+    args = (
+        np.full(3, 2.6),
+        np.full(3, 4.5),
+        np.zeros(3),
+        np.full(3, 2.5),
+        np.full(n, 2.6),
+        450.0,
+        1.0,
+        DT,
+        MARGIN,
+        1e-3,
+    )
+    worst = np.array([4.5, 4.5, 4.5, 9.0, 9.0, 9.0, 0.0])
+    changer = np.array([False, False, False, True, True, True, False])
+    *_, block = failsafe_step(np.arange(3), s, lane, np.zeros(n), np.full(n, 5.0), worst, static, changer, *args)
     assert not block.any()
 
 
@@ -136,7 +190,7 @@ def test_invariant_holds_on_random_scenes_where_everyone_keeps_the_worst_case_mo
             desired = np.minimum(speed[ego] + 0.26, 30.0)
             _, gap, safe, _ = failsafe_step(
                 ego, s, lane, speed, length, worst, static, np.zeros(n, dtype=bool), ones * 2.6, ones * 4.5, desired,
-                -np.inf, 1.0, DT, MARGIN, 1e-3,
+                ones * 2.5, np.full(n, 2.6), -np.inf, 1.0, DT, MARGIN, 1e-3,
             )  # fmt: skip
             assert (gap > MARGIN - 1e-6).all()
             lead = 0.0 if static[0] else max(speed[0] + rng.uniform(-worst[0], 2.6) * DT, 0.0)

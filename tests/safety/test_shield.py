@@ -64,6 +64,8 @@ def supervised(
         decel=np.array([b]),
         desired=np.array([desired]),
         barrier=450.0,
+        min_gap=np.array([2.5]),
+        vehicle_accel=np.array([ACCEL, ACCEL]),
     )
     return float(shield().supervise(view).speeds[0])
 
@@ -174,6 +176,8 @@ def test_a_ramp_av_at_the_end_of_the_acceleration_lane():
         np.array([DECEL]),
         np.array([20.0]),
         450.0,
+        np.array([2.5]),
+        np.array([ACCEL]),
     )
     assert shield().supervise(view).speeds[0] == pytest.approx(19.55)
 

@@ -173,12 +173,13 @@ class Actuation:
         rows += [(f"main_{ob.lane}", ob.position, 0.0, _obstacle(ob.length)) for ob in sc.obstacles]
         s, road_lane = lm.locate([r[0] for r in rows], np.array([r[1] for r in rows], dtype=float))
         speed = np.array([r[2] for r in rows], dtype=float)
-        cols = np.array([(p.length, p.worst_decel, p.is_static, p.accel, p.decel) for *_, p in rows], dtype=float)
-        cols = cols.reshape(-1, 5)
+        cols = np.array(
+            [(p.length, p.worst_decel, p.is_static, p.accel, p.decel, p.min_gap) for *_, p in rows], dtype=float
+        ).reshape(-1, 6)
         static, ego = cols[:, 2].astype(bool), np.arange(len(starts))
         return StepView(
             s, road_lane, speed, cols[:, 0], cols[:, 1], static, ~static, ego, cols[ego, 3], cols[ego, 4], speed[ego],
-            float(lm.road.barriers[0]),
+            float(lm.road.barriers[0]), cols[ego, 5], np.ascontiguousarray(cols[:, 3]),
         )  # fmt: skip
 
     def _add(self, ep: Episode, st: Start) -> None:

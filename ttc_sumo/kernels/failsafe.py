@@ -636,6 +636,8 @@ def failsafe_step(
     accel: np.ndarray,
     decel: np.ndarray,
     desired: np.ndarray,
+    min_gap: np.ndarray,
+    vehicle_accel: np.ndarray,
     barrier: float,
     clearance: float,
     dt: float,
@@ -650,7 +652,11 @@ def failsafe_step(
     number), the least braking next speed up to ``desired`` that keeps the fail-safe one step on
     (:func:`max_safe_speed`), and which vehicles must not change lanes this step: a ``changer``
     (a vehicle SUMO may change lanes) ahead in a lane next to an AV's whose change into it would
-    leave that AV no fail-safe one step on. Returns ``(leader, gap, safe, block)``."""
+    leave that AV no fail-safe one step on, unless SUMO's own lane changer refuses that change
+    anyway: after the step's move (the changer at most accelerating at its ``vehicle_accel``) its
+    rear would be less than the AV's ``min_gap`` ahead of the AV's front (SUMO calls the AV's
+    place overlapping then; holding such a vehicle only kept a queue alongside the AVs standing:
+    variant hard/obstacle_at_merge, ramp AVs waiting for ever). Returns ``(leader, gap, safe, block)``."""
     m = ego.size
     leader = np.full(m, -1, dtype=np.int64)
     gap = np.full(m, np.inf)
@@ -679,14 +685,13 @@ def failsafe_step(
             s[i], speed[i], accel[k], decel[k], desired[k], rear[:n], spd[:n], dec[:n], stat[:n], dt, margin, tol
         )
         safe[k] = v1
+        front1 = s[i] + v1 * dt
         for c in range(s.size):
-            if changer[c] and abs(lane[c] - lane[i]) == 1 and s[c] > s[i]:
+            if changer[c] and not block[c] and abs(lane[c] - lane[i]) == 1 and s[c] > s[i]:
                 l1 = max(speed[c] - worst[c] * dt, 0.0)
-                if (
-                    braking_min_gap(s[i] + v1 * dt, v1, decel[k], s[c] - length[c] + l1 * dt, l1, worst[c], False, dt)
-                    <= margin
-                ):
-                    block[c] = True
+                c_rear = s[c] - length[c]
+                if braking_min_gap(front1, v1, decel[k], c_rear + l1 * dt, l1, worst[c], False, dt) <= margin:
+                    block[c] = c_rear + (speed[c] + vehicle_accel[c] * dt) * dt - front1 >= min_gap[k]
     return leader, gap, safe, block
 
 

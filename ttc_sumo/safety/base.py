@@ -139,6 +139,9 @@ class StepView:
         ego: rows of the supervised AVs; ``accel``, ``decel``, ``desired``: theirs (vType
             accel and decel, and the speed their command gives them at the next step).
         barrier: ``s`` of the end of the acceleration lane (lane 0 ends there in a wall).
+        min_gap: the AVs' vType ``minGap`` (m): SUMO's lane changer never puts a vehicle's rear
+            closer than that in front of one.
+        vehicle_accel: every vehicle's vType ``accel`` (m/s^2), the most it speeds up in a step.
     """
 
     s: np.ndarray
@@ -153,6 +156,8 @@ class StepView:
     decel: np.ndarray
     desired: np.ndarray
     barrier: float
+    min_gap: np.ndarray
+    vehicle_accel: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -209,6 +209,8 @@ class Shield:
             v.accel,
             v.decel,
             v.desired,
+            v.min_gap,
+            v.vehicle_accel,
             float(v.barrier),
             self.barrier_clearance,
             self.dt,

@@ -95,6 +95,8 @@ class _Frame:
     changer: np.ndarray
     accel: np.ndarray  # of the AVs
     decel: np.ndarray
+    min_gap: np.ndarray
+    vehicle_accel: np.ndarray  # of every vehicle
 
 
 class StepSupervision:
@@ -146,6 +148,8 @@ class StepSupervision:
             fr.decel,
             desired,
             self.barrier,
+            fr.min_gap,
+            fr.vehicle_accel,
         )
         out = self.layer.supervise(view)
         if state.violated or out.gap.min() < self.layer.margin - MONITOR_TOLERANCE:
@@ -169,7 +173,10 @@ class StepSupervision:
             changer[ego] = False  # the policy's AVs change lanes only at decisions, checked there
             col = lambda f: np.ascontiguousarray([getattr(p, f) for p in ps], dtype=float)  # noqa: E731
             accel, decel = col("accel"), col("decel")
-            frame = _Frame(live, ego, col("length"), col("worst_decel"), static, changer, accel[ego], decel[ego])
+            frame = _Frame(
+                live, ego, col("length"), col("worst_decel"), static, changer, accel[ego], decel[ego],
+                col("min_gap")[ego], accel,
+            )  # fmt: skip
             self._frame = (key, frame)
         return self._frame[1]
 
