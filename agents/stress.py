@@ -144,6 +144,11 @@ def _one_offs(base: str) -> list[Variant]:
 # -- running --------------------------------------------------------------------------
 
 
+#: Episodes per task at most: a task's rows are written when it finishes, so an interrupted
+#: run loses at most this many episodes per worker.
+CHUNK = 50
+
+
 @dataclass(frozen=True)
 class Task:
     """``episodes`` episodes of one variant, layer and policy, seeded ``seed + k``."""
@@ -155,20 +160,22 @@ class Task:
     seed: int
 
     @property
-    def key(self) -> tuple[str, str, str]:
-        return (self.variant.name, self.layer, self.policy)
+    def key(self) -> tuple[str, str, str, int]:
+        return (self.variant.name, self.layer, self.policy, self.seed)
 
 
 def tasks(
     vs: Iterable[Variant], layers: Iterable[str], policies: Iterable[str], episodes: int, seed: int
 ) -> list[Task]:
-    """Every combination; a layer wrapping a policy's actions is skipped for the ``sumo`` policy."""
+    """Every combination, in chunks of at most :data:`CHUNK` episodes (seeds ``seed``,
+    ``seed + CHUNK``, ...); a layer wrapping a policy's actions is skipped for the ``sumo`` policy."""
     return [
-        Task(v, layer, pol, episodes, seed)
+        Task(v, layer, pol, min(CHUNK, episodes - off), seed + off)
         for v in vs
         for layer in layers
         for pol in policies
         if not (pol == "sumo" and layer != "none")
+        for off in range(0, episodes, CHUNK)
     ]
 
 
@@ -216,8 +223,7 @@ def _episodes(env: Any, pol: Any, task: Task, run_episodes: Any) -> Iterator[tup
 def run_suite(todo: list[Task], csv_path: Path, workers: int = 2) -> list[dict[str, Any]]:
     """Run the tasks not yet in ``csv_path`` (appending their rows as they finish); all rows."""
     rows = read_rows(csv_path)
-    done = {(r["variant"], r["layer"], r["policy"]) for r in rows}
-    left = [t for t in todo if t.key not in done]
+    left = pending(todo, rows)
     log.info("stress: %d tasks (%d done before)", len(left), len(todo) - len(left))
     if not left:
         return rows
@@ -227,6 +233,12 @@ def run_suite(todo: list[Task], csv_path: Path, workers: int = 2) -> list[dict[s
             rows += f.result()
             write_rows(rows, csv_path)
     return rows
+
+
+def pending(todo: list[Task], rows: list[dict[str, Any]]) -> list[Task]:
+    """The tasks without rows yet (a task's rows are written together: its first seed tells)."""
+    done = {(r["variant"], r["layer"], r["policy"], int(r["seed"])) for r in rows}
+    return [t for t in todo if t.key not in done]
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:

@@ -41,6 +41,17 @@ def test_the_bootstrap_interval_of_a_mean():
     assert all(math.isnan(x) for x in stress.mean_interval(np.zeros(0)))
 
 
+def test_long_runs_are_cut_into_chunks_that_resume_by_their_first_seed(tmp_path):
+    (v,) = [v for v in stress.variants() if v.name == "hard/base"]
+    ts = stress.tasks([v], ["shield"], ["random", "sumo"], 2 * stress.CHUNK + 7, 100)
+    assert [(t.seed, t.episodes) for t in ts] == [(100, 50), (150, 50), (200, 7)]  # "sumo" wraps nothing
+    done = [{"variant": "hard/base", "layer": "shield", "policy": "random", "seed": 150.0 + k, "status": "ok"}
+            for k in range(50)]  # fmt: skip
+    stress.write_rows(done, tmp_path / "episodes.csv")
+    left = stress.pending(ts, stress.read_rows(tmp_path / "episodes.csv"))
+    assert [t.seed for t in left] == [100, 200]
+
+
 @pytest.mark.sumo
 @pytest.mark.slow
 def test_a_slice_of_the_suite_under_the_shield_keeps_every_av(tmp_path):
