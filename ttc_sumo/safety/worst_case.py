@@ -14,10 +14,16 @@ Per vehicle, the hardest braking it may ever do (``worst_decel``, m/s^2):
 * a **static obstacle** never moves; neither does the end of the acceleration lane (a wall).
 
 The AV's own guaranteed braking (its fail-safe) is its ``decel``: RSS's split between the
-follower's guaranteed and the leader's maximal braking. Lane changes of SUMO's drivers into an
-AV's lane must leave the AV its fail-safe gap: the env gives each AV a car-following headway
-(:func:`lane_change_headway`) that SUMO's lane changer (LC2013) grants every follower it cuts in
-front of. Enforced.
+follower's guaranteed and the leader's maximal braking.
+
+Lane changes of SUMO's drivers into an AV's lane must leave the AV its fail-safe gap. Enforced
+at every SUMO step by the supervision (:mod:`ttc_sumo.safety.supervision`): a vehicle SUMO drives
+that is ahead in a lane next to an AV's, where its change would break that AV's fail-safe and
+SUMO's own lane changer could make it, has its lane changes switched off for that step. The env
+also gives each AV the car-following headway of :func:`lane_change_headway`, with which SUMO's
+gap formula would grant the fail-safe gap to every follower; measured, LC2013 still cut in
+closer (the follower's headway does not bound all its changes), so the guarantee rests on the
+hold, not on the headway.
 """
 
 from __future__ import annotations

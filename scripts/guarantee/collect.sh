@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Copy the small outputs of scripts/guarantee/run.sh (and before.sh) into results/guarantee/:
+# each run's summary.md/.csv and curves.png, its episodes gzipped, the braking tables, and the
+# efficiency table. Usage: bash scripts/guarantee/collect.sh [RUNS] (default runs/guarantee).
+# Refuses to overwrite an existing results/guarantee/<run> unless FORCE=1.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+src=${1:-runs/guarantee}
+dst=results/guarantee
+mkdir -p "$dst"
+for run in "$src"/*/; do
+  name=$(basename "$run")
+  [ -f "$run/episodes.csv" ] || continue
+  if [ -e "$dst/$name" ] && [ "${FORCE:-0}" != 1 ]; then
+    echo "collect.sh: $dst/$name exists (FORCE=1 to replace it)" >&2; exit 2
+  fi
+  mkdir -p "$dst/$name"
+  for f in summary.md summary.csv curves.png; do [ -f "$run/$f" ] && cp "$run/$f" "$dst/$name/"; done
+  gzip -9 -n -c "$run/episodes.csv" > "$dst/$name/episodes.csv.gz"
+done
+for f in "$src"/braking_*.md; do [ -f "$f" ] && cp "$f" "$dst/"; done
+if [ -d "$src/before" ]; then
+  python scripts/guarantee/efficiency.py "$src/before" "$src"/base_*/episodes.csv > "$dst/efficiency.md"
+fi
