@@ -511,22 +511,28 @@ def test_random_avs_under_a_faulty_channel_keep_the_invariant(make_env, v2v):
         assert env.metrics.collisions == 0 and env.metrics.invariant_violations == 0
 
 
-def test_a_missed_av_changing_lanes_is_handed_to_sumo_only_after_its_change():
-    # hard/obstacle_left_lane seed 7100004: av_0 misses the exit while changing left at 140 m of
+def test_a_missed_av_changing_lanes_is_handed_to_sumo_only_after_its_change(make_env):
+    # hard/obstacle_left_lane seed 7100004: av_0 missed the exit while changing left at 140 m of
     # the deceleration lane; handed to SUMO before the step, SUMO's lane changer refused the change
     # (the target lane's leader on the next edge was closer than its secure gap) and av_5, admitted
-    # into the lane av_0 was leaving, was hit alongside (2 crashed AVs). Now: no crash.
-    from agents.evaluate import run_episodes
-    from agents.reference import make_policy
-    from agents.stress import variants
-    from ttc_sumo.envs.ramp_merge import RampMergeEnv
-
-    (variant,) = [v for v in variants() if v.name == "hard/obstacle_left_lane"]
-    pol = make_policy("random")
-    env = RampMergeEnv(variant.scenario(), obs="ttc", safety="shield", av_driver=pol.av_driver)
-    try:
-        (m,) = run_episodes(env, pol, 1, 7100004)
-    finally:
-        env.close()
-    assert m["collisions"] == 0 and m["invariant_violations"] == 0
-    assert m["missed"] == 7  # av_0 among them, as before
+    # into the lane av_0 was leaving, was hit alongside. Now it stays the policy's (lane-change
+    # mode 0) through the first step, then goes to SUMO (its own modes), rerouted downstream.
+    sc = tiny_scenario_dict(autonomous={"main": 1, "ramp": 0}, environmental={"main": 0, "ramp": 0})
+    env = make_env(sc, obs="ttc", safety="shield")
+    env.reset(seed=3, options={"placements": [{"kind": "av", "origin": "main", "lane": 1, "pos": 60.0, "speed": 20.0}]})
+    while env.agents:
+        lane = env._readings.lane_of("av_0") or ""
+        left = env.lane_map.lanes[lane].length - float(env._readings.pos[env._readings.index["av_0"]])
+        if lane == "decel_2" and left <= env._readings.speed_of("av_0") + 0.5 * 2.6 + 1.0:
+            break  # it may reach the lane's end before the next decision: missed at this one
+        env.step({"av_0": IDLE})
+    assert env.agents == ["av_0"], "the AV did not reach the end of the deceleration lane's left lane"
+    modes: list[tuple[str, int, int]] = []
+    _step_hook(env, lambda t: modes.append((libsumo.vehicle.getLaneID("av_0"),
+                                            libsumo.vehicle.getLaneChangeMode("av_0"),
+                                            libsumo.vehicle.getSpeedMode("av_0"))))  # fmt: skip
+    env.step({"av_0": RIGHT})
+    assert env.metrics.missed == 1
+    assert modes[0][:2] == ("decel_1", 0)  # changed in the first step, still the policy's
+    assert modes[1][1:] == (1621, 31)  # then SUMO's
+    assert libsumo.vehicle.getRoute("av_0")[-1] == "downstream"

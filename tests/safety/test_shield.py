@@ -161,6 +161,12 @@ def test_a_ramp_av_at_the_end_of_the_acceleration_lane():
     alone = make_snapshot(car(s=448.0, lane=0, speed=0.0, av=True, ti=0))
     res = shield().check(alone, ROAD, {0: IDLE})
     assert res.executed == {0: LEFT}
+    # Where the supervision stops it, the margin (0.5 m) before the wall (449): its first step
+    # (0.26 m/s, 2.6 cm) still leaves lane 0 before the wall, so it gets out (before: refused
+    # for ever, the AV timed out)
+    at_wall = make_snapshot(car(s=448.5, lane=0, speed=0.0, av=True, ti=0))
+    assert shield().check(at_wall, ROAD, {0: LEFT}).executed == {0: LEFT}
+    assert shield().check(at_wall, ROAD, {0: IDLE}).executed == {0: LEFT}
     # A car at 30 m/s 30 m back in lane 1 needs ~98.5 m + 30 m (tau) behind a standing AV:
     # the AV keeps waiting (the fail-safe: hold at 0).
     busy = make_snapshot(car(s=448.0, lane=0, speed=0.0, av=True, ti=0), car(s=413.0, lane=1, speed=30.0))
@@ -245,13 +251,18 @@ def test_priority_and_broadcast_two_avs_do_not_swap_or_merge_into_each_other():
     )
     res = shield().check(snap, ROAD, {0: RIGHT, 1: LEFT})
     assert res.executed[0] != RIGHT and res.executed[1] != LEFT
-    # one behind the other in lane 1, both want lane 2: the riskier is resolved first and
-    # the other does not change into it
-    snap = make_snapshot(
-        car(s=300.0, lane=1, speed=25.0, av=True, ti=1), car(s=306.0, lane=1, speed=25.0, av=True, ti=1)
-    )
+    # one 1 m behind the other in lane 1 at 25 m/s, both want lane 2: the riskier (behind) is
+    # resolved first; the other may change in front of it if nothing can brake it in its first
+    # step (then the follower's fail-safe after that step is the 1 m gap: both brake at 4.5),
+    # not if the supervision would brake it there (a car stands 71 m ahead of it in lane 1:
+    # 68.2 m to stop from 25 plus the step; braking from now, it would leave the follower 2.45 m
+    # short)
+    pair = (car(s=300.0, lane=1, speed=25.0, av=True, ti=1), car(s=306.0, lane=1, speed=25.0, av=True, ti=1))
+    res = shield().check(make_snapshot(*pair), ROAD, {0: LEFT, 1: LEFT})
+    assert res.order == (0, 1) and res.executed == {0: LEFT, 1: LEFT}
+    snap = make_snapshot(*pair, dict(s=382.0, lane=1, static=True))
     res = shield().check(snap, ROAD, {0: LEFT, 1: LEFT})
-    assert list(res.executed.values()).count(LEFT) <= 1
+    assert res.executed[0] == LEFT and res.executed[1] != LEFT
 
 
 def test_invariant_is_kept_by_induction_on_random_scenes():

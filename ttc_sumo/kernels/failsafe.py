@@ -138,15 +138,19 @@ def plan_min_gap(
     lead_planned: bool,
     lead_decel: float,
     lead_static: bool,
+    lead_sure: bool,
     dt: float,
 ) -> float:
     """Smallest gap (m) over the fail-safes of a plan (see the module docstring): the ego
     drives ``ego_prefix`` (one speed per step); the leader its ``lead_prefix`` if
     ``lead_planned``, else its current speed (static: stands). From every step on both may
-    brake; after the first step also toward the leader braking from now."""
+    brake; after the first step also toward the leader braking from now, unless the leader's
+    first step is ``lead_sure`` (a planned leader that nothing can brake in that step)."""
     v1 = ego_prefix[0]
-    l1 = 0.0 if lead_static else max(lead_speed - lead_decel * dt, 0.0)
-    best = braking_min_gap(ego_front + v1 * dt, v1, ego_decel, lead_rear + l1 * dt, l1, lead_decel, lead_static, dt)
+    best = np.inf
+    if not (lead_sure and lead_planned):
+        l1 = 0.0 if lead_static else max(lead_speed - lead_decel * dt, 0.0)
+        best = braking_min_gap(ego_front + v1 * dt, v1, ego_decel, lead_rear + l1 * dt, l1, lead_decel, lead_static, dt)
     xe, xl, vl = ego_front, lead_rear, 0.0 if lead_static else lead_speed
     for j in range(ego_prefix.size):
         ve = ego_prefix[j]
@@ -257,17 +261,21 @@ def _new_follower_ok(
     idm: np.ndarray,
     planned: bool,
     j_prefix: np.ndarray,
+    sure: bool,
     headway: float,
     dt: float,
     margin: float,
 ) -> bool:
     """Vehicle ``j`` behind the ego in the lane it changes into keeps its gap: an AV its own
     fail-safes toward the ego over ``j_prefix`` (its broadcast plan, or for one not heard the
-    worst its dynamics allow: accelerating), a SUMO-driven one :func:`_sumo_follower_ok`."""
+    worst its dynamics allow: accelerating), a SUMO-driven one :func:`_sumo_follower_ok`. The
+    ego's first step is its plan's if ``sure`` (nothing can brake it in that step), else at most
+    that: it may be braking from now."""
     if planned:
-        return plan_min_gap(s[j], speed[j], j_prefix, decel[j], rear, ve, prefix, True, be, False, dt) > margin
+        return plan_min_gap(s[j], speed[j], j_prefix, decel[j], rear, ve, prefix, True, be, False, sure, dt) > margin
+    first = prefix[0] if sure else min(prefix[0], max(ve - be * dt, 0.0))
     return _sumo_follower_ok(
-        s[j], speed[j], accel[j], decel[j], max_speed[j], min_gap[j], idm[j], rear, prefix[0], be, headway, dt, margin
+        s[j], speed[j], accel[j], decel[j], max_speed[j], min_gap[j], idm[j], rear, first, be, headway, dt, margin
     )
 
 
@@ -286,7 +294,7 @@ def _walls_ok(
     ego has not passed (one it is already beyond the wall of is a failure)."""
     for b in barriers:
         if front <= b:
-            g = plan_min_gap(front, ve, prefix, be, b - clearance, 0.0, prefix, False, 0.0, True, dt)
+            g = plan_min_gap(front, ve, prefix, be, b - clearance, 0.0, prefix, False, 0.0, True, False, dt)
             if g <= margin:
                 return False
     return True
@@ -310,6 +318,42 @@ def _first_step_clear(
     a standing vehicle must be able to change out of its lane (else it would wait forever)."""
     lead = 0.0 if is_static[j] else max(speed[j] - worst[j] * dt, 0.0)
     return s[j] - length[j] + lead * dt - (front + v1 * dt) > 0.0
+
+
+@njit(cache=True)
+def _first_step_sure(
+    e: int,
+    lane_from: int,
+    v1: float,
+    be: float,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    worst: np.ndarray,
+    is_static: np.ndarray,
+    lane0: np.ndarray,
+    barriers: np.ndarray,
+    clearance: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """Whether the supervision lets ego ``e`` (braking at ``be``) drive its plan's first speed
+    ``v1`` in the first step, which it still drives in ``lane_from``: the fail-safe one step on
+    toward everything ahead there braking at its worst from now, and toward the wall (what
+    :func:`max_safe_speed` checks). Then a new follower may count on that step."""
+    front = s[e]
+    f1 = front + v1 * dt
+    for j in range(s.size):
+        if j != e and lane0[j] == lane_from and s[j] > front:
+            l1 = 0.0 if is_static[j] else max(speed[j] - worst[j] * dt, 0.0)
+            lead = s[j] - length[j] + l1 * dt
+            if braking_min_gap(f1, v1, be, lead, l1, worst[j], is_static[j], dt) <= margin:
+                return False
+    if lane_from == 0:
+        for b in barriers:
+            if front <= b and braking_min_gap(f1, v1, be, b - clearance, 0.0, 0.0, True, dt) <= margin:
+                return False
+    return True
 
 
 @njit(cache=True)
@@ -399,6 +443,9 @@ def candidate_admissible(
     """
     front, rear, ve, be = s[e], s[e] - length[e], speed[e], decel[e]
     change = lane_to != lane_from
+    # whether its first step is its plan's for certain (a new follower may count on it)
+    sure = change and _first_step_sure(e, lane_from, prefix[0], be, s, length, speed, worst, is_static, lane0,
+                                       barriers, clearance, dt, margin)  # fmt: skip
     beyond = 2 * lane_to - lane_from  # the lane on the far side of the target lane
     for j in range(s.size):
         if j == e:
@@ -422,7 +469,9 @@ def candidate_admissible(
         ):
             continue
         if ahead:
-            g = plan_min_gap(front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], known, worst[j], is_static[j], dt)
+            g = plan_min_gap(
+                front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], known, worst[j], is_static[j], False, dt
+            )
             if g <= margin:
                 return False
         elif rear - s[j] <= 0.0:
@@ -431,14 +480,10 @@ def candidate_admissible(
             j_prefix = plan_prefix[j] if known else worst_prefix[j]
             if not _new_follower_ok(
                 j, rear, ve, prefix, worst[e], s, speed, accel, decel, max_speed, min_gap, idm, planned[j], j_prefix,
-                headway, dt, margin,
+                sure, headway, dt, margin,
             ):  # fmt: skip
                 return False
-    leaves = (
-        not change
-        or lane_from != 0
-        or _leaves_lane0_in_time(front, prefix[0], barriers, clearance, exit_end, dt, margin)
-    )
+    leaves = not change or lane_from != 0 or _leaves_lane0_in_time(front, prefix[0], barriers, clearance, exit_end, dt)
     return leaves and (
         lane_to != 0
         or (
@@ -450,16 +495,18 @@ def candidate_admissible(
 
 @njit(cache=True)
 def _leaves_lane0_in_time(
-    front: float, v1: float, barriers: np.ndarray, clearance: float, exit_end: float, dt: float, margin: float
+    front: float, v1: float, barriers: np.ndarray, clearance: float, exit_end: float, dt: float
 ) -> bool:
-    """A change out of lane 0 happens after the first step's move, which must not carry the ego
-    past the end of its lane-0 segment: the wall before a barrier it has not passed, else the end
-    of the deceleration lane (SUMO would stop it dead there, or take it onto the off-ramp)."""
+    """A change out of lane 0 happens after the first step's move, which must not reach the end of
+    its lane-0 segment: the wall before a barrier it has not passed, else the end of the
+    deceleration lane (SUMO would stop it dead there, or take it onto the off-ramp). Reaching, not
+    the margin: an AV that stopped at the wall stands the margin before it, and must get out (hard
+    seed 7000110: a ramp AV waited there for ever, every LANE_LEFT refused)."""
     end = exit_end if np.isfinite(exit_end) else np.inf
     for b in barriers:
         if front <= b:
             end = min(end, b - clearance)
-    return front > end or front + v1 * dt < end - margin
+    return front > end or front + v1 * dt < end
 
 
 @njit(cache=True)
