@@ -360,11 +360,17 @@ def markdown(summary: list[dict[str, Any]]) -> str:
             continue
         lines.append(
             f"| {s['variant']} | {s['layer']} | {s['policy']} | {s['episodes']} | "
-            f"{s['crashed_avs']} (≤ {100 * s['crash_rate_upper95']:.2g} %) | {s['violations']} | "
+            f"{s['crashed_avs']} (≤ {_percent(s['crash_rate_upper95'])}) | {s['violations']} | "
             f"{s['arrivals']:.2f} ({s['arrivals_lo']:.2f}–{s['arrivals_hi']:.2f}) | {s['mean_speed']:.1f} | "
             f"{s['timeouts']:.2f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _percent(rate: float) -> str:
+    """A rate as a percentage, two significant digits (no exponent): 0.0075 -> "0.75 %", 1.0 -> "100 %"."""
+    pct = 100 * rate
+    return f"{pct:.0f} %" if pct >= 10 else f"{pct:.2g} %"
 
 
 def plot_curves(summary: list[dict[str, Any]], vs: list[Variant], path: Path, policy: str = "random") -> Path | None:
@@ -398,9 +404,13 @@ def plot_curves(summary: list[dict[str, Any]], vs: list[Variant], path: Path, po
 def _curves(vs: list[Variant]) -> dict[tuple[str, str], list[tuple[float, str]]]:
     """(base, axis) -> its points (x, variant name), sorted."""
     out: dict[tuple[str, str], list[tuple[float, str]]] = {}
+    names = {v.name for v in vs}
     for v in vs:
         if v.axis:
             out.setdefault((v.base, v.axis), []).append((v.x, v.name))
+    for (base, axis), points in out.items():
+        if axis == "v2v_loss" and f"{base}/base" in names:  # the shipped channel is perfect: loss 0
+            points.append((0.0, f"{base}/base"))
     return {k: sorted(p) for k, p in out.items()}
 
 
@@ -411,9 +421,11 @@ def _panels(crashes: Any, arrivals: Any, points: list[tuple[float, str]], by: di
         if not rows:
             continue
         x = [p for p, _ in rows]
-        crashes.plot(x, [r["crashed_per_episode"] for _, r in rows], marker="o", label=layer)
-        arrivals.plot(x, [r["arrivals"] for _, r in rows], marker="o", label=layer)
-        arrivals.fill_between(x, [r["arrivals_lo"] for _, r in rows], [r["arrivals_hi"] for _, r in rows], alpha=0.2)
+        colour = f"C{LAYERS.index(layer)}"  # a layer keeps its colour in every panel
+        crashes.plot(x, [r["crashed_per_episode"] for _, r in rows], marker="o", label=layer, color=colour)
+        arrivals.plot(x, [r["arrivals"] for _, r in rows], marker="o", label=layer, color=colour)
+        lo, hi = [r["arrivals_lo"] for _, r in rows], [r["arrivals_hi"] for _, r in rows]
+        arrivals.fill_between(x, lo, hi, alpha=0.2, color=colour)
 
 
 def select(vs: list[Variant], patterns: list[str] | None) -> list[Variant]:

@@ -23,6 +23,40 @@ def test_every_variant_is_schema_valid_and_named_once():
     assert curves == {"density", "sigma", "v2v_loss"}
 
 
+def test_the_curves_start_the_loss_axis_at_the_perfect_channel_and_keep_each_layers_colour(tmp_path):
+    vs = stress.select(stress.variants(), ["hard/base", "hard/v2v_loss_*"])
+    assert stress._curves(vs)[("hard", "v2v_loss")] == [
+        (0.0, "hard/base"),
+        (0.1, "hard/v2v_loss_0.1"),
+        (0.3, "hard/v2v_loss_0.3"),
+        (0.5, "hard/v2v_loss_0.5"),
+    ]
+    # only the SCS and the shield model a faulty channel: their lines keep the colours of the
+    # panels where all four layers are drawn
+    summary = [
+        {
+            "variant": v.name,
+            "layer": layer,
+            "policy": "random",
+            "status": "ok",
+            "crashed_per_episode": 1.0,
+            "arrivals": 2.0,
+            "arrivals_lo": 1.5,
+            "arrivals_hi": 2.5,
+        }
+        for v in vs
+        for layer in ("scs", "shield")
+    ]
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2)
+    stress._panels(
+        top, bottom, stress._curves(vs)[("hard", "v2v_loss")], {(s["variant"], s["layer"]): s for s in summary}
+    )
+    assert [(ln.get_label(), ln.get_color()) for ln in top.get_lines()] == [("scs", "C1"), ("shield", "C3")]
+    plt.close(fig)
+
+
 def test_the_exact_upper_bound_of_a_rate_by_hand():
     # 0 in 4000 AV-episodes: 1 - 0.05 ** (1 / 4000) = 0.0749 %
     assert stress.binomial_upper(0, 4000) == pytest.approx(1 - 0.05 ** (1 / 4000))
@@ -32,6 +66,7 @@ def test_the_exact_upper_bound_of_a_rate_by_hand():
     assert p == pytest.approx(0.3942, abs=1e-4)
     assert (1 - p) ** 10 + 10 * p * (1 - p) ** 9 == pytest.approx(0.05, abs=1e-9)
     assert stress.binomial_upper(10, 10) == 1.0
+    assert [stress._percent(r) for r in (0.0075, 0.052, 0.155, 1.0)] == ["0.75 %", "5.2 %", "16 %", "100 %"]
 
 
 def test_the_bootstrap_interval_of_a_mean():
