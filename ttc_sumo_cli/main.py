@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Iterator, Sequence
 
@@ -99,6 +100,9 @@ def dispatch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted{getattr(args, 'interrupt_hint', '')}", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left (`ttc-sumo stress --list | head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
     except USER_ERRORS as exc:
         return fail(exc)
 

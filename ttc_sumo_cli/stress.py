@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import fcntl
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from ttc_sumo.safety import SAFETY_LAYERS
@@ -27,19 +30,36 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_stress(args: argparse.Namespace) -> int:
     from agents import stress
 
-    vs = stress.select(stress.variants(), args.variants)
+    try:
+        vs = stress.select(stress.variants(), args.variants)
+    except ValueError as exc:
+        raise ValueError(f"--variants: {exc}") from None
     if args.list:
         for v in vs:
             print(v.name)
         return 0
     if args.out is None:
         raise ValueError("--out DIR is needed (or --list)")
-    if args.episodes < 1 or args.workers < 1:
-        raise ValueError("--episodes and --workers must be >= 1")
+    for flag, value in (("--episodes", args.episodes), ("--workers", args.workers)):
+        if value < 1:
+            raise ValueError(f"{flag} {value}: must be >= 1")
     check_output_dir("--out", args.out)
     args.out.mkdir(parents=True, exist_ok=True)
     todo = stress.tasks(vs, args.layers, args.policies, args.episodes, args.seed)
-    rows = stress.run_suite(todo, args.out / "episodes.csv", workers=args.workers)
-    for name, path in stress.write_outputs(rows, vs, args.out).items():
+    with _only_writer(args.out):
+        rows = stress.run_suite(todo, args.out / "episodes.csv", workers=args.workers)
+        outputs = stress.write_outputs(rows, vs, args.out)
+    for name, path in outputs.items():
         print(f"{name}: {path}")
     return 0
+
+
+@contextmanager
+def _only_writer(out: Path) -> Iterator[None]:
+    """Hold ``out/.lock`` while writing: a second run on the same directory would interleave rows."""
+    with (out / ".lock").open("a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"--out {out}: another ttc-sumo stress is writing there") from None
+        yield

@@ -108,7 +108,9 @@ def test_the_cli_lists_runs_and_refuses_a_file_for_its_output(tmp_path, capsys):
     assert main(["stress", "--list", "--variants", "hard/v2v*"]) == 0
     assert "hard/v2v_loss_0.5" in capsys.readouterr().out
     assert main(["stress", "--variants", "nothing*", "--out", str(tmp_path)]) == 2
-    assert "no variant matches" in capsys.readouterr().err
+    assert "--variants: no variant matches nothing*" in capsys.readouterr().err
+    assert main(["stress", "--variants", "hard/base", "--episodes", "0", "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == "ttc-sumo: error: --episodes 0: must be >= 1\n"
     f = tmp_path / "f"
     f.write_text("")
     assert main(["stress", "--variants", "hard/sigma_0.0", "--out", str(f)]) == 2
@@ -118,3 +120,14 @@ def test_the_cli_lists_runs_and_refuses_a_file_for_its_output(tmp_path, capsys):
     assert {p.name for p in out.iterdir()} >= {"episodes.csv", "summary.csv", "summary.md"}
     rows = stress.read_rows(out / "episodes.csv")
     assert len(rows) == 1 and rows[0]["layer"] == "shield" and rows[0]["collisions"] == 0
+
+
+def test_a_second_run_on_the_same_output_is_refused_while_the_first_writes(tmp_path, capsys):
+    import fcntl
+
+    with (tmp_path / ".lock").open("a") as held:  # what a running ttc-sumo stress holds
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        args = ["stress", "--variants", "hard/base", "--episodes", "1", "--out", str(tmp_path)]
+        assert main(args) == 2
+    assert capsys.readouterr().err == f"ttc-sumo: error: --out {tmp_path}: another ttc-sumo stress is writing there\n"
+    assert not (tmp_path / "episodes.csv").exists()
