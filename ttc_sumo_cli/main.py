@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Iterator, Sequence
 
@@ -24,12 +25,12 @@ from ttc_sumo.road.network import NetworkError
 from ttc_sumo.road.scenario import ScenarioError
 from ttc_sumo.sim.errors import SimulationError
 from ttc_sumo.version import __version__
-from ttc_sumo_cli import experiment, replay, run, tools, train
+from ttc_sumo_cli import experiment, replay, run, stress, tools, train
 from ttc_sumo_cli.common import PROG, CliParser, fail
 from ttc_sumo_cli.flags import speak
 
 #: The command modules, in the order of ``--help``; each adds its subcommands (``register``).
-COMMANDS = (run, train, experiment, replay, tools)
+COMMANDS = (run, train, experiment, stress, replay, tools)
 #: What a command fails with that the user can fix: one line, exit 2.
 USER_ERRORS = (ScenarioError, SimulationError, NetworkError, ValueError, OSError)
 
@@ -99,6 +100,9 @@ def dispatch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted{getattr(args, 'interrupt_hint', '')}", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left (`ttc-sumo stress --list | head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
     except USER_ERRORS as exc:
         return fail(exc)
 

@@ -29,7 +29,11 @@ class EpisodeMetrics:
 
     arrivals: int = _metric(0, EVAL, FINAL, doc="AVs that entered the off-ramp")
     collisions: int = _metric(
-        0, EVAL, FINAL, doc="AVs involved in a collision (collider or victim), barrier hits included"
+        0,
+        EVAL,
+        FINAL,
+        doc="AVs involved in a collision (collider or victim; also one that had arrived or missed the exit), "
+        "barrier hits included",
     )
     barrier: int = _metric(0, doc="of the collisions, AVs that hit the end of the acceleration lane")
     missed: int = _metric(0, EVAL, FINAL, doc="AVs that passed the exit in a main lane")
@@ -40,6 +44,9 @@ class EpisodeMetrics:
     interventions: int = _metric(0, EVAL, FINAL, doc="actions replaced by the safety layer at a decision")
     fallbacks: int = _metric(0, EVAL, FINAL, doc="of those, decisions with no admissible action: the fail-safe ran")
     brakings: int = _metric(0, EVAL, FINAL, doc="AV decisions in which the safety layer braked between decisions")
+    invariant_violations: int = _metric(
+        0, EVAL, FINAL, doc="times an AV's fail-safe gap fell below the layer's margin (monitored under the shield)"
+    )
     steps: int = _metric(0, EVAL, doc="decisions")
     sim_time: float = _metric(0.0, doc="simulated seconds")
     speed_sum: float = field(default=0.0, repr=False)

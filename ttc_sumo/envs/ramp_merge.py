@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ttc_sumo.envs.actuation import Actuation, av_params
+from ttc_sumo.envs.actuation import Actuation
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.decision import Decision, settle
 from ttc_sumo.envs.episode import Episode
@@ -22,11 +22,11 @@ from ttc_sumo.observations import OBSERVATIONS, observe_agents
 from ttc_sumo.road.geometry import Road
 from ttc_sumo.road.lanes import LaneMap
 from ttc_sumo.road.scenario import Scenario, load_scenario
-from ttc_sumo.road.spawn import check_start_capacity, custom_starts, random_starts, start_edges
 from ttc_sumo.road.traffic import write_route_file
 from ttc_sumo.safety import LayerContext, SafetyLayer, Supervisor
 from ttc_sumo.safety.base import check_agents
-from ttc_sumo.safety.supervision import StepSupervision
+from ttc_sumo.safety.supervision import StepSupervision, Violation
+from ttc_sumo.safety.v2v import V2VChannel
 from ttc_sumo.sim.outputs import episode_output_args
 from ttc_sumo.sim.simulation import SumoSimulation
 from ttc_sumo.state.actions import N_ACTIONS, Action, checked_action
@@ -118,17 +118,17 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self._action_space: spaces.Discrete = spaces.Discrete(N_ACTIONS)
         files = sc.net_files()
         self.lane_map = LaneMap.from_net(files.net, np.asarray(sc.autonomous.target_speeds, dtype=float))
-        self._start_edges = start_edges(sc, self.lane_map.lanes)
-        check_start_capacity(sc, self._start_edges)
         self._tmp = Path(tempfile.mkdtemp(prefix="ttc_sumo_"))
         routes = write_route_file(sc, self._tmp / "traffic.rou.xml")
         show = gui or render_mode == "human"
         self.sim = SumoSimulation(files.net, [routes], sc.step_length, show, gui_delay, list(sumo_args))
         self._reader, self._gui = TrafficReader(self.sim, self.lane_map), GuiView(self.sim)
         policy, guarded = cfg.av_driver == "policy", layer.sumo_guarded
-        self._actuation = Actuation(self.sim, self.lane_map, sc, policy, guarded)
+        failsafe = self.safety if layer.failsafe else None
+        self._actuation = Actuation(self.sim, self.lane_map, sc, policy, guarded, failsafe)  # type: ignore[arg-type]
         self._outcomes = Outcomes(self.sim, self.lane_map, sc, policy and not guarded)
         self._supervision = self._supervision_of(self.safety)
+        self._v2v = V2VChannel(sc.v2v, layer_models_faults=layer.v2v, layer=cfg.safety)
         self._rgb: Any = None  # the RgbView, made at the first rgb_array render
         self._positions = self._observation.needs_positions or render_mode == "rgb_array"
         self.sumo_output = Path(sumo_output).resolve() if sumo_output is not None else None
@@ -142,7 +142,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     def _supervision_of(self, layer: SafetyLayer | None) -> StepSupervision | None:
         if not isinstance(layer, Supervisor):
             return None
-        return StepSupervision(layer, self.sim, self.lane_map, av_params(self.scenario))
+        return StepSupervision(layer, self.sim, self.lane_map)
 
     # -- options and spaces ----------------------------------------------------------
 
@@ -150,6 +150,11 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
     def road(self) -> Road:
         """The road-frame geometry of the net."""
         return self.lane_map.road
+
+    @property
+    def violations(self) -> list[Violation]:
+        """The monitor's findings of this episode so far (moment, AV, gap, leader, cause)."""
+        return list(self._episode.supervision.violations)
 
     @property
     def metrics(self) -> EpisodeMetrics:
@@ -172,17 +177,18 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self.episode_index += 1
         sumo_seed = int(self._rng.integers(0, 2**31 - 1))  # drawn in both modes: the same start states
         outputs = episode_output_args(self.sumo_output, self.episode_index)
+        self._v2v.start(sumo_seed)
         if self.config.reset == "fast" and self.sim.running and not outputs:
             self.sim.clear()
         else:  # per-episode SUMO output files need a reload
             self.sim.start(seed=sumo_seed, extra_args=outputs)
-        starts = random_starts(self.scenario, self._start_edges, self._rng)
-        if options and "placements" in options:
-            starts = custom_starts(options["placements"], self._start_edges, len(self.possible_agents))
+        starts = self._actuation.starts(self._rng, (options or {}).get("placements"))
         self._episode = self._actuation.insert(starts, self.possible_agents, self.episode_index)
         self.agents = list(self.possible_agents)
         self._gui.start(self.agents)
         self._read()
+        if self._supervision is not None:
+            self._supervision.start(self._readings)
         return self._observe(self.agents), {a: self._readings.where(a) for a in self.agents}
 
     def step(self, actions: dict[str, int]) -> tuple[Obs, dict[str, float], dict[str, bool], dict[str, bool], Infos]:
@@ -212,8 +218,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         executed, records = self._apply_safety(proposed)
         before = self._readings
         lane_changed, planned_lane = self._actuation.apply(ep, self.agents, executed, before)
-        if self._supervision is not None:
-            ep.supervision = self._supervision.begin(self.agents, before, planned_lane)
+        ep.supervision.new_period({a: self._actuation.command(ep, a) for a in self.agents})
         outcome = self._simulate(planned_lane)
         ep.metrics.brakings += len(ep.supervision.braked)
         if self.config.layer.sumo_guarded:  # SUMO changes lanes only when it is safe: count what happened
@@ -232,7 +237,8 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         ep = self._episode
         executed, records = dict(proposed), dict[str, dict[str, Any]]()
         if self.safety is not None:
-            executed, records = check_agents(self.safety, self.snapshot(), self.road, proposed, self._readings.index)
+            snap, index = self.snapshot(), self._readings.index
+            executed, records = check_agents(self.safety, snap, self.road, proposed, index, self._v2v)
             ep.metrics.interventions += len(records)
             ep.metrics.fallbacks += sum(1 for r in records.values() if r["kind"] == "fallback")
         live = set(self.agents) & set(self._readings.index)
@@ -251,11 +257,11 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         for k in range(self.scenario.steps_per_decision):
             if self._supervision is not None:
                 driving = [a for a in self.agents if a not in outcome]
-                command = lambda a: self._actuation.command(ep, a)  # noqa: E731
-                self._gui.braked(self._supervision.step(ep.supervision, driving, command, ep.params_of))
-            out.collide(self.sim.step(), agents, outcome, ep.obstacles)
+                now = self.sim.time - ep.t0
+                self._gui.braked(self._supervision.step(ep.supervision, driving, ep.params_of, now))
+            out.collide(self.sim.step(), agents, outcome, ep)
             if k == 0 and changing:
-                out.hand_over(changing)
+                out.hand_over(changing, outcome)
         self._read()
         out.conclude(self.agents, self._readings, outcome, ep.metrics)
         return outcome

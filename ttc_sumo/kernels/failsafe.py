@@ -8,16 +8,16 @@ vehicles follow exactly (checked against libsumo):
 * position: ``x[j] = x[j-1] + v[j] * dt`` (the new speed moves the vehicle).
 
 A **fail-safe** of an ego vehicle is braking in its lane at its own ``decel`` to a
-standstill. It *exists* toward a vehicle ahead if, with that vehicle braking at its own
-``decel`` from the same moment on (a static obstacle or a wall never moves), the
-bumper-to-bumper gap stays above ``margin`` until both stand (:func:`braking_min_gap`).
-Full braking is the worst a leader can do within its ``decel``: its position is then the
-lowest possible at every later time.
+standstill. It *exists* toward a vehicle ahead if, with that vehicle braking at its worst
+(``worst``, the model of :mod:`ttc_sumo.safety.worst_case`) from the same moment on (a static
+obstacle or a wall never moves), the bumper-to-bumper gap stays above ``margin`` until both
+stand (:func:`braking_min_gap`). Braking at its worst is the worst a leader can do: its
+position is then the lowest possible at every later time.
 
-* **The invariant** (:func:`max_safe_speed`, between decisions): the next speed must keep
-  the fail-safe toward the leader braking *from now*. Full braking always keeps it when
-  it held a step before, so the invariant is kept by induction whatever the leader does
-  within its ``decel``.
+* **The invariant** (:func:`failsafe_step` and :func:`max_safe_speed`, between decisions): the
+  next speed must keep the fail-safe toward the leader braking *from now*. Full braking always
+  keeps it when it held a step before, so the invariant is kept by induction whatever the
+  leader does within its worst; :func:`failsafe_start_speeds` is the induction base.
 * **A plan** (:func:`plan_min_gap`, at a decision): the ego drives its action's speeds over
   the period while the others drive their predicted speeds (planned AVs their plans,
   background vehicles their current speed); at every step the fail-safe from that step
@@ -46,6 +46,15 @@ def next_speed(v: float, v_cmd: float, accel: float, decel: float, dt: float) ->
     lo = max(v - decel * dt, 0.0)
     hi = v + accel * dt
     return min(max(v_cmd, lo), hi)
+
+
+@njit(cache=True)
+def next_speeds(v: np.ndarray, v_cmd: np.ndarray, accel: np.ndarray, decel: np.ndarray, dt: float) -> np.ndarray:
+    """:func:`next_speed` of several vehicles."""
+    out = np.empty(v.size)
+    for k in range(v.size):
+        out[k] = next_speed(v[k], v_cmd[k], accel[k], decel[k], dt)
+    return out
 
 
 @njit(cache=True)
@@ -129,15 +138,19 @@ def plan_min_gap(
     lead_planned: bool,
     lead_decel: float,
     lead_static: bool,
+    lead_sure: bool,
     dt: float,
 ) -> float:
     """Smallest gap (m) over the fail-safes of a plan (see the module docstring): the ego
     drives ``ego_prefix`` (one speed per step); the leader its ``lead_prefix`` if
     ``lead_planned``, else its current speed (static: stands). From every step on both may
-    brake; after the first step also toward the leader braking from now."""
+    brake; after the first step also toward the leader braking from now, unless the leader's
+    first step is ``lead_sure`` (a planned leader that nothing can brake in that step)."""
     v1 = ego_prefix[0]
-    l1 = 0.0 if lead_static else max(lead_speed - lead_decel * dt, 0.0)
-    best = braking_min_gap(ego_front + v1 * dt, v1, ego_decel, lead_rear + l1 * dt, l1, lead_decel, lead_static, dt)
+    best = np.inf
+    if not (lead_sure and lead_planned):
+        l1 = 0.0 if lead_static else max(lead_speed - lead_decel * dt, 0.0)
+        best = braking_min_gap(ego_front + v1 * dt, v1, ego_decel, lead_rear + l1 * dt, l1, lead_decel, lead_static, dt)
     xe, xl, vl = ego_front, lead_rear, 0.0 if lead_static else lead_speed
     for j in range(ego_prefix.size):
         ve = ego_prefix[j]
@@ -246,18 +259,23 @@ def _new_follower_ok(
     max_speed: np.ndarray,
     min_gap: np.ndarray,
     idm: np.ndarray,
-    planned: np.ndarray,
-    plan_prefix: np.ndarray,
+    planned: bool,
+    j_prefix: np.ndarray,
+    sure: bool,
     headway: float,
     dt: float,
     margin: float,
 ) -> bool:
-    """Vehicle ``j`` behind the ego in the lane it changes into keeps its gap: a planned AV
-    its own plan's fail-safes toward the ego, a SUMO-driven one :func:`_sumo_follower_ok`."""
-    if planned[j]:
-        return plan_min_gap(s[j], speed[j], plan_prefix[j], decel[j], rear, ve, prefix, True, be, False, dt) > margin
+    """Vehicle ``j`` behind the ego in the lane it changes into keeps its gap: an AV its own
+    fail-safes toward the ego over ``j_prefix`` (its broadcast plan, or for one not heard the
+    worst its dynamics allow: accelerating), a SUMO-driven one :func:`_sumo_follower_ok`. The
+    ego's first step is its plan's if ``sure`` (nothing can brake it in that step), else at most
+    that: it may be braking from now."""
+    if planned:
+        return plan_min_gap(s[j], speed[j], j_prefix, decel[j], rear, ve, prefix, True, be, False, sure, dt) > margin
+    first = prefix[0] if sure else min(prefix[0], max(ve - be * dt, 0.0))
     return _sumo_follower_ok(
-        s[j], speed[j], accel[j], decel[j], max_speed[j], min_gap[j], idm[j], rear, prefix[0], be, headway, dt, margin
+        s[j], speed[j], accel[j], decel[j], max_speed[j], min_gap[j], idm[j], rear, first, be, headway, dt, margin
     )
 
 
@@ -276,7 +294,7 @@ def _walls_ok(
     ego has not passed (one it is already beyond the wall of is a failure)."""
     for b in barriers:
         if front <= b:
-            g = plan_min_gap(front, ve, prefix, be, b - clearance, 0.0, prefix, False, 0.0, True, dt)
+            g = plan_min_gap(front, ve, prefix, be, b - clearance, 0.0, prefix, False, 0.0, True, False, dt)
             if g <= margin:
                 return False
     return True
@@ -290,16 +308,87 @@ def _first_step_clear(
     s: np.ndarray,
     length: np.ndarray,
     speed: np.ndarray,
-    decel: np.ndarray,
+    worst: np.ndarray,
     is_static: np.ndarray,
+    dt: float,
+) -> bool:
+    """A lane change's first step is still driven in the old lane: no contact with vehicle
+    ``j`` ahead there (braking at its worst), though the ego leaves before it would
+    have to stop behind it. Contact, not the margin: an AV standing just behind an obstacle or
+    a standing vehicle must be able to change out of its lane (else it would wait forever)."""
+    lead = 0.0 if is_static[j] else max(speed[j] - worst[j] * dt, 0.0)
+    return s[j] - length[j] + lead * dt - (front + v1 * dt) > 0.0
+
+
+@njit(cache=True)
+def _first_step_sure(
+    e: int,
+    lane_from: int,
+    v1: float,
+    be: float,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    worst: np.ndarray,
+    is_static: np.ndarray,
+    lane0: np.ndarray,
+    barriers: np.ndarray,
+    clearance: float,
     dt: float,
     margin: float,
 ) -> bool:
-    """A lane change's first step is still driven in the old lane: no contact with vehicle
-    ``j`` ahead there (braking, the worst case), though the ego leaves before it would
-    have to stop behind it."""
-    lead = 0.0 if is_static[j] else max(speed[j] - decel[j] * dt, 0.0)
-    return s[j] - length[j] + lead * dt - (front + v1 * dt) > margin
+    """Whether the supervision lets ego ``e`` (braking at ``be``) drive its plan's first speed
+    ``v1`` in the first step, which it still drives in ``lane_from``: the fail-safe one step on
+    toward everything ahead there braking at its worst from now, and toward the wall (what
+    :func:`max_safe_speed` checks). Then a new follower may count on that step."""
+    front = s[e]
+    f1 = front + v1 * dt
+    for j in range(s.size):
+        if j != e and lane0[j] == lane_from and s[j] > front:
+            l1 = 0.0 if is_static[j] else max(speed[j] - worst[j] * dt, 0.0)
+            lead = s[j] - length[j] + l1 * dt
+            if braking_min_gap(f1, v1, be, lead, l1, worst[j], is_static[j], dt) <= margin:
+                return False
+    if lane_from == 0:
+        for b in barriers:
+            if front <= b and braking_min_gap(f1, v1, be, b - clearance, 0.0, 0.0, True, dt) <= margin:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _counts_in(
+    j: int,
+    lane_to: int,
+    change: bool,
+    beyond: int,
+    ahead: bool,
+    ego_rear: float,
+    s: np.ndarray,
+    lane0: np.ndarray,
+    lane1: np.ndarray,
+    planned: np.ndarray,
+    resolved: np.ndarray,
+    known: bool,
+    is_static: np.ndarray,
+) -> bool:
+    """Whether vehicle ``j`` counts in the ego's target lane after the first step: a heard AV
+    where its plan puts it (its final lane once resolved; unresolved, where it is: its own change
+    is checked when its turn comes); a SUMO-driven vehicle where it is, or beyond the target lane
+    if the ego changes (SUMO may change it in the same step); an AV not heard in every lane it
+    can reach, unless it is alongside the ego in another lane while the ego keeps its own (then its
+    own shield keeps it out of the ego's lane)."""
+    if known or is_static[j]:
+        lane_j = lane1[j] if resolved[j] else lane0[j]
+        return lane_j == lane_to
+    if not planned[j]:
+        return lane0[j] == lane_to or (change and lane0[j] == beyond)
+    if lane0[j] == lane_to:
+        return True
+    # alongside, it may be left out only while the ego keeps its lane: its own shield then sees the
+    # ego there; two changing into one lane from both sides would each leave the other out
+    alongside = not ahead and s[j] > ego_rear
+    return abs(lane0[j] - lane_to) == 1 and (change or not alongside)
 
 
 @njit(cache=True)
@@ -313,6 +402,7 @@ def candidate_admissible(
     speed: np.ndarray,
     accel: np.ndarray,
     decel: np.ndarray,
+    worst: np.ndarray,
     max_speed: np.ndarray,
     is_static: np.ndarray,
     min_gap: np.ndarray,
@@ -322,6 +412,8 @@ def candidate_admissible(
     planned: np.ndarray,
     resolved: np.ndarray,
     plan_prefix: np.ndarray,
+    heard: np.ndarray,
+    worst_prefix: np.ndarray,
     barriers: np.ndarray,
     clearance: float,
     exit_end: float,
@@ -344,10 +436,16 @@ def candidate_admissible(
     broadcast plans; a ``planned`` vehicle drives its ``plan_prefix`` row, final if
     ``resolved``, else proposed (an unresolved AV counts in its current lane: its change
     is checked against this plan when its turn comes); ``is_static`` vehicles never move,
-    nor do the walls ``clearance`` before the lane-0 ``barriers``.
+    nor do the walls ``clearance`` before the lane-0 ``barriers``. V2V: an AV whose plan the
+    ego has not ``heard`` (lost or late) may do the worst its dynamics allow: it counts in every
+    lane it can reach in one change, ahead as a vehicle without a plan (its braking covered),
+    behind as if it accelerated (``worst_prefix``).
     """
     front, rear, ve, be = s[e], s[e] - length[e], speed[e], decel[e]
     change = lane_to != lane_from
+    # whether its first step is its plan's for certain (a new follower may count on it)
+    sure = change and _first_step_sure(e, lane_from, prefix[0], be, s, length, speed, worst, is_static, lane0,
+                                       barriers, clearance, dt, margin)  # fmt: skip
     beyond = 2 * lane_to - lane_from  # the lane on the far side of the target lane
     for j in range(s.size):
         if j == e:
@@ -358,83 +456,57 @@ def candidate_admissible(
             change
             and lane0[j] == lane_from
             and ahead
-            and not _first_step_clear(j, front, prefix[0], s, length, speed, decel, is_static, dt, margin)
+            and not _first_step_clear(j, front, prefix[0], s, length, speed, worst, is_static, dt)
         ):
             return False
         # where j drives after the first step: its final lane once resolved; an unresolved AV
         # may still be refused its change, so it counts where it is; a SUMO-driven vehicle
         # beyond the target lane may change into it in the same step (SUMO decides its
         # change without the ego there), so it counts in the target lane too
-        lane_j = lane1[j] if resolved[j] or not planned[j] else lane0[j]
-        if lane_j != lane_to and not (change and not planned[j] and lane_j == beyond and not is_static[j]):
+        known = planned[j] and heard[j]
+        if not _counts_in(
+            j, lane_to, change, beyond, ahead, rear, s, lane0, lane1, planned, resolved, known, is_static
+        ):
             continue
         if ahead:
             g = plan_min_gap(
-                front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], planned[j], decel[j], is_static[j], dt
+                front, ve, prefix, be, j_rear, speed[j], plan_prefix[j], known, worst[j], is_static[j], False, dt
             )
             if g <= margin:
                 return False
         elif rear - s[j] <= 0.0:
             return False  # overlapping it in that lane
         elif change and not is_static[j]:  # a follower in its own lane keeps its own distance
+            j_prefix = plan_prefix[j] if known else worst_prefix[j]
             if not _new_follower_ok(
-                j, rear, ve, prefix, be, s, speed, accel, decel, max_speed, min_gap, idm, planned, plan_prefix,
-                headway, dt, margin,
+                j, rear, ve, prefix, worst[e], s, speed, accel, decel, max_speed, min_gap, idm, planned[j], j_prefix,
+                sure, headway, dt, margin,
             ):  # fmt: skip
                 return False
-    return lane_to != 0 or (
-        _walls_ok(front, ve, prefix, be, barriers, clearance, dt, margin)
-        and (not change or front > exit_end or front + prefix[0] * dt < exit_end - margin)
+    leaves = not change or lane_from != 0 or _leaves_lane0_in_time(front, prefix[0], barriers, clearance, exit_end, dt)
+    return leaves and (
+        lane_to != 0
+        or (
+            _walls_ok(front, ve, prefix, be, barriers, clearance, dt, margin)
+            and (not change or front > exit_end or front + prefix[0] * dt < exit_end - margin)
+        )
     )
 
 
 @njit(cache=True)
-def safe_next_speeds(
-    gap: np.ndarray,
-    ego_speed: np.ndarray,
-    ego_accel: np.ndarray,
-    ego_decel: np.ndarray,
-    desired: np.ndarray,
-    lead_speed: np.ndarray,
-    lead_decel: np.ndarray,
-    lead_static: np.ndarray,
-    wall_gap: np.ndarray,
-    dt: float,
-    margin: float,
-    tol: float,
-) -> np.ndarray:
-    """Per AV, the highest next speed up to ``desired`` after which its fail-safe toward its
-    leader (bumper ``gap`` m ahead; ``inf``: none) and its wall (``wall_gap`` m; ``inf``:
-    none) still exists (:func:`max_safe_speed`)."""
-    m = gap.size
-    out = np.empty(m)
-    rear = np.empty(2)
-    spd = np.empty(2)
-    dec = np.empty(2)
-    stat = np.empty(2, dtype=np.bool_)
-    for k in range(m):
-        n = 0
-        if np.isfinite(gap[k]):
-            rear[n], spd[n], dec[n], stat[n] = gap[k], lead_speed[k], lead_decel[k], lead_static[k]
-            n += 1
-        if np.isfinite(wall_gap[k]):
-            rear[n], spd[n], dec[n], stat[n] = wall_gap[k], 0.0, 0.0, True
-            n += 1
-        out[k] = max_safe_speed(
-            0.0,
-            ego_speed[k],
-            ego_accel[k],
-            ego_decel[k],
-            desired[k],
-            rear[:n],
-            spd[:n],
-            dec[:n],
-            stat[:n],
-            dt,
-            margin,
-            tol,
-        )
-    return out
+def _leaves_lane0_in_time(
+    front: float, v1: float, barriers: np.ndarray, clearance: float, exit_end: float, dt: float
+) -> bool:
+    """A change out of lane 0 happens after the first step's move, which must not reach the end of
+    its lane-0 segment: the wall before a barrier it has not passed, else the end of the
+    deceleration lane (SUMO would stop it dead there, or take it onto the off-ramp). Reaching, not
+    the margin: an AV that stopped at the wall stands the margin before it, and must get out (hard
+    seed 7000110: a ramp AV waited there for ever, every LANE_LEFT refused)."""
+    end = exit_end if np.isfinite(exit_end) else np.inf
+    for b in barriers:
+        if front <= b:
+            end = min(end, b - clearance)
+    return front > end or front + v1 * dt < end
 
 
 @njit(cache=True)
@@ -518,11 +590,14 @@ def shield_resolve(
     speed: np.ndarray,
     accel: np.ndarray,
     decel: np.ndarray,
+    worst: np.ndarray,
     max_speed: np.ndarray,
     is_static: np.ndarray,
     min_gap: np.ndarray,
     idm: np.ndarray,
     lane0: np.ndarray,
+    heard: np.ndarray,
+    worst_prefix: np.ndarray,
     barriers: np.ndarray,
     clearance: float,
     exit_end: float,
@@ -532,7 +607,9 @@ def shield_resolve(
 ):
     """The shield's decision (:meth:`ttc_sumo.safety.shield.Shield.check`) on arrays: AVs at rows
     ``avs`` propose ``prop``; positions ``order`` (into ``avs``) are resolved in turn against
-    the broadcast plans. Returns ``(executed, kind)``; ``kind`` 0 kept, 1 replaced, 2 fallback."""
+    the broadcast plans; ``heard[k, j]``: AV ``avs[k]`` received vehicle ``j``'s plans (V2V);
+    ``worst_prefix``: each vehicle's accelerating speeds (for AVs not heard). Returns
+    ``(executed, kind)``; ``kind`` 0 kept, 1 replaced, 2 fallback."""
     n, m = s.size, avs.size
     lane1 = lane0.copy()
     planned = np.zeros(n, dtype=np.bool_)
@@ -551,17 +628,17 @@ def shield_resolve(
         a0 = prop[k]
         chosen = -1
         if candidate_admissible(
-            i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, max_speed, is_static,
-            min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end, headway, dt,
-            margin,
+            i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, worst, max_speed,
+            is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, heard[k], worst_prefix, barriers,
+            clearance, exit_end, headway, dt, margin,
         ):  # fmt: skip
             chosen = a0
         else:
             for a in range(n_policy_actions):
                 if a == a0 or not candidate_admissible(
-                    i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, max_speed, is_static,
-                    min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, barriers, clearance, exit_end,
-                    headway, dt, margin,
+                    i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, worst, max_speed,
+                    is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, heard[k], worst_prefix,
+                    barriers, clearance, exit_end, headway, dt, margin,
                 ):  # fmt: skip
                     continue
                 if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt) < _rank_key(
@@ -576,3 +653,159 @@ def shield_resolve(
         plan_prefix[i] = prefix[k, chosen]
         resolved[i] = True
     return executed, kind
+
+
+@njit(cache=True)
+def road_leader(i: int, s: np.ndarray, lane: np.ndarray, length: np.ndarray) -> int:
+    """Row of the vehicle ahead of row ``i`` in its road-frame lane whose rear is nearest
+    (its front beyond ``i``'s front); -1 if none."""
+    best = np.inf
+    jb = -1
+    for j in range(s.size):
+        if j != i and lane[j] == lane[i] and s[j] > s[i]:
+            rear = s[j] - length[j]
+            if rear < best:
+                best = rear
+                jb = j
+    return jb
+
+
+@njit(cache=True)
+def failsafe_step(
+    ego: np.ndarray,
+    s: np.ndarray,
+    lane: np.ndarray,
+    speed: np.ndarray,
+    length: np.ndarray,
+    worst: np.ndarray,
+    static: np.ndarray,
+    changer: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    desired: np.ndarray,
+    min_gap: np.ndarray,
+    vehicle_accel: np.ndarray,
+    barrier: float,
+    clearance: float,
+    dt: float,
+    margin: float,
+    tol: float,
+):
+    """One SUMO step of the invariant for the AVs at rows ``ego`` (``s`` .. ``changer``: arrays
+    over every vehicle, road frame; ``accel`` .. ``desired``: one entry per AV): each one's leader
+    (:func:`road_leader`), the smallest gap of its fail-safe now (braking at its ``decel`` behind
+    the leader braking at its ``worst`` and, in lane 0 before the ``barrier``, before the wall
+    ``clearance`` ahead of it; ``inf``: nothing ahead; the monitor's
+    number), the least braking next speed up to ``desired`` that keeps the fail-safe one step on
+    (:func:`max_safe_speed`), and which vehicles must not change lanes this step: a ``changer``
+    (a vehicle SUMO may change lanes) ahead in a lane next to an AV's whose change into it would
+    leave that AV no fail-safe one step on, unless SUMO's own lane changer refuses that change
+    anyway: after the step's move (the changer at most accelerating at its ``vehicle_accel``) its
+    rear would be less than the AV's ``min_gap`` ahead of the AV's front (SUMO calls the AV's
+    place overlapping then; holding such a vehicle only kept a queue alongside the AVs standing:
+    variant hard/obstacle_at_merge, ramp AVs waiting for ever). Returns ``(leader, gap, safe, block)``."""
+    m = ego.size
+    leader = np.full(m, -1, dtype=np.int64)
+    gap = np.full(m, np.inf)
+    safe = np.empty(m)
+    block = np.zeros(s.size, dtype=np.bool_)
+    rear = np.empty(2)
+    spd = np.empty(2)
+    dec = np.empty(2)
+    stat = np.empty(2, dtype=np.bool_)
+    for k in range(m):
+        i = ego[k]
+        n = 0
+        j = road_leader(i, s, lane, length)
+        leader[k] = j
+        if j >= 0:
+            rear[n], spd[n], dec[n], stat[n] = s[j] - length[j], speed[j], worst[j], static[j]
+            n += 1
+        if lane[i] == 0 and s[i] <= barrier:
+            rear[n], spd[n], dec[n], stat[n] = barrier - clearance, 0.0, 0.0, True
+            n += 1
+        for q in range(n):
+            v_lead = 0.0 if stat[q] else spd[q]
+            g = braking_min_gap(s[i], speed[i], decel[k], rear[q], v_lead, dec[q], stat[q], dt)
+            gap[k] = min(gap[k], g)
+        v1 = max_safe_speed(
+            s[i], speed[i], accel[k], decel[k], desired[k], rear[:n], spd[:n], dec[:n], stat[:n], dt, margin, tol
+        )
+        safe[k] = v1
+        front1 = s[i] + v1 * dt
+        for c in range(s.size):
+            if changer[c] and not block[c] and abs(lane[c] - lane[i]) == 1 and s[c] > s[i]:
+                l1 = max(speed[c] - worst[c] * dt, 0.0)
+                c_rear = s[c] - length[c]
+                if braking_min_gap(front1, v1, decel[k], c_rear + l1 * dt, l1, worst[c], False, dt) <= margin:
+                    block[c] = c_rear + (speed[c] + vehicle_accel[c] * dt) * dt - front1 >= min_gap[k]
+    return leader, gap, safe, block
+
+
+@njit(cache=True)
+def _start_ok(
+    v: float,
+    i: int,
+    j: int,
+    wall: float,
+    s: np.ndarray,
+    speed: np.ndarray,
+    length: np.ndarray,
+    worst: np.ndarray,
+    static: np.ndarray,
+    decel: np.ndarray,
+    dt: float,
+    margin: float,
+) -> bool:
+    """Whether row ``i`` starting at ``v`` has a fail-safe toward row ``j`` (-1: none) and ``wall``."""
+    if j >= 0:
+        lead = 0.0 if static[j] else speed[j]
+        if braking_min_gap(s[i], v, decel[i], s[j] - length[j], lead, worst[j], static[j], dt) <= margin:
+            return False
+    return not np.isfinite(wall) or braking_min_gap(s[i], v, decel[i], wall, 0.0, 0.0, True, dt) > margin
+
+
+@njit(cache=True)
+def failsafe_start_speeds(
+    ego: np.ndarray,
+    s: np.ndarray,
+    lane: np.ndarray,
+    speed: np.ndarray,
+    length: np.ndarray,
+    worst: np.ndarray,
+    static: np.ndarray,
+    decel: np.ndarray,
+    wall: np.ndarray,
+    dt: float,
+    margin: float,
+    tol: float,
+) -> np.ndarray:
+    """The induction base: for the AVs at rows ``ego`` (in any order), the highest start speed up
+    to their ``speed`` with which each has a fail-safe (braking at its ``decel``) toward its leader
+    braking at its ``worst`` and toward its ``wall``; AVs are settled front to back, each behind
+    its leader's settled speed (lowered ones to the mm/s below). ``-1`` for an AV that has none
+    even standing."""
+    speed = speed.copy()
+    out = np.empty(ego.size)
+    order = np.argsort(-s[ego])
+    for q in range(ego.size):
+        k = order[q]
+        i = ego[k]
+        j = road_leader(i, s, lane, length)
+        args = (s, speed, length, worst, static, decel, dt, margin)
+        hi = speed[i]
+        if _start_ok(hi, i, j, wall[k], *args):
+            out[k] = hi
+        elif not _start_ok(0.0, i, j, wall[k], *args):
+            out[k] = -1.0
+        else:
+            lo = 0.0
+            while hi - lo > tol:
+                mid = 0.5 * (lo + hi)
+                if _start_ok(mid, i, j, wall[k], *args):
+                    lo = mid
+                else:
+                    hi = mid
+            out[k] = np.floor(lo * 1000.0) / 1000.0  # SUMO takes start speeds to the mm/s: never round up
+        speed[i] = max(out[k], 0.0)
+    return out

@@ -1,28 +1,35 @@
 """The fail-safe shield (``--safety shield``): a safety layer that keeps every AV able to stop.
 
-**Invariant.** At every SUMO step every AV keeps a fail-safe manoeuvre: braking in its
-lane at its own ``decel`` to a standstill without touching anything ahead, even if that
-vehicle brakes at its own vType ``decel`` from now on; static obstacles and the end of the
-acceleration lane (``barrier_clearance`` before it, so that a waiting AV is not counted as
-a barrier hit) are walls. The math is in :mod:`ttc_sumo.kernels.failsafe`, at SUMO-step resolution
-with SUMO's own update rule.
+**Invariant.** At every SUMO step every AV keeps a fail-safe manoeuvre: braking in its lane at
+its own ``decel`` to a standstill without touching anything ahead, even if that vehicle brakes
+from now on at the hardest the worst-case model of :mod:`ttc_sumo.safety.worst_case` allows it
+(a background car at its ``emergencyDecel``, an AV at its ``decel``); static obstacles and the
+end of the acceleration lane (``barrier_clearance`` before it, so that a waiting AV is not
+counted as a barrier hit) are walls. The math is in :mod:`ttc_sumo.kernels.failsafe`, at
+SUMO-step resolution with SUMO's own update rule. The env enforces the model's premises and
+monitors the invariant at every step (:mod:`ttc_sumo.safety.supervision`); the induction base
+is :meth:`Shield.start_speeds`.
 
 **At a decision** (:meth:`Shield.check`), AVs are resolved in the paper's priority order
 (the TTC of their proposed plans, lowest first, as the SCS orders them) with V2V
 broadcast: the plans of resolved AVs are final, the others' are their proposed ones (an
-unresolved AV counts in its lane and in the one it proposes). An action is *admissible*
-if, executed for the whole decision period step by step, the fail-safe exists at every
-step; a lane change also needs it in the target lane toward the new leader, and the new
-follower must keep its gap: a planned AV its own fail-safe toward the AV, a SUMO-driven
-vehicle the secure gap of its own car-following model (SUMO's ``getSecureGap`` formula for
-Krauss or IDM) and a gap in which it stops braking at its ``decel``. The proposed action
-stays if admissible; otherwise the admissible action closest to it that does not lead
-away from the exit wins (ties: one toward the exit, then the faster one); if none is
-admissible, the fail-safe itself (``BRAKE``, a ``fallback``).
+unresolved AV counts in its lane). An action is *admissible* if, executed for the whole
+decision period step by step, the fail-safe exists at every step; a lane change also needs it
+in the target lane toward the new leader, no contact in its first step (still in the old lane),
+to leave lane 0 before that step's move would reach the lane's end, and the new follower must
+keep its gap: a planned AV its own fail-safe toward the AV, a SUMO-driven vehicle the secure
+gap of its own car-following model (SUMO's ``getSecureGap`` formula for Krauss or IDM) and a
+gap in which it stops braking at its ``decel``. With a faulty V2V channel
+(:mod:`ttc_sumo.safety.v2v`), an AV whose plan was not heard in time may do the worst its
+dynamics allow (any lane it can reach; braking ahead, accelerating behind). The proposed action
+stays if admissible; otherwise the admissible action closest to it that does not lead away
+from the exit wins (ties: one toward the exit, then the faster one); if none is admissible,
+the fail-safe itself (``BRAKE``, a ``fallback``).
 
 **Between decisions** (:meth:`Shield.supervise`, every SUMO step), an AV whose next step
-would break the invariant (a car cut in, a leader braked harder than it may) gets the
-least braking that keeps it (RSS's proper response), at most its ``decel``.
+would break the invariant gets the least braking that keeps it (RSS's proper response), at
+most its ``decel``; and a vehicle SUMO drives that would change lanes in front of an AV closer
+than its fail-safe allows is held in its lane for that step.
 
 A ramp AV that cannot merge therefore stops before the end of the acceleration lane (the
 wall) and changes lanes when a gap admits it; it waits at most until the episode's time
@@ -36,17 +43,25 @@ from collections.abc import Mapping
 import numpy as np
 
 from ttc_sumo.kernels import failsafe
-from ttc_sumo.kernels.failsafe import safe_next_speeds, shield_candidates, shield_resolve
+from ttc_sumo.kernels.failsafe import (
+    failsafe_start_speeds,
+    failsafe_step,
+    plan_speeds,
+    shield_candidates,
+    shield_resolve,
+)
 from ttc_sumo.road.geometry import MAIN_RIGHT, Road
 from ttc_sumo.safety.base import (
     SAFETY_LAYERS,
-    Following,
     Replacement,
     ReplacementKind,
     SafetyLayerType,
     SafetyResult,
+    StepView,
+    SupervisorStep,
 )
 from ttc_sumo.safety.scs import risk_order
+from ttc_sumo.safety.v2v import Broadcasts
 from ttc_sumo.state.actions import BRAKE, LANE_DELTA, N_ACTIONS, SPEED_DELTA, STOPS
 from ttc_sumo.state.snapshot import TrafficSnapshot
 
@@ -55,6 +70,8 @@ DEFAULT_MARGIN = 0.5
 #: Default distance (m) before the end of the acceleration lane that counts as its wall
 #: (the env calls an AV whose front comes within 1 m of the end a barrier hit).
 DEFAULT_BARRIER_CLEARANCE = 1.0
+#: Slack (m) of the start check: SUMO takes start positions and speeds to the millimetre.
+START_ROUNDING = 0.005
 #: SUMO's default ``tau`` (s): our vTypes do not set it.
 SUMO_HEADWAY = 1.0
 _KINDS: dict[int, ReplacementKind] = {1: "replaced", 2: "fallback"}
@@ -97,8 +114,12 @@ class Shield:
         self.headway = float(headway)
         self.speed_tol = float(speed_tol)
 
-    def check(self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int]) -> SafetyResult:
-        """Resolve the proposed actions (AV snapshot index -> action) in priority order."""
+    def check(
+        self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int], broadcasts: Broadcasts | None = None
+    ) -> SafetyResult:
+        """Resolve the proposed actions (AV snapshot index -> action) in priority order; with
+        ``broadcasts`` (a lossy or late V2V channel), each AV only against the plans it received
+        on time, the worst its dynamics allow for the others."""
         prop = _validated(proposed, len(snap))
         if not prop:
             return SafetyResult(executed={})
@@ -127,11 +148,14 @@ class Shield:
             speed,
             cols["accel"],
             cols["decel"],
+            cols["worst"],
             cols["max_speed"],
             cols["is_static"],
             cols["min_gap"],
             cols["idm"],
             lane,
+            _heard(broadcasts, avs, len(snap)),
+            _worst_prefixes(cols, self.dt, prefix.shape[2]),
             np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
             self.barrier_clearance,
             float(road.exit_range[1]) if np.isfinite(road.exit_range[1]) else -np.inf,
@@ -166,19 +190,52 @@ class Shield:
             self.steps,
         )
 
-    def supervise(self, following: Following) -> np.ndarray:
-        """The least braking of each AV that keeps its fail-safe (see the module docstring)."""
-        f = following
-        if f.gap.size == 0:
-            return np.zeros(0)
-        return safe_next_speeds(
-            *(np.ascontiguousarray(a, dtype=float) for a in (f.gap, f.speed, f.accel, f.decel, f.desired)),
-            np.ascontiguousarray(f.lead_speed, dtype=float),
-            np.ascontiguousarray(f.lead_decel, dtype=float),
-            np.ascontiguousarray(f.lead_static, dtype=bool),
-            np.ascontiguousarray(f.barrier_gap, dtype=float) - self.barrier_clearance,
+    def supervise(self, view: StepView) -> SupervisorStep:
+        """The least braking of each AV that keeps its fail-safe, and its fail-safe gap now
+        (see the module docstring). The view's arrays go to the compiled kernel as they are:
+        contiguous, float (``ego``, ``lane``: int64; ``is_static``, ``changer``: bool)."""
+        v = view
+        if v.ego.size == 0:
+            return SupervisorStep(np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(v.s.size, dtype=bool))
+        leader, gap, speeds, block = failsafe_step(
+            v.ego,
+            v.s,
+            v.lane,
+            v.speed,
+            v.length,
+            v.worst_decel,
+            v.is_static,
+            v.changer,
+            v.accel,
+            v.decel,
+            v.desired,
+            v.min_gap,
+            v.vehicle_accel,
+            float(v.barrier),
+            self.barrier_clearance,
             self.dt,
             self.margin,
+            self.speed_tol,
+        )
+        return SupervisorStep(speeds, gap, leader, block)
+
+    def start_speeds(self, view: StepView) -> np.ndarray:
+        """The induction base: the highest start speed up to its spawn speed (``view.speed``) with
+        which each vehicle ``view.ego`` starts with a fail-safe (braking at its ``view.decel``);
+        ``-1`` for one that has none even standing (:func:`~ttc_sumo.kernels.failsafe.failsafe_start_speeds`)."""
+        v, f, i = view, _floats, np.ascontiguousarray
+        return failsafe_start_speeds(
+            i(v.ego, dtype=np.int64),
+            f(v.s),
+            i(v.lane, dtype=np.int64),
+            f(v.speed),
+            f(v.length),
+            f(v.worst_decel),
+            i(v.is_static, dtype=bool),
+            f(_scatter(v.ego, v.decel, v.s.size)),
+            f(_wall(v, self.barrier_clearance)),
+            self.dt,
+            self.margin + START_ROUNDING,
             self.speed_tol,
         )
 
@@ -201,6 +258,43 @@ def _result(
     return SafetyResult(executed=executed, replacements=records, ttc=final, initial_ttc=initial, order=order)
 
 
+def _heard(broadcasts: Broadcasts | None, avs: np.ndarray, n: int) -> np.ndarray:
+    """``(len(avs), n)``: whose current plans each AV received (late messages carry none)."""
+    if broadcasts is None:
+        return np.ones((avs.size, n), dtype=bool)
+    if broadcasts.delay > 0:
+        out = np.zeros((avs.size, n), dtype=bool)
+        out[np.arange(avs.size), avs] = True
+        return out
+    return np.ascontiguousarray(broadcasts.heard[avs], dtype=bool)
+
+
+def _worst_prefixes(cols: dict[str, np.ndarray], dt: float, steps: int) -> np.ndarray:
+    """Per vehicle, its speeds over a decision period accelerating toward its top speed: what an
+    AV whose plan was not heard may do behind another (the worst its dynamics allow)."""
+    out = np.zeros((cols["s"].size, steps))
+    for j in range(out.shape[0]):
+        plan_speeds(cols["speed"][j], cols["max_speed"][j], cols["accel"][j], cols["decel"][j], dt, out[j])
+    return out
+
+
+def _wall(view: StepView, clearance: float) -> np.ndarray:
+    """Per AV of the view, the wall ``clearance`` before the end of the acceleration lane if it is
+    in lane 0 before that end, else inf."""
+    ego_s, ego_lane = view.s[view.ego], view.lane[view.ego]
+    return np.where((ego_lane == 0) & (ego_s <= view.barrier), view.barrier - clearance, np.inf)
+
+
+def _scatter(rows: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    out = np.zeros(n)
+    out[rows] = values
+    return out
+
+
+def _floats(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float)
+
+
 def _validated(proposed: Mapping[int, int], n: int) -> dict[int, int]:
     out = {}
     for i, a in proposed.items():
@@ -221,6 +315,7 @@ def _columns(snap: TrafficSnapshot) -> dict[str, np.ndarray]:
         "speed": np.ascontiguousarray(snap.speed, dtype=float),
         "accel": np.ascontiguousarray(snap.accel, dtype=float),
         "decel": np.ascontiguousarray(snap.decel, dtype=float),
+        "worst": np.ascontiguousarray(snap.worst_decel if snap.worst_decel is not None else snap.decel, dtype=float),
         "max_speed": np.ascontiguousarray(snap.max_speed, dtype=float),
         "is_static": np.ascontiguousarray(snap.is_static, dtype=bool),
         "min_gap": np.ascontiguousarray(snap.min_gap if snap.min_gap is not None else np.full(n, 2.5), dtype=float),
@@ -235,5 +330,7 @@ SAFETY_LAYERS.register(
         build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision),
         label=lambda s: "shield",
         kernel_modules=(failsafe.__file__,),
+        v2v=True,
+        failsafe=True,
     ),
 )
