@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from agents.statistics import binomial_upper, mean_interval
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.metrics import METRIC_FIELDS
 from ttc_sumo.road.data import shipped_dir
@@ -158,6 +159,9 @@ class Task:
     policy: str
     episodes: int
     seed: int
+    #: The env's whole config (EnvConfig JSON) when given: the held-out evaluation's; else the
+    #: stress suite's (``layer`` and the policy's observation, every other option at its default).
+    config: str = ""
 
     @property
     def key(self) -> tuple[str, str, str, int]:
@@ -191,8 +195,14 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     base = {"variant": task.variant.name, "base": task.variant.base, "layer": task.layer, "policy": task.policy}
     try:
         pol = make_policy(task.policy)
-        obs = _policy_obs(task.policy)
-        env = RampMergeEnv(task.variant.scenario(), obs=obs, safety=task.layer, av_driver=pol.av_driver)
+        if task.config:
+            from ttc_sumo.envs.config import EnvConfig
+
+            config = EnvConfig.model_validate_json(task.config)
+            env = RampMergeEnv(task.variant.scenario(), config, av_driver=pol.av_driver)
+        else:
+            obs = _policy_obs(task.policy)
+            env = RampMergeEnv(task.variant.scenario(), obs=obs, safety=task.layer, av_driver=pol.av_driver)
     except ValueError as exc:  # ScenarioError and the env's refusals are ValueErrors
         return [{**base, "seed": task.seed, "status": f"rejected: {exc}"}]
     try:
@@ -220,18 +230,26 @@ def _episodes(env: Any, pol: Any, task: Task, run_episodes: Any) -> Iterator[tup
         yield m, " ".join(sorted(v.cause for v in sup.violations))
 
 
-def run_suite(todo: list[Task], csv_path: Path, workers: int = 2) -> list[dict[str, Any]]:
-    """Run the tasks not yet in ``csv_path`` (appending their rows as they finish); all rows."""
+def run_suite(todo: list[Task], csv_path: Path, workers: int = 2, progress: bool = False) -> list[dict[str, Any]]:
+    """Run the tasks not yet in ``csv_path`` (appending their rows as they finish); all rows.
+    ``progress``: a progress bar of episodes on stderr (a terminal's only)."""
+    import sys
+
+    from tqdm import tqdm
+
     rows = read_rows(csv_path)
     left = pending(todo, rows)
-    log.info("stress: %d tasks (%d done before)", len(left), len(todo) - len(left))
+    log.info("%d tasks (%d done before)", len(left), len(todo) - len(left))
     if not left:
         return rows
-    with ProcessPoolExecutor(max(workers, 1), mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(run_task, t) for t in left]
+    total = sum(t.episodes for t in left)
+    bar = tqdm(total=total, unit="episode", disable=not (progress and sys.stderr.isatty()))
+    with bar, ProcessPoolExecutor(max(workers, 1), mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(run_task, t): t for t in left}
         for f in as_completed(futures):
             rows += f.result()
             write_rows(rows, csv_path)
+            bar.update(futures[f].episodes)
     return rows
 
 
@@ -266,43 +284,6 @@ def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 # -- statistics -------------------------------------------------------------------------
-
-
-def binomial_upper(k: int, n: int, confidence: float = 0.95) -> float:
-    """Exact (Clopper-Pearson) one-sided upper bound of a rate seen ``k`` times in ``n`` trials:
-    the largest ``p`` with ``P(X <= k | n, p) >= 1 - confidence``. ``k = 0``: ``1 - (1 - c)^(1/n)``."""
-    if n <= 0:
-        return 1.0
-    if k >= n:
-        return 1.0
-    alpha = 1.0 - confidence
-    if k == 0:
-        return 1.0 - alpha ** (1.0 / n)
-    lo, hi = k / n, 1.0
-    for _ in range(100):
-        mid = 0.5 * (lo + hi)
-        if _binom_cdf(k, n, mid) >= alpha:
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
-def _binom_cdf(k: int, n: int, p: float) -> float:
-    logs = [math.lgamma(n + 1) - math.lgamma(i + 1) - math.lgamma(n - i + 1) for i in range(k + 1)]
-    return float(sum(math.exp(c + i * math.log(p) + (n - i) * math.log1p(-p)) for i, c in enumerate(logs)))
-
-
-def mean_interval(
-    values: np.ndarray, confidence: float = 0.95, resamples: int = 2000, seed: int = 0
-) -> tuple[float, float, float]:
-    """Mean and a percentile-bootstrap interval of it (``resamples`` draws, seeded)."""
-    if values.size == 0:
-        return (math.nan, math.nan, math.nan)
-    rng = np.random.default_rng(seed)
-    means = rng.choice(values, (resamples, values.size)).mean(axis=1)
-    lo, hi = np.quantile(means, [(1 - confidence) / 2, 1 - (1 - confidence) / 2])
-    return float(values.mean()), float(lo), float(hi)
 
 
 def summarise(rows: list[dict[str, Any]], n_avs: dict[str, int]) -> list[dict[str, Any]]:

@@ -1,0 +1,82 @@
+"""Statistics of results: exact bounds of rates, bootstrap intervals of means (plain, stratified by
+run, and of paired differences). Pure numpy; every interval is seeded, so tables rebuild exactly.
+
+Choices (docs/results.md): percentile bootstrap, 2000 resamples, 95 %. Over several runs the
+bootstrap is hierarchical: runs are resampled, then episodes within each drawn run, so the interval
+carries the spread between runs as well as within them (rliable's stratified bootstrap over runs,
+applied to the mean; its interquartile mean needs more runs than a row has, 5-10).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+
+def binomial_upper(k: int, n: int, confidence: float = 0.95) -> float:
+    """Exact (Clopper-Pearson) one-sided upper bound of a rate seen ``k`` times in ``n`` trials:
+    the largest ``p`` with ``P(X <= k | n, p) >= 1 - confidence``. ``k = 0``: ``1 - (1 - c)^(1/n)``."""
+    if n <= 0:
+        return 1.0
+    if k >= n:
+        return 1.0
+    alpha = 1.0 - confidence
+    if k == 0:
+        return 1.0 - alpha ** (1.0 / n)
+    lo, hi = k / n, 1.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if _binom_cdf(k, n, mid) >= alpha:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _binom_cdf(k: int, n: int, p: float) -> float:
+    logs = [math.lgamma(n + 1) - math.lgamma(i + 1) - math.lgamma(n - i + 1) for i in range(k + 1)]
+    return float(sum(math.exp(c + i * math.log(p) + (n - i) * math.log1p(-p)) for i, c in enumerate(logs)))
+
+
+def mean_interval(
+    values: np.ndarray, confidence: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
+    """Mean and a percentile-bootstrap interval of it (``resamples`` draws, seeded)."""
+    if values.size == 0:
+        return (math.nan, math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    means = rng.choice(values, (resamples, values.size)).mean(axis=1)
+    lo, hi = np.quantile(means, [(1 - confidence) / 2, 1 - (1 - confidence) / 2])
+    return float(values.mean()), float(lo), float(hi)
+
+
+def hierarchical_interval(
+    per_run: Sequence[np.ndarray], confidence: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
+    """Mean over runs of each run's mean, and a bootstrap interval resampling runs and then, within
+    each drawn run, its episodes. One run: the plain bootstrap over its episodes."""
+    runs = [np.asarray(r, dtype=float) for r in per_run if len(r)]
+    if not runs:
+        return (math.nan, math.nan, math.nan)
+    if len(runs) == 1:
+        return mean_interval(runs[0], confidence, resamples, seed)
+    rng = np.random.default_rng(seed)
+    means = np.empty(resamples)
+    for b in range(resamples):
+        drawn = rng.integers(len(runs), size=len(runs))
+        means[b] = np.mean([rng.choice(runs[i], runs[i].size).mean() for i in drawn])
+    lo, hi = np.quantile(means, [(1 - confidence) / 2, 1 - (1 - confidence) / 2])
+    return float(np.mean([r.mean() for r in runs])), float(lo), float(hi)
+
+
+def paired_difference(
+    a: Mapping[int, float], b: Mapping[int, float], confidence: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[int, float, float, float]:
+    """``a - b`` over the episodes (seeds) both have: (pairs, mean difference, interval)."""
+    common = sorted(set(a) & set(b))
+    if not common:
+        return (0, math.nan, math.nan, math.nan)
+    d = np.array([a[s] - b[s] for s in common], dtype=float)
+    return (len(common), *mean_interval(d, confidence, resamples, seed))
