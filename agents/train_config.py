@@ -27,6 +27,11 @@ DEFAULT_TRAIN_ENV = EnvConfig(obs="ttc", safety="scs")
 _LEGACY_ENV_KEYS = ("obs", "scs", "ttc_threshold", "scs_brake")
 
 
+#: Run seeds stay below this, so no run ever trains or evaluates on the held-out suite
+#: (:mod:`agents.heldout`).
+MAX_RUN_SEED = 100_000_000
+
+
 class TrainConfig(BaseModel):
     """Everything that defines a training run (Table 1 defaults).
 
@@ -41,7 +46,13 @@ class TrainConfig(BaseModel):
     scenario: str = Field("simple", description="simple | hard | single | path/to/scenario.yaml")
     env: EnvConfig = Field(DEFAULT_TRAIN_ENV, description="the env options of the training episodes and evaluations")
     timesteps: PositiveInt = Field(300_000, description="AV transitions to train on, rounded up to whole updates")
-    seed: int = Field(0, description="seed of the initial weights and of the training episodes")
+    seed: int = Field(
+        0,
+        ge=0,
+        lt=MAX_RUN_SEED,
+        description="seed of the initial weights and of the training episodes (below 100,000,000: "
+        "the held-out evaluation suite's episodes are seeded apart from every run's)",
+    )
     n_steps: PositiveInt = Field(240, description="Table 1 buffer size (per 'environment')")
     n_envs: PositiveInt = Field(
         32, description="Table 1 parallel environments: AV transitions per update = n_steps * n_envs"

@@ -4,8 +4,11 @@ made before any work, the metrics table and JSON written atomically."""
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -80,6 +83,18 @@ def check_output_dir(flag: str, path: str | Path | None) -> None:
             if not p.is_dir():
                 raise ValueError(f"{flag} {path}: {p} is a file, not a directory")
             break
+
+
+@contextmanager
+def only_writer(flag: str, out: Path, command: str) -> Iterator[None]:
+    """Hold ``out/.lock`` while writing there: a second run on the same directory would
+    interleave its rows (refused in one line naming ``flag``)."""
+    with (out / ".lock").open("a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"{flag} {out}: another {command} is writing there") from None
+        yield
 
 
 def check_outputs(args: argparse.Namespace, one_episode: bool = False) -> None:

@@ -25,12 +25,12 @@ from ttc_sumo.road.network import NetworkError
 from ttc_sumo.road.scenario import ScenarioError
 from ttc_sumo.sim.errors import SimulationError
 from ttc_sumo.version import __version__
-from ttc_sumo_cli import experiment, replay, run, stress, tools, train
+from ttc_sumo_cli import experiment, heldout, replay, run, stress, tools, train
 from ttc_sumo_cli.common import PROG, CliParser, fail
 from ttc_sumo_cli.flags import speak
 
 #: The command modules, in the order of ``--help``; each adds its subcommands (``register``).
-COMMANDS = (run, train, experiment, stress, replay, tools)
+COMMANDS = (run, heldout, train, experiment, stress, replay, tools)
 #: What a command fails with that the user can fix: one line, exit 2.
 USER_ERRORS = (ScenarioError, SimulationError, NetworkError, ValueError, OSError)
 
@@ -84,6 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         return fail(exc)
     args = build_parser().parse_args(argv)
+    args.argv = argv  # the command as typed, for the provenance of what it writes
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s"
     )

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import fcntl
-from collections.abc import Iterator
-from contextlib import contextmanager
+import time
 from pathlib import Path
 
+from agents.provenance import write_provenance
 from ttc_sumo.safety import SAFETY_LAYERS
-from ttc_sumo_cli.common import add_command, check_output_dir
+from ttc_sumo_cli.common import add_command, check_output_dir, only_writer
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,20 +45,11 @@ def cmd_stress(args: argparse.Namespace) -> int:
     check_output_dir("--out", args.out)
     args.out.mkdir(parents=True, exist_ok=True)
     todo = stress.tasks(vs, args.layers, args.policies, args.episodes, args.seed)
-    with _only_writer(args.out):
-        rows = stress.run_suite(todo, args.out / "episodes.csv", workers=args.workers)
+    started = time.time()
+    with only_writer("--out", args.out, "ttc-sumo stress"):
+        rows = stress.run_suite(todo, args.out / "episodes.csv", workers=args.workers, progress=True)
         outputs = stress.write_outputs(rows, vs, args.out)
+        outputs["provenance"] = write_provenance(args.out, started, ["ttc-sumo", *getattr(args, "argv", [])])
     for name, path in outputs.items():
         print(f"{name}: {path}")
     return 0
-
-
-@contextmanager
-def _only_writer(out: Path) -> Iterator[None]:
-    """Hold ``out/.lock`` while writing: a second run on the same directory would interleave rows."""
-    with (out / ".lock").open("a") as f:
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ValueError(f"--out {out}: another ttc-sumo stress is writing there") from None
-        yield

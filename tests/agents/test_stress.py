@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -117,7 +118,8 @@ def test_the_cli_lists_runs_and_refuses_a_file_for_its_output(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["stress", "--variants", "hard/sigma_0.0", "--layers", "shield", "--policies", "idle", "--episodes", "1"]
     assert main([*args, "--workers", "1", "--out", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} >= {"episodes.csv", "summary.csv", "summary.md"}
+    assert {p.name for p in out.iterdir()} >= {"episodes.csv", "summary.csv", "summary.md", "provenance.json"}
+    assert json.loads((out / "provenance.json").read_text())["command"].startswith("ttc-sumo stress --variants")
     rows = stress.read_rows(out / "episodes.csv")
     assert len(rows) == 1 and rows[0]["layer"] == "shield" and rows[0]["collisions"] == 0
 

@@ -1,0 +1,83 @@
+"""The held-out evaluation suite: its seeds apart from every other stream, its statistics by hand,
+its provenance, and the CLI on a few real episodes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from agents import heldout, statistics
+from agents.experiment import FINAL_EVAL_SEED_OFFSET
+from agents.provenance import provenance
+from agents.train import EVAL_SEED_OFFSET
+from agents.train_config import MAX_RUN_SEED, TrainConfig
+from ttc_sumo_cli.main import main
+
+
+def test_the_suite_is_seeded_apart_from_every_training_and_evaluation_stream():
+    assert heldout.check_disjoint(MAX_RUN_SEED)
+    assert not heldout.check_disjoint(heldout.HELDOUT_SEED)  # the check can fail
+    # the highest seed a run may use in each stream, with 10 million episodes per stream
+    top = MAX_RUN_SEED - 1 + 10_000_000 - 1
+    assert max(top, top + EVAL_SEED_OFFSET, top + FINAL_EVAL_SEED_OFFSET) < heldout.HELDOUT_SEED
+    assert 7_000_000 + heldout.MAX_EPISODES < heldout.HELDOUT_SEED  # the stress suite's seeds
+    assert heldout.HELDOUT_SEED + heldout.MAX_EPISODES < 2**31  # SUMO's --seed is an int
+    TrainConfig(scenario="simple", seed=MAX_RUN_SEED - 1)
+    with pytest.raises(ValueError, match="seed"):
+        TrainConfig(scenario="simple", seed=MAX_RUN_SEED)
+    seeds = [t.seed for t in heldout.tasks("hard", "random", "{}", "shield", 120)]
+    assert seeds == [heldout.HELDOUT_SEED, heldout.HELDOUT_SEED + 50, heldout.HELDOUT_SEED + 100]
+    with pytest.raises(ValueError, match="--episodes 0"):
+        heldout.tasks("hard", "random", "{}", "shield", 0)
+
+
+def test_intervals_by_hand():
+    # two runs, each constant: the run-level spread is all there is
+    assert statistics.hierarchical_interval([np.ones(3), np.full(3, 3.0)]) == (2.0, 1.0, 3.0)
+    # one run: the plain bootstrap of its episodes
+    one = np.array([0.0, 1.0] * 50)
+    assert statistics.hierarchical_interval([one]) == statistics.mean_interval(one)
+    # five runs of different means: wider than the pooled episodes' interval, which ignores runs
+    rng = np.random.default_rng(1)
+    runs = [rng.normal(mu, 1.0, 100) for mu in (0.0, 0.5, 1.0, 1.5, 2.0)]
+    m, lo, hi = statistics.hierarchical_interval(runs)
+    _, plo, phi = statistics.mean_interval(np.concatenate(runs))
+    assert m == pytest.approx(np.mean([r.mean() for r in runs])) and hi - lo > 2 * (phi - plo)
+    # paired: only common seeds count; a constant difference has a zero-width interval
+    assert statistics.paired_difference({1: 2.0, 2: 3.0, 3: 4.0}, {1: 1.0, 2: 2.0, 3: 3.0, 9: 7.0}) == (
+        3,
+        1.0,
+        1.0,
+        1.0,
+    )
+    assert statistics.paired_difference({1: 1.0}, {2: 1.0})[0] == 0
+
+
+def test_provenance_names_the_code_and_the_libraries():
+    p = provenance(0.0, ["ttc-sumo", "heldout", "--out", "a b"])
+    assert p["command"] == "ttc-sumo heldout --out 'a b'"
+    assert len(p["commit"]) == 40 and isinstance(p["dirty"], bool)  # the tests run in a checkout
+    assert p["libraries"]["eclipse-sumo"] and p["libraries"]["torch"].startswith("2.")
+    assert p["machine"]["cpus"] >= 1 and p["wall_s"] > 0
+
+
+@pytest.mark.sumo
+def test_the_cli_evaluates_on_the_suite_resumes_and_pairs(tmp_path, capsys):
+    a, b = tmp_path / "random", tmp_path / "idle"
+    common = ["heldout", "--scenario", "single", "--safety", "shield", "--episodes", "3", "--workers", "1"]
+    assert main([*common, "--policy", "random", "--out", str(a)]) == 0
+    assert main([*common, "--policy", "idle", "--out", str(b), "--against", str(a)]) == 0
+    out = capsys.readouterr().out
+    assert "3 held-out episodes" in out and "paired difference" in out
+    s = json.loads((b / "summary.json").read_text())
+    assert s["episodes"] == 3 and s["config"]["safety"] == "shield" and s["suite_seed"] == heldout.HELDOUT_SEED
+    assert s["crashed_avs"]["total"] == 0 and s["crashed_avs"]["av_episodes"] == 3
+    assert s["against"]["paired"]["arrivals"]["pairs"] == 3
+    assert s["provenance"]["command"] == f"ttc-sumo {' '.join(common)} --policy idle --out {b} --against {a}"
+    before = (a / "episodes.csv").read_text()
+    assert main([*common, "--policy", "random", "--out", str(a)]) == 0  # resumed: nothing to run
+    assert (a / "episodes.csv").read_text() == before
+    assert main([*common, "--policy", "random", "--out", str(a), "--against", str(tmp_path)]) == 2
+    assert "--against" in capsys.readouterr().err
