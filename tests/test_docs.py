@@ -121,3 +121,13 @@ def test_readme_test_command_is_cis():
     at = lines.index("<!-- test-command -->")
     assert lines[at + 1] == "```bash", "the marker must be followed by a ```bash block"
     assert lines[at + 2] == cmd.group(1), "README's test command differs from .ci/run's"
+
+
+def test_the_heldout_table_is_made_from_its_result_files():
+    spec = importlib.util.spec_from_file_location("heldout_table", ROOT / "scripts" / "heldout" / "table.py")
+    assert spec is not None and spec.loader is not None
+    table = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(table)
+    doc = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    assert table.section() in doc, "docs/results.md's held-out table is stale: python scripts/heldout/table.py --write"
+    assert table.table().count("\n") >= 3  # header, rule and at least one evaluation
