@@ -142,6 +142,9 @@ def evaluate(
     """Run (or resume) the suite for one policy into ``out``; write the summary files; the summary."""
     started = time.time()
     todo = tasks(scenario, policy, config_json, layer, episodes)
+    done = out / "summary.json"
+    if against is None and done.is_file() and not stress.pending(todo, stress.read_rows(out / "episodes.csv")):
+        return dict(json.loads(done.read_text()))  # nothing new: the summary (and its provenance) stands
     keys = {t.key[:3] for t in todo}
     rows = [
         r

@@ -76,8 +76,8 @@ def test_the_cli_evaluates_on_the_suite_resumes_and_pairs(tmp_path, capsys):
     assert s["crashed_avs"]["total"] == 0 and s["crashed_avs"]["av_episodes"] == 3
     assert s["against"]["paired"]["arrivals"]["pairs"] == 3
     assert s["provenance"]["command"] == f"ttc-sumo {' '.join(common)} --policy idle --out {b} --against {a}"
-    before = (a / "episodes.csv").read_text()
-    assert main([*common, "--policy", "random", "--out", str(a)]) == 0  # resumed: nothing to run
-    assert (a / "episodes.csv").read_text() == before
+    before = [(a / f).read_text() for f in ("episodes.csv", "summary.json")]
+    assert main([*common, "--policy", "random", "--out", str(a)]) == 0  # resumed: nothing to run, nothing rewritten
+    assert [(a / f).read_text() for f in ("episodes.csv", "summary.json")] == before
     assert main([*common, "--policy", "random", "--out", str(a), "--against", str(tmp_path)]) == 2
     assert "--against" in capsys.readouterr().err
