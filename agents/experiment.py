@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from agents.methods import METHODS, method_labels, method_order, paper_methods
-from agents.train_config import TrainConfig
+from agents.seeds import HELDOUT_SEED, OFFSETS
+from agents.train_config import TrainConfig, saved_train_config
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.metrics import EVAL_FIELDS, FINAL_FIELDS
@@ -39,7 +40,14 @@ TASK_TIMESTEPS = {"simple": 300_000, "hard": 500_000}
 PLOT_METRICS = {"arrivals": "arrivals", "collisions": "collisions", "mean_speed": "velocity (m/s)"}
 #: Final evaluations are seeded apart from training (``seed + k``) and from the periodic
 #: evaluations (:data:`agents.train.EVAL_SEED_OFFSET`).
-FINAL_EVAL_SEED_OFFSET = 20_000_000
+FINAL_EVAL_SEED_OFFSET = OFFSETS["final"]
+
+
+def final_eval_seed(cfg: TrainConfig) -> int:
+    """The first seed of a run's final evaluation (episode ``k``: this ``+ k``): the held-out
+    suite's first episodes in the ``streams`` scheme (the same for every run and method), the run
+    seed ``+ 20,000,000`` in ``offset``."""
+    return HELDOUT_SEED if cfg.seed_scheme == "streams" else cfg.seed + FINAL_EVAL_SEED_OFFSET
 
 
 @dataclass(frozen=True)
@@ -137,10 +145,8 @@ def run_training(spec: RunSpec) -> dict:
     resume = (spec.out / "config.json").exists()
     log.info("%s %s", "resuming" if resume else "starting", spec.name)
     model = train(spec.config, spec.out, resume=resume, progress=False)  # one line per run, not per evaluation
-    cfg = spec.config
-    final = evaluate(
-        cfg.scenario, f"ppo:{model}", cfg.env, spec.final_eval_episodes, seed=cfg.seed + FINAL_EVAL_SEED_OFFSET
-    )
+    cfg = saved_train_config(json.loads((spec.out / "config.json").read_text())["train"])  # as it ran
+    final = evaluate(cfg.scenario, f"ppo:{model}", cfg.env, spec.final_eval_episodes, seed=final_eval_seed(cfg))
     (spec.out / "final_eval.json").write_text(json.dumps(final.as_json(), indent=2) + "\n")
     m = final.mean
     log.info(
@@ -437,7 +443,7 @@ def discover_ablation_runs(root: Path, task: str) -> list[RunSpec]:
     for method in METHODS:
         seeds = (root / task / method).glob("seed_*/config.json")
         for cfg_path in sorted(seeds, key=lambda p: int(p.parent.name.removeprefix("seed_"))):
-            cfg = TrainConfig.model_validate(json.loads(cfg_path.read_text())["train"])
+            cfg = saved_train_config(json.loads(cfg_path.read_text())["train"])
             specs.append(RunSpec(f"{task}/{method}/{cfg_path.parent.name}", cfg, cfg_path.parent))
     return specs
 

@@ -5,9 +5,11 @@ episodes.
 Episode ``k`` of the suite is seeded ``HELDOUT_SEED + k`` (``k < HELDOUT_EPISODES`` by default,
 at most :data:`MAX_EPISODES`). Every other stream of the package stays below it: training episodes
 ``seed + k``, periodic evaluations ``seed + 10,000,000 + k``, final evaluations
-``seed + 20,000,000 + k`` (run seeds below :data:`agents.train_config.MAX_RUN_SEED`, fewer than
-10,000,000 episodes per stream), the stress suite from 7,000,000 and the braking runs from
-7,500,000 (:func:`check_disjoint` proves the arithmetic; a test checks it).
+``seed + 20,000,000 + k`` in runs of the ``offset`` seed scheme (run seeds below
+:data:`agents.train_config.MAX_RUN_SEED`, fewer than 10,000,000 episodes per stream;
+:func:`check_disjoint` proves the arithmetic), below :data:`agents.seeds.SEED_LIMIT` by
+construction in the ``streams`` scheme, whose final evaluations are the suite's first episodes
+(:mod:`agents.seeds`); the stress suite from 7,000,000 and the braking runs from 7,500,000.
 
     ttc-sumo heldout --scenario hard --policy ppo:results/controllers/hard_ttc_goal_shield.zip --out DIR
 
@@ -27,10 +29,10 @@ import numpy as np
 
 from agents import stress
 from agents.provenance import provenance
+from agents.seeds import HELDOUT_SEED, OFFSETS
 from agents.statistics import binomial_upper, mean_interval, paired_difference
 from ttc_sumo.atomic_files import atomic_path
 
-HELDOUT_SEED = 1_000_000_000
 HELDOUT_EPISODES = 500
 MAX_EPISODES = 100_000
 #: The metrics a held-out summary gives a mean and an interval of.
@@ -40,9 +42,7 @@ METRICS = ("arrivals", "collisions", "missed", "barrier", "timeouts", "mean_spee
 def check_disjoint(max_run_seed: int, episodes_per_stream: int = 10_000_000) -> bool:
     """True when every training/periodic/final-evaluation seed of a run seeded below
     ``max_run_seed`` stays below the suite's first seed."""
-    from agents.experiment import FINAL_EVAL_SEED_OFFSET
-
-    highest = max_run_seed - 1 + FINAL_EVAL_SEED_OFFSET + episodes_per_stream - 1
+    highest = max_run_seed - 1 + max(OFFSETS.values()) + episodes_per_stream - 1
     return highest < HELDOUT_SEED
 
 

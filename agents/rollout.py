@@ -172,14 +172,17 @@ class Collected(NamedTuple):
 class SharedPolicyCollector:
     """Runs the AVs of an :class:`EnvPool` with one shared policy and fills rollouts.
 
-    Episode ``k`` (counted over the pool, in start order) is reset with ``seed + k``.
+    Episode ``k`` (counted over the pool, in start order) is reset with ``seed(k)``
+    (:func:`agents.seeds.episode_seeds`), or ``seed + k`` for an int ``seed``.
     """
 
-    def __init__(self, pool: EnvPool, seed: int, gamma: float, learn_from: LearnFrom = "executed") -> None:
+    def __init__(
+        self, pool: EnvPool, seed: int | Callable[[int], int], gamma: float, learn_from: LearnFrom = "executed"
+    ) -> None:
         if learn_from not in ("executed", "proposed"):
             raise ValueError(f"learn_from must be 'executed' or 'proposed', got {learn_from!r}")
         self.pool = pool
-        self.seed = seed
+        self.episode_seed: Callable[[int], int] = seed if callable(seed) else (lambda k: seed + k)
         self.gamma = gamma
         self.learn_from = learn_from
         self.episodes_started = 0
@@ -196,7 +199,7 @@ class SharedPolicyCollector:
     def _reset(self, workers: list[int]) -> None:
         seeds = {}
         for w in workers:
-            seeds[w] = self.seed + self.episodes_started
+            seeds[w] = self.episode_seed(self.episodes_started)
             self.episodes_started += 1
         for w, (obs, _) in self.pool.reset(seeds).items():
             self._obs[w] = obs

@@ -23,7 +23,7 @@ import csv
 import json
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +35,8 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 from agents.model_files import embed_config
 from agents.ppo import SharedPPO
 from agents.rollout import SharedPolicyCollector
-from agents.train_config import DEFAULT_TRAIN_ENV, TrainConfig
+from agents.seeds import OFFSETS, episode_seeds
+from agents.train_config import DEFAULT_TRAIN_ENV, TrainConfig, saved_train_config
 from agents.workers import EnvPool
 from ttc_sumo.envs.metrics import EPISODE_METRICS, EVAL_FIELDS
 from ttc_sumo.road.scenario import load_scenario
@@ -52,13 +53,20 @@ __all__ = [
 ]
 log = logging.getLogger(__name__)
 
-EVAL_SEED_OFFSET = 10_000_000  # evaluation episodes never share a seed with training ones
+EVAL_SEED_OFFSET = OFFSETS["eval"]  # the offset scheme's: evaluation episodes never share a seed with training ones
 
 
-def evaluate_pool(model: BaseAlgorithm, pool: EnvPool, episodes: int, seed: int) -> list[dict[str, float]]:
-    """Greedy-policy episodes on the pool's workers, in parallel; episode k uses ``seed + k``."""
+def _seed_function(seed: int | Callable[[int], int]) -> Callable[[int], int]:
+    return seed if callable(seed) else (lambda k: seed + k)
+
+
+def evaluate_pool(
+    model: BaseAlgorithm, pool: EnvPool, episodes: int, seed: int | Callable[[int], int]
+) -> list[dict[str, float]]:
+    """Greedy-policy episodes on the pool's workers, in parallel; episode k uses ``seed(k)``
+    (``seed + k`` for an int ``seed``)."""
     results: list[dict[str, float]] = []
-    seeds = iter(range(seed, seed + episodes))
+    seeds = map(_seed_function(seed), range(episodes))
     running = _start_episodes(pool, list(range(pool.size)), seeds)
     while running:
         actions = {w: _greedy_actions(model, obs) for w, obs in running.items()}
@@ -170,7 +178,8 @@ class TrainingCallback(BaseCallback):
 
     def _evaluate(self) -> None:
         t = time.perf_counter()
-        res = evaluate_pool(self.model, self.pool, self.cfg.eval_episodes, self.cfg.seed + EVAL_SEED_OFFSET)
+        seeds = episode_seeds(self.cfg.seed, "eval", self.cfg.seed_scheme)
+        res = evaluate_pool(self.model, self.pool, self.cfg.eval_episodes, seeds)
         self.collector.invalidate()  # the pool's running training episodes were replaced
         mean = {k: float(np.mean([r[k] for r in res])) for k in EVAL_FIELDS}
         std = {k: float(np.std([r[k] for r in res])) for k in EVAL_FIELDS}
@@ -244,21 +253,25 @@ def _differing_fields(saved: TrainConfig, new: TrainConfig, ignore: tuple[str, .
     return [f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in keys]
 
 
-def _check_out_dir(cfg: TrainConfig, out: Path, resume: bool) -> None:
-    """A new run needs a fresh ``out``; a resumed one the same options as the saved config."""
+def _check_out_dir(cfg: TrainConfig, out: Path, resume: bool) -> TrainConfig:
+    """A new run needs a fresh ``out``; a resumed one the same options as the saved config, and
+    keeps its seed scheme (a run made before the schemes goes on with ``offset``): the config to run."""
     cfg_path = out / "config.json"
     if not resume:
         if (out / "model.zip").exists() or _latest_checkpoint(out):
             raise FileExistsError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
-        return
+        return cfg
     if not cfg_path.exists():
         raise FileNotFoundError(f"--resume: {out} has no config.json; start a new run instead")
-    saved = TrainConfig(**json.loads(cfg_path.read_text())["train"])
-    differing = _differing_fields(saved, cfg, ignore=("timesteps", "n_workers", "worker_backend"))
+    saved = saved_train_config(json.loads(cfg_path.read_text())["train"])
+    differing = _differing_fields(saved, cfg, ignore=("timesteps", "n_workers", "worker_backend", "seed_scheme"))
     if differing:
         raise ValueError(
             f"--resume: the options differ from {cfg_path} ({'; '.join(differing)}); resume with the same options"
         )
+    if saved.seed_scheme != cfg.seed_scheme:
+        log.info("--resume: %s keeps its seed scheme %r", out, saved.seed_scheme)
+    return cfg.model_copy(update={"seed_scheme": saved.seed_scheme})
 
 
 def _announce_rounding(cfg: TrainConfig) -> None:
@@ -316,14 +329,16 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = Tr
     th.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / "config.json"
-    _check_out_dir(cfg, out, resume)
+    cfg = _check_out_dir(cfg, out, resume)
     scenario = load_scenario(cfg.scenario)
     cfg_path.write_text(
         json.dumps({"train": cfg.model_dump(), "scenario": scenario.model_dump(mode="json")}, indent=2) + "\n"
     )
     pool = make_pool(cfg)
     try:
-        collector = SharedPolicyCollector(pool, cfg.seed, cfg.gamma, cfg.learn_from)
+        collector = SharedPolicyCollector(
+            pool, episode_seeds(cfg.seed, "train", cfg.seed_scheme), cfg.gamma, cfg.learn_from
+        )
         model = cfg.build_model(tensorboard_log=str(out / "tb"), collector=collector)
         reset_num_timesteps = True
         latest = _latest_checkpoint(out) if resume else None

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
+from agents.seeds import SeedScheme, policy_seed
 from ttc_sumo.config_errors import FieldsError
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.migrations import migrate_env_options
@@ -52,6 +53,11 @@ class TrainConfig(BaseModel):
         lt=MAX_RUN_SEED,
         description="seed of the initial weights and of the training episodes (below 100,000,000: "
         "the held-out evaluation suite's episodes are seeded apart from every run's)",
+    )
+    seed_scheme: SeedScheme = Field(
+        "streams",
+        description="streams: independent episode streams per run and purpose, the final evaluation on the "
+        "held-out suite; offset: seed + k (runs made before it; read from their saved configs)",
     )
     n_steps: PositiveInt = Field(240, description="Table 1 buffer size (per 'environment')")
     n_envs: PositiveInt = Field(
@@ -156,7 +162,7 @@ class TrainConfig(BaseModel):
             gae_lambda=self.gae_lambda,
             ent_coef=self.ent_coef,
             net_arch=self.net_arch,
-            seed=self.seed,
+            seed=policy_seed(self.seed, self.seed_scheme),
             tensorboard_log=tensorboard_log,
             collector=collector,
         )
@@ -164,3 +170,9 @@ class TrainConfig(BaseModel):
     def env_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`~ttc_sumo.envs.ramp_merge.RampMergeEnv` for the training episodes."""
         return {"scenario": load_scenario(self.scenario), "config": self.env}
+
+
+def saved_train_config(data: dict[str, Any]) -> TrainConfig:
+    """A run's ``config.json`` ``"train"`` entry as a :class:`TrainConfig`: one written before the
+    seed schemes (no ``seed_scheme``) ran with ``offset``, so it keeps it."""
+    return TrainConfig.model_validate({"seed_scheme": "offset", **data})

@@ -46,10 +46,10 @@ def model_train_config(policy: str) -> TrainConfig | None:
     if not policy.startswith("ppo:"):
         return None
     from agents.model_files import model_config
-    from agents.train_config import TrainConfig
+    from agents.train_config import saved_train_config
 
     saved = model_config(policy[4:])
-    return TrainConfig.model_validate(saved["train"]) if saved else None
+    return saved_train_config(saved["train"]) if saved else None
 
 
 def env_options(args: argparse.Namespace, base: EnvConfig = ENV_DEFAULTS) -> EnvConfig:

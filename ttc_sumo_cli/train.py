@@ -22,6 +22,7 @@ RUN_FIELDS = (
     "batch_size",
     "learning_rate",
     "checkpoint_every",
+    "seed_scheme",
 )
 
 

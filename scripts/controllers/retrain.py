@@ -42,7 +42,12 @@ def _train(name: str, out: str) -> dict:
     from agents.train import TrainConfig
 
     data = json.loads((COMMITTED / name / "config.json").read_text())["train"]
-    cfg = TrainConfig.model_validate(data) if hasattr(TrainConfig, "model_validate") else TrainConfig(**data)
+    try:  # the committed runs keep the seed scheme they ran with (code with seed schemes)
+        from agents.train_config import saved_train_config
+
+        cfg = saved_train_config(data)
+    except ImportError:  # --code COMMIT: code from before the schemes
+        cfg = TrainConfig.model_validate(data) if hasattr(TrainConfig, "model_validate") else TrainConfig(**data)
     return run_training(RunSpec(name, cfg, Path(out) / name))
 
 

@@ -18,10 +18,10 @@ from pathlib import Path
 
 from agents.controller import export_controller
 from agents.evaluate import evaluate
-from agents.experiment import FINAL_EVAL_SEED_OFFSET
+from agents.experiment import final_eval_seed
 from agents.methods import METHODS
 from agents.model_files import model_config
-from agents.train import TrainConfig
+from agents.train_config import saved_train_config
 
 CONTROLLERS = Path(__file__).resolve().parents[2] / "results" / "controllers"
 
@@ -57,8 +57,8 @@ def main() -> None:
             if run is None:
                 continue
             out = export_controller(run, CONTROLLERS / f"{task}_{method}.zip")
-            cfg = TrainConfig.model_validate(model_config(out)["train"])
-            ev = evaluate(cfg.scenario, f"ppo:{out}", cfg.env, 20, seed=cfg.seed + FINAL_EVAL_SEED_OFFSET)
+            cfg = saved_train_config(model_config(out)["train"])
+            ev = evaluate(cfg.scenario, f"ppo:{out}", cfg.env, 20, seed=final_eval_seed(cfg))
             trained = json.loads((run / "done.json").read_text())["final"]
             rows.append((task, method, run.name, out.name, trained, ev.mean))
             print(f"{out.name}: {run} -> arrivals {ev.mean['arrivals']:.2f} crashed AVs {ev.mean['collisions']:.2f}")

@@ -399,6 +399,19 @@ def test_resume_refuses_a_different_config(write_scenario, tmp_path):
         train(cfg, out)
 
 
+@pytest.mark.sumo
+def test_a_run_made_before_the_seed_schemes_resumes_with_its_own(write_scenario, tmp_path):
+    out = tmp_path / "run"
+    cfg = _cfg(_tiny_path(write_scenario), timesteps=128, eval_every=10_000)
+    train(cfg, out, progress=False)
+    assert json.loads((out / "config.json").read_text())["train"]["seed_scheme"] == "streams"
+    saved = json.loads((out / "config.json").read_text())
+    del saved["train"]["seed_scheme"]  # as written before the schemes
+    (out / "config.json").write_text(json.dumps(saved))
+    train(cfg.model_copy(update={"timesteps": 256}), out, resume=True, progress=False)
+    assert json.loads((out / "config.json").read_text())["train"]["seed_scheme"] == "offset"
+
+
 def test_one_pass_log_probs_match_sb3_evaluate_actions():
     from agents.rollout import _act
     from ttc_sumo.envs.config import EnvConfig
