@@ -16,6 +16,7 @@ import logging
 import multiprocessing as mp
 import os
 import signal
+import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from agents.methods import METHODS, method_labels, method_order, paper_methods
+from agents.provenance import provenance
 from agents.seeds import HELDOUT_SEED, OFFSETS
 from agents.train_config import TrainConfig, saved_train_config
 from ttc_sumo.atomic_files import atomic_path
@@ -142,12 +144,14 @@ def run_training(spec: RunSpec) -> dict:
     from agents.evaluate import evaluate
     from agents.train import train
 
+    started = time.time()
     resume = (spec.out / "config.json").exists()
     log.info("%s %s", "resuming" if resume else "starting", spec.name)
     model = train(spec.config, spec.out, resume=resume, progress=False)  # one line per run, not per evaluation
     cfg = saved_train_config(json.loads((spec.out / "config.json").read_text())["train"])  # as it ran
     final = evaluate(cfg.scenario, f"ppo:{model}", cfg.env, spec.final_eval_episodes, seed=final_eval_seed(cfg))
-    (spec.out / "final_eval.json").write_text(json.dumps(final.as_json(), indent=2) + "\n")
+    stamp = provenance(started, command=f"ttc-sumo experiment: run {spec.name}")  # wall time: this session of it
+    (spec.out / "final_eval.json").write_text(json.dumps(final.as_json() | {"provenance": stamp}, indent=2) + "\n")
     m = final.mean
     log.info(
         "done: arrivals %.2f, crashed AVs %.2f, missed %.2f, %.1f m/s (final evaluation, %d episodes)",

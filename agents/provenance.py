@@ -47,14 +47,14 @@ def libraries() -> dict[str, str | None]:
     return out
 
 
-def provenance(started: float, argv: list[str] | None = None) -> dict[str, Any]:
-    """The stamp of a result made by ``argv`` (default: this process's command line) since
-    ``started`` (``time.time()``)."""
+def provenance(started: float, argv: list[str] | None = None, command: str | None = None) -> dict[str, Any]:
+    """The stamp of a result made by ``argv`` (default: this process's command line; ``command``:
+    a description instead, e.g. in a worker process) since ``started`` (``time.time()``)."""
     argv = sys.argv if argv is None else argv
     return {
         **code_state(),
         "libraries": libraries(),
-        "command": shlex.join([Path(argv[0]).name, *argv[1:]]) if argv else "",
+        "command": command if command is not None else (shlex.join([Path(argv[0]).name, *argv[1:]]) if argv else ""),
         "machine": {
             "host": platform.node(),
             "platform": platform.platform(),

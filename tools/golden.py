@@ -172,7 +172,7 @@ TRAININGS: dict[str, list[str]] = {
 }
 HELP = ["", "run", "eval", "train", "experiment", "replay", "report", "netgen", "export"]
 #: Keys whose values are wall-clock measurements, not behaviour.
-VOLATILE = {"wall_time", "wall_time_s", "elapsed", "created", "seconds", "node", "host", "ray_node"}
+VOLATILE = {"wall_time", "wall_time_s", "elapsed", "created", "seconds", "node", "host", "ray_node", "provenance"}
 
 
 def _cli(args: list[str], cwd: Path) -> subprocess.CompletedProcess:

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from agents.provenance import provenance
 from agents.reference import policy_usage
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo_cli.common import add_command, check_outputs, metrics_table, seed, write_json_atomically
@@ -87,6 +89,7 @@ def evaluate_episodes(args: argparse.Namespace, scenario: str, policy: str, conf
     from ttc_sumo.road.scenario import load_scenario
 
     check_outputs(args)
+    started = time.time()
     sc, pol = load_scenario(scenario), make_policy(policy)
     rows: list[tuple[str, dict[str, float]]] = []
 
@@ -115,17 +118,19 @@ def evaluate_episodes(args: argparse.Namespace, scenario: str, policy: str, conf
         )
     except KeyboardInterrupt:
         if rows:
-            _report(args, partial(), interrupted=True)
+            _report(args, partial(), interrupted=True, started=started)
         raise
-    _report(args, ev)
+    _report(args, ev, started=started)
 
 
-def _report(args: argparse.Namespace, ev: Evaluation, interrupted: bool = False) -> None:
+def _report(args: argparse.Namespace, ev: Evaluation, interrupted: bool = False, started: float | None = None) -> None:
     c = ev.config
     print(f"scenario={ev.scenario} policy={ev.policy} obs={c.obs} {c.describe_safety()} seed={ev.seed}")
     rows = [(str(k), m) for k, m in enumerate(ev.episodes)]
     print(metrics_table([*rows, ("mean", ev.mean)]))
     if args.json:
         out = ev.as_json() | ({"interrupted": True} if interrupted else {})
+        if started is not None:
+            out["provenance"] = provenance(started, ["ttc-sumo", *getattr(args, "argv", [])])
         write_json_atomically(Path(args.json), out)
         log.info("wrote %s%s", args.json, f" ({len(ev.episodes)} finished episodes)" if interrupted else "")

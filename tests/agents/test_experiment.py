@@ -82,6 +82,9 @@ def test_local_executor_runs_a_tiny_training_in_a_subprocess(tmp_path, write_sce
     [result] = ex.LocalExecutor(2).map(ex.run_training, [spec])
     assert ex.is_done(spec) and set(result["final"]) >= {"arrivals", "collisions", "mean_speed"}
     assert ex.run_training(spec) == result  # done: skipped
+    final = json.loads((spec.out / "final_eval.json").read_text())
+    assert final["seed"] == ex.final_eval_seed(cfg) == ex.HELDOUT_SEED  # the held-out suite's first episodes
+    assert final["provenance"]["command"] == "ttc-sumo experiment: run tiny" and final["provenance"]["commit"]
 
 
 def test_report_only_trains_nothing(tmp_path):

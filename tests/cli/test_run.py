@@ -35,6 +35,9 @@ def test_cli_run_writes_json(tmp_path, capsys):
         assert key in data["episodes"][0] and key in data["mean"]
     ep = data["episodes"][0]
     assert 0 <= ep["arrivals"] + ep["collisions"] + ep["missed"] + ep["timeouts"] == 4
+    stamp = data["provenance"]  # where the numbers came from
+    assert stamp["command"] == f"ttc-sumo run --scenario simple --policy random --episodes 2 --seed 3 --json {out}"
+    assert len(stamp["commit"]) == 40 and stamp["libraries"]["libsumo"] and stamp["wall_s"] > 0
 
 
 def test_cli_errors_are_one_line(tmp_path, capsys, write_scenario):
