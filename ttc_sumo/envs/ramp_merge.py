@@ -15,6 +15,7 @@ from ttc_sumo.envs.actuation import Actuation
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.decision import Decision, settle
 from ttc_sumo.envs.episode import Episode
+from ttc_sumo.envs.global_state import ParallelSurface
 from ttc_sumo.envs.metrics import EPISODE_METRICS, EpisodeMetrics
 from ttc_sumo.envs.outcomes import Outcomes
 from ttc_sumo.kernels.cache import announce_first_compilation
@@ -39,7 +40,7 @@ Obs = dict[str, np.ndarray]
 Infos = dict[str, dict[str, Any]]
 
 
-class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
+class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
     """Multi-AV ramp merging on SUMO through libsumo (the full contract: docs/env.md).
 
     The road: a two-lane main road, an on-ramp joining through an acceleration lane that ends in
@@ -136,6 +137,7 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
         self._rng: np.random.Generator | None = None
         self._episode = Episode()
         self._readings = VehicleReadings()
+        self._last_obs: Obs = {}  # for state()
         self._snapshot: TrafficSnapshot | None = None
         self._closed = False
 
@@ -283,9 +285,10 @@ class RampMergeEnv(ParallelEnv[str, np.ndarray, int]):
 
     def _observe(self, agents: list[str]) -> Obs:
         shape = self._observation_space.shape
-        return observe_agents(
+        self._last_obs = observe_agents(
             self._observation, shape, agents, self._readings, self.snapshot, self.lane_map, self.config
         )
+        return self._last_obs
 
     def vehicle_states(self) -> dict[str, list]:
         """The vehicles as read at the last decision (for traces, :meth:`VehicleReadings.as_lists`)."""
