@@ -9,7 +9,8 @@ from typing import Any
 
 def start_ray(address: str | None = None, num_cpus: int | None = None) -> tuple[Any, bool]:
     """Ray, initialised: the running session if there is one, else the cluster at ``address``,
-    else a local instance with ``num_cpus`` (default: all of this machine's). Returns the
+    else a new local instance of its own with ``num_cpus`` (default: all of this machine's), even
+    when another Ray runs on the machine (``ray.init()`` would join that one, or ``RAY_ADDRESS``). Returns the
     module and whether this call started it (and should shut it down)."""
     try:
         import ray
@@ -17,8 +18,8 @@ def start_ray(address: str | None = None, num_cpus: int | None = None) -> tuple[
         raise RuntimeError('Ray is not installed: pip install -e ".[ray]"') from None
     if ray.is_initialized():
         return ray, False
-    if address is None:
-        ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+    if address is None:  # our own instance: never join a cluster (or RAY_ADDRESS) found on the machine
+        ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False)
         return ray, True
     try:
         ray.init(address=address, log_to_driver=False)

@@ -21,9 +21,21 @@ pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
 @pytest.fixture(scope="module")
 def local_ray():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)  # never another Ray
     yield
     ray.shutdown()
+
+
+def test_without_an_address_ray_is_our_own_even_beside_another_cluster(monkeypatch):
+    from agents.ray_cluster import start_ray
+
+    # what a running cluster of someone else's looks like to ray.init(): an address to join
+    monkeypatch.setenv("RAY_ADDRESS", "127.0.0.1:1")
+    started, ours = start_ray(None, num_cpus=1)
+    try:
+        assert ours and started.get(started.remote(lambda: 42).remote()) == 42
+    finally:
+        started.shutdown()
 
 
 def test_ray_writes_the_tables_the_local_executor_writes(local_ray, tmp_path, write_scenario):
