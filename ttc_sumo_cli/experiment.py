@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import logging
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -14,6 +16,8 @@ from agents.train_config import TrainConfig
 from ttc_sumo.safety import SAFETY_LAYERS
 from ttc_sumo_cli.common import add_command, check_output_dir
 from ttc_sumo_cli.flags import FieldFlags
+
+log = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     from agents.experiment import Executor
@@ -44,7 +48,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     ex.add_argument("--parallel", type=int, default=2, help="training runs at once (one process each)")
     _executor_args(ex)
     ex.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (resumable)")
-    ex.add_argument("--results", type=Path, default=Path("results"), help="CSVs and plots")
+    ex.add_argument(
+        "--results",
+        type=Path,
+        default=None,
+        help="CSVs and plots (default: a fresh experiments/<experiment>_<task>_<UTC time>/; "
+        "--results results rebuilds the committed tables)",
+    )
     ex.add_argument("--report-only", action="store_true", help="train nothing; rebuild CSVs/plots from the runs")
     ex.add_argument(
         "--force",
@@ -91,6 +101,10 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.seeds is None:
         args.seeds = 10 if args.which == "ablation" else 1
     check_output_dir("--runs", args.runs)
+    if args.results is None:  # a fresh directory: a smoke run never meets the committed tables
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+        args.results = Path("experiments") / f"{args.which}_{args.task or 'hard'}_{stamp}"
+        log.info("tables and plots go to %s (--results DIR to choose)", args.results)
     check_output_dir("--results", args.results)
     if args.which == "thresholds" and args.methods:
         raise ValueError("--methods picks ablation methods; the threshold sweep trains TTC + SCS")

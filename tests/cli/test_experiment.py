@@ -69,3 +69,19 @@ def test_experiment_arguments_are_checked_before_any_run(tmp_path, capsys):
     assert main(["experiment", "ablation", "--task", "simple", "--runs", str(tmp_path / "file")]) == 2
     assert "--runs" in capsys.readouterr().err
     assert not (tmp_path / "runs").exists() and not (tmp_path / "res").exists()
+
+
+def test_an_experiment_writes_a_fresh_directory_unless_told(tmp_path, monkeypatch):
+    def fake(spec):
+        _fake_run(spec, 1.0)
+        (spec.out / "final_eval.json").write_text(json.dumps({"episodes": [{"collisions": 1}] * 3}))
+        return {}
+
+    monkeypatch.setattr(ex, "run_training", fake)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "results").mkdir()  # the committed tables of a checkout
+    argv = ["experiment", "ablation", "--task", "simple", "--seeds", "1", "--methods", "ttc", "--parallel", "1"]
+    assert main(argv) == 0
+    [fresh] = (tmp_path / "experiments").iterdir()
+    assert fresh.name.startswith("ablation_simple_") and (fresh / "ablation_simple_final.csv").exists()
+    assert not any((tmp_path / "results").iterdir())  # rebuilding the committed tables is explicit
