@@ -101,15 +101,21 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.seeds is None:
         args.seeds = 10 if args.which == "ablation" else 1
     check_output_dir("--runs", args.runs)
-    if args.results is None:  # a fresh directory: a smoke run never meets the committed tables
-        stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
-        args.results = Path("experiments") / f"{args.which}_{args.task or 'hard'}_{stamp}"
-        log.info("tables and plots go to %s (--results DIR to choose)", args.results)
+    if args.results is None:
+        args.results = _fresh_results(args)
     check_output_dir("--results", args.results)
     if args.which == "thresholds" and args.methods:
         raise ValueError("--methods picks ablation methods; the threshold sweep trains TTC + SCS")
     if args.which == "thresholds" and args.safety not in (None, "scs"):
         raise ValueError(f"--safety {args.safety}: the threshold sweep is of the SCS threshold (--safety scs)")
+
+
+def _fresh_results(args: argparse.Namespace) -> Path:
+    """``--results``' default: a fresh directory, so a smoke run never meets the committed tables."""
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    out = Path("experiments") / f"{args.which}_{args.task or 'hard'}_{stamp}"
+    log.info("tables and plots go to %s (--results DIR to choose)", out)
+    return out
 
 
 def _executor(args: argparse.Namespace) -> Executor:
