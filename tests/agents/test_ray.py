@@ -15,6 +15,7 @@ import ray
 
 from agents import experiment as ex
 from agents.ray_executor import RayExecutor, RunNotVisibleError
+from ttc_sumo.envs.infos import OUTCOMES
 
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
@@ -157,7 +158,11 @@ def test_rllib_adapter_ends_the_episode_when_some_avs_terminate_as_the_rest_are_
         assert all(o.shape == (90,) for o in obs.values()) and env.observation_spaces["av_0"].shape == (90,)
         for _ in range(4):
             obs, rewards, terms, truncs, infos = env.step({a: 1 for a in env.agents})  # IDLE
-        assert not env.agents and infos["av_1"]["outcome"] == "crashed" and infos["av_0"]["outcome"] == "timeout"
+        assert (
+            not env.agents
+            and OUTCOMES[infos["av_1"]["outcome"]] == "crashed"
+            and OUTCOMES[infos["av_0"]["outcome"]] == "timeout"
+        )
         # RLlib's ParallelPettingZooEnv sets neither __all__ here (not all terminated, not all
         # truncated) and steps an env with no AVs; the adapter ends the episode
         assert truncs["__all__"] and not terms["__all__"] and terms["av_1"] and truncs["av_0"]

@@ -10,15 +10,25 @@ import numpy as np
 import pytest
 
 from tests.helpers import blocked_obstacle_case, tiny_scenario_dict
+from ttc_sumo.envs.infos import NOT_REPLACED, OUTCOMES
 from ttc_sumo.sim.simulation import SimulationError
 from ttc_sumo.state.actions import BRAKE, Action
 
 pytestmark = pytest.mark.sumo
 
 
+def _with_sumo_lanes(env, infos):
+    """The infos with each AV's SUMO lane id (``sumo_lane``: not in infos, which hold numbers only)."""
+    v = env.vehicle_states()
+    lanes = dict(zip(v["ids"], v["lane"], strict=True))
+    return {a: {**info, "sumo_lane": lanes.get(a, "")} for a, info in infos.items()}
+
+
 def run(env, choose, seed=0, options=None, max_steps=200):
-    """Run one episode; ``choose(agent, info) -> action``. Returns (infos per step, final metrics)."""
+    """Run one episode; ``choose(agent, info) -> action`` (``info`` with ``sumo_lane``). Returns
+    (infos per step, final metrics)."""
     obs, infos = env.reset(seed=seed, options=options)
+    infos = _with_sumo_lanes(env, infos)
     history = []
     last = {}
     for _ in range(max_steps):
@@ -28,7 +38,7 @@ def run(env, choose, seed=0, options=None, max_steps=200):
         obs, rewards, terms, truncs, step_infos = env.step(actions)
         history.append((actions, rewards, step_infos))
         last.update(step_infos)
-        infos = {a: step_infos[a] for a in env.agents}
+        infos = _with_sumo_lanes(env, {a: step_infos[a] for a in env.agents})
     return history, next(iter(history[-1][2].values()))["episode_metrics"], last
 
 
@@ -45,7 +55,7 @@ def test_forced_faster_into_slow_leader_collides_and_counts_both(make_env):
     choose = {"av_0": Action.IDLE, "av_1": Action.FASTER}
     history, metrics, last = run(env, lambda a, i: choose[a], options={"placements": placements})
     assert metrics["collisions"] == 2
-    assert last["av_0"]["outcome"] == last["av_1"]["outcome"] == "crashed"
+    assert last["av_0"]["outcome"] == last["av_1"]["outcome"] == OUTCOMES.index("crashed")
     assert last["av_1"]["reward_terms"]["collision"] == pytest.approx(-10.0)
     assert len(history) <= 3  # 40 m closing at 25 m/s: contact within the second decision
     assert not {"av_0", "av_1"} & set(env.sim.vehicle_ids())  # both removed from SUMO
@@ -73,12 +83,12 @@ def test_ramp_av_that_never_changes_lane_hits_the_barrier(make_env):
     _, metrics, last = run(env, lambda a, i: Action.IDLE, options={"placements": placements})
     assert metrics["collisions"] == 1 and metrics["barrier"] == 1
     info = last["av_0"]
-    assert info["outcome"] == "crashed"
+    assert OUTCOMES[info["outcome"]] == "crashed"
     assert metrics["sim_time"] < 15  # crashed when reaching the lane end, not frozen until the time limit
 
 
 def _exit_taker(agent, info):
-    lane = info.get("lane") or ""
+    lane = info["sumo_lane"]
     if lane.startswith("accel_0"):
         return Action.LANE_LEFT  # merge
     if lane.startswith("decel_") and not lane.endswith("_0"):
@@ -96,7 +106,7 @@ def test_av_steered_onto_the_deceleration_lane_arrives(make_env):
     _, metrics, last = run(env, _exit_taker, options={"placements": placements})
     assert metrics["arrivals"] == 2 and metrics["collisions"] == 0 and metrics["missed"] == 0
     assert last["av_0"]["reward_terms"]["arrival"] == pytest.approx(10.0)
-    assert all(last[a]["outcome"] == "arrived" for a in ("av_0", "av_1"))
+    assert all(OUTCOMES[last[a]["outcome"]] == "arrived" for a in ("av_0", "av_1"))
 
 
 def test_av_staying_in_a_main_lane_is_missed_and_drives_on(make_env):
@@ -134,14 +144,16 @@ def test_av_leaving_the_exit_lane_at_its_end_is_missed_and_changes_before_sumo_t
     def choose(agent, info):
         if agent == "av_1":
             return Action.IDLE
-        if info.get("lane") == "decel_0" and env.sim.read_lanes(["av_0"])[1][0] > 45.0:
+        if info["sumo_lane"] == "decel_0" and env.sim.read_lanes(["av_0"])[1][0] > 45.0:
             return Action.LANE_LEFT
         return _exit_taker(agent, info)
 
     history, metrics, last = run(env, choose, options={"placements": placements})
-    left = [i for i, (_, _, infos) in enumerate(history) if infos.get("av_0", {}).get("outcome") == "missed"]
+    left = [
+        i for i, (_, _, infos) in enumerate(history) if infos.get("av_0", {}).get("outcome") == OUTCOMES.index("missed")
+    ]
     assert left and history[left[0]][0]["av_0"] == Action.LANE_LEFT
-    assert last["av_0"]["lane"] != "decel_0"  # its change happened before SUMO took it
+    assert last["av_0"]["lane"] != 0  # not in the exit lane (road lane 0): its change happened before SUMO took it
     assert metrics["missed"] == 2 and metrics["collisions"] == 0
 
 
@@ -201,7 +213,7 @@ def test_episode_truncates_at_time_limit(make_env):
     env = make_env(sc)
     history, metrics, last = run(env, lambda a, i: Action.IDLE)
     assert len(history) == 3 and metrics["timeouts"] == 1
-    assert last["av_0"]["outcome"] == "timeout"
+    assert OUTCOMES[last["av_0"]["outcome"]] == "timeout"
 
 
 def test_invalid_action_names_the_agent(make_env):
@@ -239,8 +251,8 @@ def test_scs_records_replacements_in_infos_and_metrics(make_env):
         _, _, _, _, infos = env.step({a: int(rng.integers(5)) for a in env.agents})
         for info in infos.values():
             rec = info["scs"]
-            assert isinstance(rec, dict)  # {} when kept: one type in every step
-            if rec:
+            assert set(rec) == set(NOT_REPLACED)  # the same fields in every step
+            if rec["replaced"]:
                 seen += 1
                 assert rec["chosen"] == info["executed_action"] != rec["proposed"] == info["proposed_action"]
                 assert rec["ttc_after"] >= rec["ttc_before"]
@@ -256,7 +268,7 @@ def test_scs_brake_stops_an_av_that_the_paper_scs_cannot_save(make_env):
         env = make_env(sc, obs="ttc", safety="scs-brake" if brake else "scs", ttc_threshold=5.0)
         history, metrics, last = run(env, lambda a, i: Action.IDLE, options={"placements": placements})
         executed = [info["executed_action"] for _, _, infos in history for a, info in infos.items() if a == "av_0"]
-        outcomes[brake] = (last["av_0"]["outcome"], executed, metrics)
+        outcomes[brake] = (OUTCOMES[last["av_0"]["outcome"]], executed, metrics)
         env.close()
     outcome, executed, _ = outcomes[False]
     assert outcome == "crashed" and BRAKE not in executed

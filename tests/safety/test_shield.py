@@ -13,6 +13,7 @@ import pytest
 
 from tests.helpers import blocked_obstacle_case, tiny_scenario_dict
 from tests.snapshots import make_snapshot
+from ttc_sumo.envs.infos import OUTCOMES, SCS_KINDS
 from ttc_sumo.kernels.failsafe import (
     brake_gap,
     braking_min_gap,
@@ -344,8 +345,8 @@ def test_random_policy_with_the_shield_on_hard_does_not_crash(make_env):
             for info in infos.values():
                 assert isinstance(info["braked_steps"], int)
                 assert isinstance(info["scs"], dict)
-                if info["scs"]:
-                    kinds.add(info["scs"]["kind"])
+                if info["scs"]["replaced"]:
+                    kinds.add(SCS_KINDS[info["scs"]["kind"]])
                     assert info["scs"]["chosen"] == info["executed_action"]
         m = next(iter(infos.values()))["episode_metrics"]
         for k in totals:
@@ -365,7 +366,7 @@ def test_idle_ramp_av_merges_instead_of_hitting_the_barrier(make_env):
         env.reset(seed=0, options={"placements": placements})
         while env.agents:
             _, _, _, _, infos = env.step({"av_0": IDLE})
-        outcomes[safety] = infos["av_0"]["outcome"], infos["av_0"]["episode_metrics"]
+        outcomes[safety] = OUTCOMES[infos["av_0"]["outcome"]], infos["av_0"]["episode_metrics"]
         env.close()
     assert outcomes["none"][0] == "crashed" and outcomes["none"][1]["barrier"] == 1
     outcome, metrics = outcomes["shield"]

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ttc_sumo.envs.episode import Episode
+from ttc_sumo.envs.infos import OUTCOMES, scs_info
 from ttc_sumo.envs.outcomes import CRASHED
 from ttc_sumo.envs.rewards import reward_terms
 from ttc_sumo.road.scenario import RewardWeights
@@ -62,10 +63,10 @@ def settle(
             "reward_terms": parts,
             "proposed_action": decision.proposed[a],
             "executed_action": decision.executed[a],
-            "scs": decision.records.get(a, {}),
+            "scs": scs_info(decision.records.get(a)),
             "braked_steps": ep.supervision.braked.get(a, 0),
             "invariant_violations": ep.supervision.period_violations.get(a, 0),
-            "outcome": result or ("timeout" if truncs[a] else "driving"),
+            "outcome": OUTCOMES.index(result or ("timeout" if truncs[a] else "driving")),
             **readings.where(a),
         }
     return rewards, terms, truncs, infos

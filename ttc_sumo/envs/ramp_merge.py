@@ -16,6 +16,7 @@ from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.decision import Decision, settle
 from ttc_sumo.envs.episode import Episode
 from ttc_sumo.envs.global_state import ParallelSurface
+from ttc_sumo.envs.infos import reset_info
 from ttc_sumo.envs.metrics import EPISODE_METRICS, EpisodeMetrics
 from ttc_sumo.envs.outcomes import Outcomes
 from ttc_sumo.kernels.cache import announce_first_compilation
@@ -56,9 +57,9 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         ``Box(-1, 1, (16, 5))``, ``ttc`` ``Box(0, 1, (3, 3, 10))``, ``ttc_goal`` ``Box(0, 1, (97,))``).
 
     Safety:
-        ``config.safety`` names a layer of :data:`~ttc_sumo.safety.SAFETY_LAYERS`. ``info[agent]``:
-        ``scs`` its replacement record (proposed, chosen, ttc_before, ttc_after, kind; ``{}`` if
-        kept), ``executed_action``, ``braked_steps`` (SUMO steps a supervising layer braked it).
+        ``config.safety`` names a layer of :data:`~ttc_sumo.safety.SAFETY_LAYERS`. ``info[agent]``
+        (one numeric schema at every reset and step, :mod:`~ttc_sumo.envs.infos`): ``scs`` its
+        replacement record, ``executed_action``, ``braked_steps`` (SUMO steps a layer braked it).
 
     Rewards:
         Per AV and decision, the sum of :func:`~ttc_sumo.envs.rewards.reward_terms`, each term in
@@ -191,7 +192,7 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         self._read()
         if self._supervision is not None:
             self._supervision.start(self._readings)
-        return self._observe(self.agents), {a: self._readings.where(a) for a in self.agents}
+        return self._observe(self.agents), {a: reset_info(self._readings.where(a)) for a in self.agents}
 
     def step(self, actions: dict[str, int]) -> tuple[Obs, dict[str, float], dict[str, bool], dict[str, bool], Infos]:
         """One decision: act (safety layer, actuation, SUMO steps, outcomes), observe, reward, end, info."""

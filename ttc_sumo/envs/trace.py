@@ -28,12 +28,12 @@ not recorded: replay uses the header's ``safety`` as written.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.envs.infos import OUTCOMES, scs_record
 
 if TYPE_CHECKING:
     from ttc_sumo.envs.ramp_merge import RampMergeEnv
@@ -83,7 +83,7 @@ class TraceWriter:
                 "scs": scs_records(infos),
                 "braked": braked_steps(infos),
                 "rewards": {a: round(float(r), 9) for a, r in sorted(rewards.items())},
-                "outcomes": {a: infos[a]["outcome"] for a in sorted(infos)},
+                "outcomes": {a: OUTCOMES[int(infos[a]["outcome"])] for a in sorted(infos)},
                 **self._new_violations(env),
             }
         )
@@ -105,9 +105,9 @@ def scs_records(infos: dict) -> dict[str, dict]:
     """The SCS records of a step's infos as plain JSON (an infinite TTC is ``null``)."""
     out = {}
     for a in sorted(infos):
-        rec = infos[a].get("scs")
-        if rec:
-            out[a] = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in rec.items()}
+        rec = scs_record(infos[a]["scs"])
+        if rec is not None:
+            out[a] = rec
     return out
 
 

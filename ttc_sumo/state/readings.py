@@ -78,11 +78,11 @@ class VehicleReadings:
         return i is not None and j is not None and int(before.road_lane[i]) != int(self.road_lane[j])
 
     def where(self, vid: str) -> dict[str, Any]:
-        """SUMO lane id and road-frame position of ``vid`` (None once it has gone)."""
+        """Road-frame lane and position of ``vid`` and ``on_road`` 1 (-1, -1.0 and 0 once it has gone)."""
         i = self.index.get(vid)
         if i is None:
-            return {"lane": None, "position": None}
-        return {"lane": self.lanes[i], "position": float(self.s[i])}
+            return {"lane": -1, "position": -1.0, "on_road": 0}
+        return {"lane": int(self.road_lane[i]), "position": float(self.s[i]), "on_road": 1}
 
     def as_lists(self) -> dict[str, list]:
         """Ids, SUMO lanes, lane positions, speeds and road-frame positions (for traces)."""
