@@ -61,9 +61,10 @@ def _one_lane(gap: float, v: float, vl: float, worst: float) -> tuple:
     return s, np.array([1, 1]), np.array([v, vl]), np.full(2, 5.0), np.array([4.5, worst]), np.zeros(2, dtype=bool)
 
 
-def test_failsafe_step_brakes_exactly_enough_behind_a_car_that_may_brake_at_9():
-    s, lane, speed, length, worst, static = _one_lane(36.0, 25.0, 25.0, 9.0)
-    args = (
+def _step_args() -> tuple:
+    """failsafe_step's arguments after the vehicle columns, for one AV: accel 2.6, decel 4.5,
+    desired 25 m/s, minGap 2.5, both vehicles' accel 2.6; no barrier (clearance 1 m), the margin."""
+    return (
         np.array([2.6]),
         np.array([4.5]),
         np.array([25.0]),
@@ -75,6 +76,11 @@ def test_failsafe_step_brakes_exactly_enough_behind_a_car_that_may_brake_at_9():
         MARGIN,
         0.001,
     )
+
+
+def test_failsafe_step_brakes_exactly_enough_behind_a_car_that_may_brake_at_9():
+    s, lane, speed, length, worst, static = _one_lane(36.0, 25.0, 25.0, 9.0)
+    args = _step_args()
     leader, gap, safe, block = failsafe_step(np.array([0]), s, lane, speed, length, worst, static, ~static, *args)
     assert leader[0] == 1 and gap[0] == pytest.approx(36.0 - 34.72)
     # keeping 25 m/s for a step would leave 36 + 24.1 * 0.1 - 2.5 - ... below the margin: it brakes a bit
@@ -88,18 +94,7 @@ def test_failsafe_step_brakes_exactly_enough_behind_a_car_that_may_brake_at_9():
 def test_a_car_alongside_ahead_may_not_cut_in_where_it_breaks_the_fail_safe():
     # the AV at 25 m/s in lane 1; a car in lane 2 at 25 m/s, 20 m ahead: in lane 1 it would need 35.22 m
     s = np.array([100.0, 125.0])
-    args = (
-        np.array([2.6]),
-        np.array([4.5]),
-        np.array([25.0]),
-        np.array([2.5]),
-        np.full(2, 2.6),
-        -np.inf,
-        1.0,
-        DT,
-        MARGIN,
-        0.001,
-    )
+    args = _step_args()
     common = (np.full(2, 5.0), np.array([4.5, 9.0]), np.zeros(2, dtype=bool), np.array([False, True]))
     *_, block = failsafe_step(np.array([0]), s, np.array([1, 2]), np.array([25.0, 25.0]), *common, *args)
     assert block.tolist() == [False, True]
