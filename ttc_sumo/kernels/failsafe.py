@@ -127,6 +127,23 @@ def braking_min_gap(
 
 
 @njit(cache=True)
+def gap_after_step(
+    ego_front: float,
+    v1: float,
+    ego_decel: float,
+    lead_rear: float,
+    lead_speed: float,
+    lead_decel: float,
+    lead_static: bool,
+    dt: float,
+) -> float:
+    """:func:`braking_min_gap` one step on: the ego drives ``v1`` for the step, the leader brakes
+    at ``lead_decel`` through it (a static one stays)."""
+    l1 = 0.0 if lead_static else max(lead_speed - lead_decel * dt, 0.0)
+    return braking_min_gap(ego_front + v1 * dt, v1, ego_decel, lead_rear + l1 * dt, l1, lead_decel, lead_static, dt)
+
+
+@njit(cache=True)
 def plan_min_gap(
     ego_front: float,
     ego_speed: float,
@@ -149,8 +166,7 @@ def plan_min_gap(
     v1 = ego_prefix[0]
     best = np.inf
     if not (lead_sure and lead_planned):
-        l1 = 0.0 if lead_static else max(lead_speed - lead_decel * dt, 0.0)
-        best = braking_min_gap(ego_front + v1 * dt, v1, ego_decel, lead_rear + l1 * dt, l1, lead_decel, lead_static, dt)
+        best = gap_after_step(ego_front, v1, ego_decel, lead_rear, lead_speed, lead_decel, lead_static, dt)
     xe, xl, vl = ego_front, lead_rear, 0.0 if lead_static else lead_speed
     for j in range(ego_prefix.size):
         ve = ego_prefix[j]
@@ -342,16 +358,13 @@ def _first_step_sure(
     toward everything ahead there braking at its worst from now, and toward the wall (what
     :func:`max_safe_speed` checks). Then a new follower may count on that step."""
     front = s[e]
-    f1 = front + v1 * dt
     for j in range(s.size):
         if j != e and lane0[j] == lane_from and s[j] > front:
-            l1 = 0.0 if is_static[j] else max(speed[j] - worst[j] * dt, 0.0)
-            lead = s[j] - length[j] + l1 * dt
-            if braking_min_gap(f1, v1, be, lead, l1, worst[j], is_static[j], dt) <= margin:
+            if gap_after_step(front, v1, be, s[j] - length[j], speed[j], worst[j], is_static[j], dt) <= margin:
                 return False
     if lane_from == 0:
         for b in barriers:
-            if front <= b and braking_min_gap(f1, v1, be, b - clearance, 0.0, 0.0, True, dt) <= margin:
+            if front <= b and gap_after_step(front, v1, be, b - clearance, 0.0, 0.0, True, dt) <= margin:
                 return False
     return True
 
@@ -735,9 +748,8 @@ def failsafe_step(
         front1 = s[i] + v1 * dt
         for c in range(s.size):
             if changer[c] and not block[c] and abs(lane[c] - lane[i]) == 1 and s[c] > s[i]:
-                l1 = max(speed[c] - worst[c] * dt, 0.0)
                 c_rear = s[c] - length[c]
-                if braking_min_gap(front1, v1, decel[k], c_rear + l1 * dt, l1, worst[c], False, dt) <= margin:
+                if gap_after_step(s[i], v1, decel[k], c_rear, speed[c], worst[c], False, dt) <= margin:
                     block[c] = c_rear + (speed[c] + vehicle_accel[c] * dt) * dt - front1 >= min_gap[k]
     return leader, gap, safe, block
 
