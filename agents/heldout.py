@@ -30,7 +30,7 @@ import numpy as np
 from agents import stress
 from agents.provenance import provenance
 from agents.seeds import HELDOUT_SEED, OFFSETS
-from agents.statistics import binomial_upper, mean_interval, paired_difference
+from agents.statistics import binomial_upper, mean_interval, paired_difference, percent
 from ttc_sumo.atomic_files import atomic_path
 
 HELDOUT_EPISODES = 500
@@ -111,7 +111,7 @@ def markdown(label: str, summary: dict[str, Any], diff: dict[str, Any] | None = 
     c = summary["crashed_avs"]
     lines = [
         f"**{label}**, {summary['episodes']} held-out episodes (seeds {HELDOUT_SEED}+): crashed AVs "
-        f"{c['total']} in {c['av_episodes']} AV-episodes (≤ {stress._percent(c['rate_upper95'])} at 95 %), "
+        f"{c['total']} in {c['av_episodes']} AV-episodes (≤ {percent(c['rate_upper95'])} at 95 %), "
         f"invariant violations {summary['invariant_violations']}",
         "",
         "| metric | mean | 95 % CI |" + (f" paired difference vs {against} (95 % CI) |" if diff else ""),

@@ -80,3 +80,9 @@ def paired_difference(
         return (0, math.nan, math.nan, math.nan)
     d = np.array([a[s] - b[s] for s in common], dtype=float)
     return (len(common), *mean_interval(d, confidence, resamples, seed))
+
+
+def percent(rate: float) -> str:
+    """A rate as a percentage, two significant digits (no exponent): 0.0075 -> "0.75 %", 1.0 -> "100 %"."""
+    pct = 100 * rate
+    return f"{pct:.0f} %" if pct >= 10 else f"{pct:.2g} %"

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.statistics import binomial_upper, mean_interval
+from agents.statistics import binomial_upper, mean_interval, percent
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.metrics import METRIC_FIELDS
 from ttc_sumo.road.data import shipped_dir
@@ -341,17 +341,11 @@ def markdown(summary: list[dict[str, Any]]) -> str:
             continue
         lines.append(
             f"| {s['variant']} | {s['layer']} | {s['policy']} | {s['episodes']} | "
-            f"{s['crashed_avs']} (≤ {_percent(s['crash_rate_upper95'])}) | {s['violations']} | "
+            f"{s['crashed_avs']} (≤ {percent(s['crash_rate_upper95'])}) | {s['violations']} | "
             f"{s['arrivals']:.2f} ({s['arrivals_lo']:.2f}–{s['arrivals_hi']:.2f}) | {s['mean_speed']:.1f} | "
             f"{s['timeouts']:.2f} |"
         )
     return "\n".join(lines) + "\n"
-
-
-def _percent(rate: float) -> str:
-    """A rate as a percentage, two significant digits (no exponent): 0.0075 -> "0.75 %", 1.0 -> "100 %"."""
-    pct = 100 * rate
-    return f"{pct:.0f} %" if pct >= 10 else f"{pct:.2g} %"
 
 
 def plot_curves(summary: list[dict[str, Any]], vs: list[Variant], path: Path, policy: str = "random") -> Path | None:

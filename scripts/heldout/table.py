@@ -13,6 +13,8 @@ import json
 import sys
 from pathlib import Path
 
+from agents.statistics import percent
+
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "heldout"
 DOC = ROOT / "docs" / "results.md"
@@ -21,11 +23,6 @@ BEGIN, END = "<!-- heldout-results -->", "<!-- /heldout-results -->"
 
 def _ci(s: dict, digits: int) -> str:
     return f"{s['mean']:.{digits}f} ({s['lo']:.{digits}f}–{s['hi']:.{digits}f})"
-
-
-def _percent(rate: float) -> str:
-    pct = 100 * rate
-    return f"{pct:.0f} %" if pct >= 10 else f"{pct:.2g} %"
 
 
 def table(results: Path = RESULTS) -> str:
@@ -48,7 +45,7 @@ def table(results: Path = RESULTS) -> str:
             )
         rows.append(
             f"| {s['scenario']} | `{path.parent.name}` | {s['config']['safety']} | {s['episodes']} | "
-            f"{_ci(s['arrivals'], 2)} | {c['total']} (≤ {_percent(c['rate_upper95'])}) | {_ci(s['missed'], 2)} | "
+            f"{_ci(s['arrivals'], 2)} | {c['total']} (≤ {percent(c['rate_upper95'])}) | {_ci(s['missed'], 2)} | "
             f"{_ci(s['mean_speed'], 1)} | {s['provenance']['commit'][:7]} | {versus} |"
         )
     head = (

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from agents import stress
+from agents import statistics, stress
 from ttc_sumo_cli.main import main
 
 
@@ -67,7 +67,7 @@ def test_the_exact_upper_bound_of_a_rate_by_hand():
     assert p == pytest.approx(0.3942, abs=1e-4)
     assert (1 - p) ** 10 + 10 * p * (1 - p) ** 9 == pytest.approx(0.05, abs=1e-9)
     assert stress.binomial_upper(10, 10) == 1.0
-    assert [stress._percent(r) for r in (0.0075, 0.052, 0.155, 1.0)] == ["0.75 %", "5.2 %", "16 %", "100 %"]
+    assert [statistics.percent(r) for r in (0.0075, 0.052, 0.155, 1.0)] == ["0.75 %", "5.2 %", "16 %", "100 %"]
 
 
 def test_the_bootstrap_interval_of_a_mean():
