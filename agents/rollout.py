@@ -32,6 +32,7 @@ from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.utils import obs_as_tensor
 
+from agents.seeds import seed_function
 from agents.workers import EnvPool, StepResult
 from ttc_sumo.envs.metrics import EPISODE_METRICS
 from ttc_sumo.state.actions import BRAKE, Action
@@ -182,7 +183,7 @@ class SharedPolicyCollector:
         if learn_from not in ("executed", "proposed"):
             raise ValueError(f"learn_from must be 'executed' or 'proposed', got {learn_from!r}")
         self.pool = pool
-        self.episode_seed: Callable[[int], int] = seed if callable(seed) else (lambda k: seed + k)
+        self.episode_seed = seed_function(seed)
         self.gamma = gamma
         self.learn_from = learn_from
         self.episodes_started = 0

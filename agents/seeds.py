@@ -46,6 +46,11 @@ def episode_seeds(run_seed: int, purpose: Purpose, scheme: SeedScheme = "streams
     return lambda k: episode_seed(run_seed, purpose, k, scheme)
 
 
+def seed_function(seed: int | Callable[[int], int]) -> Callable[[int], int]:
+    """A stream as ``k -> seed``: a function as it is, an int ``seed`` as ``seed + k`` (the offset form)."""
+    return seed if callable(seed) else (lambda k: seed + k)
+
+
 def policy_seed(run_seed: int, scheme: SeedScheme = "streams") -> int:
     """The seed of the policy's initial weights and action sampling."""
     if scheme == "offset":

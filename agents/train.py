@@ -35,7 +35,7 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 from agents.model_files import embed_config
 from agents.ppo import SharedPPO
 from agents.rollout import SharedPolicyCollector
-from agents.seeds import OFFSETS, episode_seeds
+from agents.seeds import OFFSETS, episode_seeds, seed_function
 from agents.train_config import DEFAULT_TRAIN_ENV, TrainConfig, saved_train_config
 from agents.workers import EnvPool
 from ttc_sumo.envs.metrics import EPISODE_METRICS, EVAL_FIELDS
@@ -56,17 +56,13 @@ log = logging.getLogger(__name__)
 EVAL_SEED_OFFSET = OFFSETS["eval"]  # the offset scheme's: evaluation episodes never share a seed with training ones
 
 
-def _seed_function(seed: int | Callable[[int], int]) -> Callable[[int], int]:
-    return seed if callable(seed) else (lambda k: seed + k)
-
-
 def evaluate_pool(
     model: BaseAlgorithm, pool: EnvPool, episodes: int, seed: int | Callable[[int], int]
 ) -> list[dict[str, float]]:
     """Greedy-policy episodes on the pool's workers, in parallel; episode k uses ``seed(k)``
     (``seed + k`` for an int ``seed``)."""
     results: list[dict[str, float]] = []
-    seeds = map(_seed_function(seed), range(episodes))
+    seeds = map(seed_function(seed), range(episodes))
     running = _start_episodes(pool, list(range(pool.size)), seeds)
     while running:
         actions = {w: _greedy_actions(model, obs) for w, obs in running.items()}
