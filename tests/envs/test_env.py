@@ -190,10 +190,11 @@ def test_same_seed_same_episode_across_processes(make_env):
     assert json.loads(json.dumps([trace, metrics])) == other
 
 
-def test_a_second_env_takes_sumo_over_and_the_first_refuses_to_step_until_reset(make_env):
-    first = make_env("simple")
+def test_a_second_libsumo_env_takes_sumo_over_and_the_first_refuses_to_step_until_reset(make_env):
+    # sumo_backend="auto" (default) would run the second on TraCI instead: tests/envs/test_backends.py
+    first = make_env("simple", sumo_backend="libsumo")
     first.reset(seed=0)
-    second = make_env("simple")
+    second = make_env("simple", sumo_backend="libsumo")
     second.reset(seed=0)  # takes SUMO over
     with pytest.raises(SimulationError, match="reset\\(\\) this environment"):
         first.step({})

@@ -30,7 +30,7 @@ from ttc_sumo.safety.base import check_agents
 from ttc_sumo.safety.supervision import StepSupervision, Violation
 from ttc_sumo.safety.v2v import V2VChannel
 from ttc_sumo.sim.outputs import episode_output_args
-from ttc_sumo.sim.simulation import SumoSimulation
+from ttc_sumo.sim.simulation import Backend, SumoSimulation
 from ttc_sumo.state.actions import N_ACTIONS, Action, checked_action
 from ttc_sumo.state.reader import TrafficReader
 from ttc_sumo.state.readings import VehicleReadings
@@ -84,7 +84,8 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         render_mode: ``None``, ``"human"`` (same as ``gui=True``) or ``"rgb_array"``.
         sumo_args: extra SUMO options; ``sumo_output``: a directory for SUMO's tripinfo, fcd,
             collision and ssm outputs of episode k (``sumo_output/episode_<k>/``).
-        render_size, render_span: ``rgb_array`` frame size (pixels) and view width (m).
+        render_size, render_span: ``rgb_array`` frame size (pixels) and view width (m); ``sumo_backend``:
+            ``"auto"`` (libsumo; TraCI for a further env of this process), ``"libsumo"`` or ``"traci"``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "name": "ttc_sumo_ramp_merge_v0", "is_parallelizable": True}
@@ -101,11 +102,13 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         render_size: tuple[int, int] = (960, 270),
         render_span: float = 180.0,
         gui_delay: float = 50.0,
+        sumo_backend: Backend = "auto",
         **options: Any,
     ) -> None:
         self.config = cfg = EnvConfig.with_options(config, **options)
         view = dict(render_mode=render_mode, render_size=render_size, render_span=render_span, gui_delay=gui_delay)
-        self._init = (scenario, cfg, dict(gui=gui, sumo_args=tuple(sumo_args), sumo_output=sumo_output, **view))
+        io = dict(gui=gui, sumo_args=tuple(sumo_args), sumo_output=sumo_output, sumo_backend=sumo_backend)
+        self._init = (scenario, cfg, {**io, **view})
         if render_mode not in (None, "human", "rgb_array"):
             raise ValueError(f"render_mode must be one of ['human', 'rgb_array'] or None, got {render_mode!r}")
         self.render_mode, self.render_size, self.render_span = render_mode, render_size, render_span
@@ -123,7 +126,7 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         self._tmp = Path(tempfile.mkdtemp(prefix="ttc_sumo_"))
         routes = write_route_file(sc, self._tmp / "traffic.rou.xml")
         show = gui or render_mode == "human"
-        self.sim = SumoSimulation(files.net, [routes], sc.step_length, show, gui_delay, list(sumo_args))
+        self.sim = SumoSimulation(files.net, [routes], sc.step_length, show, gui_delay, list(sumo_args), sumo_backend)
         self._reader, self._gui = TrafficReader(self.sim, self.lane_map), GuiView(self.sim)
         policy, guarded = cfg.av_driver == "policy", layer.sumo_guarded
         failsafe = self.safety if layer.failsafe else None

@@ -1,11 +1,19 @@
-"""The one adapter that owns libsumo: starting, stepping and reading a SUMO simulation.
+"""The one adapter that owns SUMO: starting, stepping and reading a simulation.
 
-libsumo runs a single simulation per process and a second ``libsumo.start`` silently
-replaces the first. Here a :class:`SumoSimulation` that starts while another one is live takes
-SUMO over: the other is stopped and refuses to be driven (:meth:`SumoSimulation.check_live`
-raises, naming the fix) until it is started again, which takes SUMO back. Nothing is driven on
-the wrong simulation; two envs used in turn at episode boundaries (each ``reset`` reloads)
-work, interleaving their steps does not. Use subprocess-based vector envs for parallelism.
+libsumo (SUMO linked into this process, the fast path) runs a single simulation per process,
+and a second ``libsumo.start`` silently replaces the first. So each :class:`SumoSimulation`
+picks a backend when it launches SUMO (``backend``):
+
+* ``"auto"`` (default): libsumo if no other live simulation of this process holds it, else
+  SUMO's ``traci`` package, the same API over a socket to a ``sumo`` process of its own. Any
+  number of envs then run side by side in one process (Gymnasium ``SyncVectorEnv``, SB3
+  ``DummyVecEnv``, an in-process evaluation env), with the same episodes bit for bit (tested);
+  a TraCI env steps several times slower (``benchmarks/backends.py``), so the first env keeps
+  libsumo and parallel training stays on subprocess vector envs.
+* ``"libsumo"``: always libsumo. A simulation that starts while another one holds it takes
+  SUMO over: the other is stopped and refuses to be driven (:meth:`SumoSimulation.check_live`
+  raises, naming the fix) until it is started again, which takes SUMO back.
+* ``"traci"``: always a ``sumo`` process over TraCI.
 
 Collision options (chosen for AV training; see docs/env.md, "Collision options"):
 
@@ -24,8 +32,10 @@ import contextlib
 import io
 import logging
 import os
+import subprocess
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -39,6 +49,7 @@ log = logging.getLogger(__name__)
 # nothing here asks for. Keep stdout clean for our output (--version, tables) and log it.
 with contextlib.redirect_stdout(io.StringIO()) as _said:
     import libsumo
+    import traci  # libsumo imports it too (and rebinds its TraCIException: see _TRACI_ERROR)
 if _said.getvalue().strip():
     log.debug("libsumo on import: %s", " ".join(_said.getvalue().split()))
 
@@ -57,15 +68,41 @@ LANE_CHANGE_MODE_GUARDED = 512
 
 _LANE, _POS, _SPEED = libsumo.constants.VAR_LANE_ID, libsumo.constants.VAR_LANEPOSITION, libsumo.constants.VAR_SPEED
 _WATCHED_VARS = (_LANE, _POS, _SPEED)
+_VAPORIZED = libsumo.constants.REMOVE_VAPORIZED
+# what either backend raises for a refused command, or (TraCI) a lost connection. libsumo's import
+# rebinds traci.exceptions.TraCIException to its own class; traci's modules raise the original.
+_TRACI_ERROR = traci.connection.TraCIException
+_SUMO_ERRORS = (libsumo.TraCIException, _TRACI_ERROR, traci.exceptions.FatalTraCIError)
 
-_owner: SumoSimulation | None = None
+Backend = Literal["auto", "libsumo", "traci"]
+BACKENDS: tuple[str, ...] = get_args(Backend)
+
+_owner: SumoSimulation | None = None  # the simulation holding libsumo, if any
 # libsumo's own step without its Python step-listener dispatch (~1-2 us of a ~25 us step;
 # nothing here registers listeners); the public one where a libsumo lacks it.
-_sumo_step = getattr(libsumo, "_libsumo_step", libsumo.simulation.step)
+_libsumo_step = getattr(libsumo, "_libsumo_step", libsumo.simulation.step)
+
+
+def _traci_connect(cmd: list[str], tries: int = 3) -> Any:
+    """Start ``cmd`` as a TraCI server on a free port and connect to it (``traci.start`` polls
+    once a second and prints each retry to stdout; here every 20 ms, silently)."""
+    from sumolib.miscutils import getFreeSocketPort
+
+    for attempt in range(tries):
+        port = getFreeSocketPort()
+        # SUMO's own messages would land in our stdout (--json, tables); its errors go to stderr
+        proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.DEVNULL)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):
+                return traci.connect(port, numRetries=1000, proc=proc, waitBetweenRetries=0.02)
+        except _TRACI_ERROR:  # it exited: e.g. another process took the port first
+            if attempt == tries - 1:
+                raise
+    raise AssertionError("unreachable")
 
 
 class SumoSimulation:
-    """A SUMO run driven through libsumo.
+    """A SUMO run driven through libsumo or, for a second one in a process, TraCI.
 
     Args:
         net: the ``.net.xml``.
@@ -74,6 +111,7 @@ class SumoSimulation:
         gui: run ``sumo-gui`` instead of ``sumo`` (needs a display, e.g. Xvfb).
         gui_delay: ms sumo-gui waits per step so that people can watch.
         extra_args: more SUMO options, e.g. ``["--fcd-output", "fcd.xml"]``.
+        backend: ``"auto"``, ``"libsumo"`` or ``"traci"`` (the module docstring).
     """
 
     def __init__(
@@ -84,7 +122,11 @@ class SumoSimulation:
         gui: bool = False,
         gui_delay: float = 50.0,
         extra_args: Sequence[str] = (),
+        backend: Backend = "auto",
     ) -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+        self.backend = backend
         self.net = Path(net)
         self.route_files = [Path(p) for p in route_files]
         self.step_length = float(step_length)
@@ -96,6 +138,8 @@ class SumoSimulation:
         self._checked = False
         self._evicted = False
         self._watched: set[str] = set()
+        self._api: Any = libsumo  # the libsumo module or a traci Connection: the same domains
+        self._step_once: Any = _libsumo_step
 
     # -- lifecycle -------------------------------------------------------------------
 
@@ -132,8 +176,6 @@ class SumoSimulation:
     def start(self, seed: int, extra_args: Sequence[str] = ()) -> None:
         """Start SUMO (or reload it, which is much cheaper) with ``seed`` and, for this run
         only, ``extra_args`` (e.g. per-episode output files)."""
-        if _owner is not None and _owner is not self:
-            _owner._taken_over()
         self._check_inputs()
         self._watched = set()  # a (re)load drops SUMO's subscriptions
         args = self._args(seed) + list(extra_args)
@@ -141,12 +183,12 @@ class SumoSimulation:
             self._preflight(self._args(seed, gui=False))
         try:
             if self._running:
-                libsumo.load(args)
+                self._api.load(args)
             else:
                 self._launch(args)
         except NetworkError as exc:
             raise SimulationError(str(exc)) from None
-        except libsumo.TraCIException as exc:
+        except _SUMO_ERRORS as exc:
             self._running = False
             raise SimulationError(f"SUMO failed to start with net {self.net}: {exc}") from None
 
@@ -157,27 +199,41 @@ class SumoSimulation:
                 raise SimulationError(f"SUMO input file not found: {path}")
 
     def _launch(self, args: list[str]) -> None:
-        """Start a new SUMO (``sumo`` or ``sumo-gui``) with ``args``; this simulation owns it."""
+        """Start a new SUMO (``sumo`` or ``sumo-gui``) with ``args`` on this simulation's backend."""
         global _owner
         if self.gui and not os.environ.get("DISPLAY"):
             raise SimulationError("gui=True needs a display: set DISPLAY or run under Xvfb (xvfb-run ttc-sumo ...)")
         binary = sumo_binary("sumo-gui" if self.gui else "sumo")
-        libsumo.start([binary, *args])
+        if self.backend == "traci" or (self.backend == "auto" and _owner not in (None, self)):
+            self._api = _traci_connect([binary, *args])
+            self._step_once = self._api.simulationStep
+        else:
+            if _owner is not None and _owner is not self:
+                _owner._taken_over()
+            libsumo.start([binary, *args])
+            self._api, self._step_once = libsumo, _libsumo_step
+            _owner = self
         self._running = True
         self._evicted = False
-        _owner = self
+
+    @property
+    def uses(self) -> str:
+        """The backend driving SUMO now: ``"libsumo"`` or ``"traci"`` (``""`` before the first start)."""
+        if not self._running:
+            return ""
+        return "libsumo" if self._api is libsumo else "traci"
 
     def clear(self) -> None:
         """Remove every vehicle at once without reloading: the network, SUMO's clock and its
         random number streams stay (ids may be added again right away)."""
         if not self._running:
             raise SimulationError("clear() needs a running simulation: call start() first")
-        remove, vaporized = libsumo.vehicle.remove, libsumo.constants.REMOVE_VAPORIZED
+        remove, vaporized = self._api.vehicle.remove, _VAPORIZED
         for vid in list(self._watched):
             self._unwatch(vid)
-        for vid in libsumo.vehicle.getIDList():
+        for vid in self._api.vehicle.getIDList():
             remove(vid, vaporized)
-        libsumo.simulation.clearPending()
+        self._api.simulation.clearPending()
 
     def _taken_over(self) -> None:
         """Another simulation of this process starts: stop ours (SUMO is closed, nothing else
@@ -186,7 +242,7 @@ class SumoSimulation:
         if self._running:
             try:
                 libsumo.close()
-            except libsumo.TraCIException:
+            except _SUMO_ERRORS:
                 pass
         self._running = False
         self._evicted = True
@@ -206,8 +262,6 @@ class SumoSimulation:
     def _preflight(self, args: list[str]) -> None:
         """Load the inputs once in a separate ``sumo`` process: libsumo crashes the whole
         Python process on some bad inputs (an empty net segfaults) instead of raising."""
-        import subprocess
-
         binary = sumo_binary("sumo")
         proc = subprocess.run(
             [binary, *args, "--end", "0"],
@@ -228,9 +282,11 @@ class SumoSimulation:
                 if self.gui:
                     # sumo-gui closes only once its simulation has ended: with a static
                     # obstacle it never would, so empty the network first.
-                    for vid in libsumo.vehicle.getIDList():
+                    for vid in self._api.vehicle.getIDList():
                         self.remove(vid)
-                libsumo.close()
+                self._api.close()
+            except _SUMO_ERRORS as exc:  # e.g. a TraCI sumo that is gone already: nothing left to stop
+                log.debug("closing SUMO: %s", exc)
             finally:
                 self._running = False
                 if _owner is self:
@@ -244,29 +300,29 @@ class SumoSimulation:
 
     def step(self) -> list[tuple[str, str]]:
         """Advance one SUMO step; return the (collider, victim) pairs of that step."""
-        _sumo_step()
-        cols = libsumo.simulation.getCollisions()
+        self._step_once()
+        cols = self._api.simulation.getCollisions()
         return [(c.collider, c.victim) for c in cols] if cols else []
 
     @property
     def time(self) -> float:
-        return libsumo.simulation.getTime()
+        return self._api.simulation.getTime()
 
     # -- vehicles --------------------------------------------------------------------
 
     def add_vehicle(self, vid: str, route: str, vtype: str, lane: int, pos: float, speed: float) -> None:
-        libsumo.vehicle.add(
+        self._api.vehicle.add(
             vid, route, vtype, depart="now", departLane=str(lane), departPos=f"{pos:.3f}", departSpeed=f"{speed:.3f}"
         )
 
     def vehicle_ids(self) -> tuple[str, ...]:
-        return libsumo.vehicle.getIDList()
+        return self._api.vehicle.getIDList()
 
     def remove(self, vid: str) -> None:
         self._unwatch(vid)  # libsumo fails its next step on a subscription of a vaporised vehicle
         try:
-            libsumo.vehicle.remove(vid, libsumo.constants.REMOVE_VAPORIZED)
-        except libsumo.TraCIException:
+            self._api.vehicle.remove(vid, _VAPORIZED)
+        except _SUMO_ERRORS:
             pass  # already gone (e.g. removed earlier in the same step)
 
     def watch(self, ids: Sequence[str]) -> None:
@@ -274,21 +330,21 @@ class SumoSimulation:
         (:meth:`read_watched`; one libsumo call for all of them instead of three per vehicle)."""
         for vid in ids:
             if vid not in self._watched:
-                libsumo.vehicle.subscribe(vid, _WATCHED_VARS)
+                self._api.vehicle.subscribe(vid, _WATCHED_VARS)
                 self._watched.add(vid)
 
     def _unwatch(self, vid: str) -> None:
         if vid in self._watched:
             self._watched.discard(vid)
             try:
-                libsumo.vehicle.unsubscribe(vid)
-            except libsumo.TraCIException:
+                self._api.vehicle.unsubscribe(vid)
+            except _SUMO_ERRORS:
                 pass
 
     def read_watched(self) -> tuple[tuple[str, ...], list[str], np.ndarray, np.ndarray]:
         """Ids, lane ids, lane positions (front bumper, m) and speeds (m/s) of the watched
         vehicles still in the simulation, as of the last step."""
-        res = libsumo.vehicle.getAllSubscriptionResults()
+        res = self._api.vehicle.getAllSubscriptionResults()
         ids = tuple(res)
         rows = [res[v] for v in ids]
         lanes = [r[_LANE] for r in rows]
@@ -298,59 +354,59 @@ class SumoSimulation:
 
     def set_manual(self, vid: str) -> None:
         """Hand ``vid`` to the caller: SUMO's safety off, no autonomous lane changes."""
-        libsumo.vehicle.setSpeedMode(vid, SPEED_MODE_UNSAFE)
-        libsumo.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_MANUAL)
+        self._api.vehicle.setSpeedMode(vid, SPEED_MODE_UNSAFE)
+        self._api.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_MANUAL)
 
     def set_guarded(self, vid: str) -> None:
         """Hand ``vid`` to the caller with SUMO's safety on: ``setSpeed`` targets are capped at
         the safe speed, requested lane changes wait until they are safe for the others."""
-        libsumo.vehicle.setSpeedMode(vid, SPEED_MODE_SAFE)
-        libsumo.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_GUARDED)
+        self._api.vehicle.setSpeedMode(vid, SPEED_MODE_SAFE)
+        self._api.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_GUARDED)
 
     def set_sumo_driven(self, vid: str) -> None:
         """Give ``vid`` back to SUMO's own models with safety on."""
-        libsumo.vehicle.setSpeed(vid, -1)
-        libsumo.vehicle.setSpeedMode(vid, SPEED_MODE_DEFAULT)
-        libsumo.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_DEFAULT)
+        self._api.vehicle.setSpeed(vid, -1)
+        self._api.vehicle.setSpeedMode(vid, SPEED_MODE_DEFAULT)
+        self._api.vehicle.setLaneChangeMode(vid, LANE_CHANGE_MODE_DEFAULT)
 
     def bound_braking(self, vid: str, decel: float) -> None:
         """Never brake ``vid`` harder than ``decel`` (m/s^2), also when SUMO drives it (its
         ``emergencyDecel``: SUMO's hard bound)."""
-        libsumo.vehicle.setEmergencyDecel(vid, decel)
+        self._api.vehicle.setEmergencyDecel(vid, decel)
 
     def set_tau(self, vid: str, tau: float) -> None:
         """``vid``'s car-following headway (s), which SUMO's lane changer grants it as a follower."""
-        libsumo.vehicle.setTau(vid, tau)
+        self._api.vehicle.setTau(vid, tau)
 
     def hold_lane(self, vid: str, on: bool) -> None:
         """Switch SUMO's own lane changes of ``vid`` off (``on``) or back to SUMO's default."""
-        libsumo.vehicle.setLaneChangeMode(vid, 0 if on else LANE_CHANGE_MODE_DEFAULT)
+        self._api.vehicle.setLaneChangeMode(vid, 0 if on else LANE_CHANGE_MODE_DEFAULT)
 
     def hold(self, vid: str) -> None:
         """Keep ``vid`` standing where it is (static obstacle)."""
-        libsumo.vehicle.setSpeedMode(vid, 0)
-        libsumo.vehicle.setLaneChangeMode(vid, 0)
-        libsumo.vehicle.setSpeed(vid, 0.0)
+        self._api.vehicle.setSpeedMode(vid, 0)
+        self._api.vehicle.setLaneChangeMode(vid, 0)
+        self._api.vehicle.setSpeed(vid, 0.0)
 
     def set_speed(self, vid: str, speed: float) -> None:
-        libsumo.vehicle.setSpeed(vid, speed)
+        self._api.vehicle.setSpeed(vid, speed)
 
     def change_lane(self, vid: str, lane_index: int, duration: float | None = None) -> None:
         """Request a change to ``lane_index`` of the current edge, tried at every step for
         ``duration`` s (default one step; under lane-change mode 0 it happens at once). A
         held request follows the lane across edges, not the index."""
-        libsumo.vehicle.changeLane(vid, lane_index, self.step_length if duration is None else duration)
+        self._api.vehicle.changeLane(vid, lane_index, self.step_length if duration is None else duration)
 
     def set_route(self, vid: str, edges: Sequence[str]) -> None:
         """Replace the route; ``edges[0]`` must be the vehicle's current edge."""
-        libsumo.vehicle.setRoute(vid, list(edges))
+        self._api.vehicle.setRoute(vid, list(edges))
 
     def set_color(self, vid: str, rgba: tuple[int, int, int, int]) -> None:
-        libsumo.vehicle.setColor(vid, rgba)
+        self._api.vehicle.setColor(vid, rgba)
 
     def read_lanes(self, ids: Sequence[str]) -> tuple[list[str], np.ndarray, np.ndarray]:
         """Lane id, lane position (front bumper, m) and speed (m/s) of ``ids``."""
-        v = libsumo.vehicle
+        v = self._api.vehicle
         get_lane, get_pos, get_speed = v.getLaneID, v.getLanePosition, v.getSpeed
         lanes = [get_lane(i) for i in ids]
         pos = np.array([get_pos(i) for i in ids], dtype=float)
@@ -361,7 +417,7 @@ class SumoSimulation:
         """Per vehicle of ``ids``: its speed, its leader in its lane along its route ("" if
         none within ``dist``), the gap to it (bumper to bumper minus the follower's
         ``minGap``, as SUMO reports it; ``inf`` if none) and the leader's speed."""
-        v = libsumo.vehicle
+        v = self._api.vehicle
         get_speed, get_leader = v.getSpeed, v.getLeader
         n = len(ids)
         speed, gap, lead_speed = np.empty(n), np.full(n, np.inf), np.zeros(n)
@@ -375,16 +431,16 @@ class SumoSimulation:
 
     def lane_position(self, vid: str) -> tuple[str, float]:
         """Lane id and lane position (front bumper, m) of one vehicle."""
-        return libsumo.vehicle.getLaneID(vid), libsumo.vehicle.getLanePosition(vid)
+        return self._api.vehicle.getLaneID(vid), self._api.vehicle.getLanePosition(vid)
 
     def secure_gap(self, vid: str, speed: float, leader_speed: float, leader_decel: float) -> float:
         """The gap (bumper to bumper minus ``vid``'s ``minGap``) that ``vid``'s own car-following
         model needs behind a leader (SUMO's ``getSecureGap``)."""
-        return libsumo.vehicle.getSecureGap(vid, speed, leader_speed, leader_decel)
+        return self._api.vehicle.getSecureGap(vid, speed, leader_speed, leader_decel)
 
     def read_xy(self, ids: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """Cartesian front-bumper position ``(n, 2)`` and heading (rad, 0 = +x, ccw) of ``ids``."""
-        v = libsumo.vehicle
+        v = self._api.vehicle
         xy = np.array([v.getPosition(i) for i in ids], dtype=float).reshape(len(ids), 2)
         # SUMO angles are navigational degrees: 0 = north, clockwise.
         ang = np.fromiter((v.getAngle(i) for i in ids), dtype=float, count=len(ids))
@@ -394,15 +450,15 @@ class SumoSimulation:
 
     def gui_track(self, vid: str) -> None:
         if self.gui:
-            libsumo.gui.trackVehicle("View #0", vid)
+            self._api.gui.trackVehicle("View #0", vid)
 
     def gui_screenshot(self, path: Path, width: int = -1, height: int = -1) -> None:
         """Save the view to ``path``; written after the next :meth:`step`."""
         if self.gui:
-            libsumo.gui.screenshot("View #0", str(path), width, height)
+            self._api.gui.screenshot("View #0", str(path), width, height)
 
     def gui_zoom(self, zoom: float, center: tuple[float, float] | None = None) -> None:
         if self.gui:
-            libsumo.gui.setZoom("View #0", zoom)
+            self._api.gui.setZoom("View #0", zoom)
             if center is not None:
-                libsumo.gui.setOffset("View #0", *center)
+                self._api.gui.setOffset("View #0", *center)
