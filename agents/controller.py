@@ -29,6 +29,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 
+from agents.masked_policy import MaskedActorCriticPolicy
 from agents.model_files import CONFIG_MEMBER, model_config, resolve_model_path
 from ttc_sumo.atomic_files import atomic_path
 
@@ -69,6 +70,7 @@ def export_controller(model: str | Path, out: str | Path) -> Path:
         "n_actions": int(policy.action_space.n),
         "net_arch": list(policy.net_arch if isinstance(policy.net_arch, list) else policy.net_arch["pi"]),
         "activation": policy.activation_fn.__name__,
+        "masked": isinstance(policy, MaskedActorCriticPolicy),
         "state_dict": {k: v.clone() for k, v in policy.state_dict().items() if k.startswith(_ACTOR_KEYS)},
     }
     buf = io.BytesIO()
@@ -92,7 +94,7 @@ def load_controller(path: str | Path) -> ActorCriticPolicy:
     shape = tuple(payload["observation_shape"])
     obs_space = spaces.Box(payload["observation_low"], payload["observation_high"], shape, np.float32)
     arch = list(payload["net_arch"])
-    policy = ActorCriticPolicy(
+    policy = (MaskedActorCriticPolicy if payload.get("masked", False) else ActorCriticPolicy)(
         obs_space,
         spaces.Discrete(payload["n_actions"]),
         lr_schedule=lambda _: 0.0,

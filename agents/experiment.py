@@ -32,6 +32,7 @@ from agents.train_config import TrainConfig, saved_train_config
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.metrics import EVAL_FIELDS, FINAL_FIELDS
+from ttc_sumo.road.scenario import RewardWeights, load_scenario
 
 if TYPE_CHECKING:
     from _typeshed import SupportsRichComparison
@@ -182,11 +183,15 @@ def ablation_specs(
         raise ValueError(f"unknown method(s) {', '.join(unknown)}; choose from {', '.join(METHODS)}")
     specs = []
     for method in methods:
-        env = METHODS.get(method).env
+        m = METHODS.get(method)
+        reward = None
+        if m.reward:  # the task's weights with the method's on top
+            reward = RewardWeights.model_validate({**load_scenario(task).reward.model_dump(), **m.reward})
         for seed in range(seeds):
             cfg = TrainConfig(
                 scenario=task,
-                env=env,
+                env=m.env,
+                reward=reward,
                 timesteps=timesteps or TASK_TIMESTEPS.get(task, 300_000),
                 seed=seed,
                 n_workers=0,

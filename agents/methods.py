@@ -13,7 +13,8 @@ This module imports neither torch nor SB3: the CLI builds its help from it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.registry import Registry
@@ -28,12 +29,15 @@ class Method:
         env: the env options of its training runs and evaluations.
         label: its name in the plots' legends.
         paper: one of the paper's methods (what ``experiment ablation`` trains unless told otherwise).
+        reward: reward weights its training episodes use instead of the task scenario's (the
+            others stay the scenario's), e.g. ``{"missed": -10.0}``.
     """
 
     name: str
     env: EnvConfig
     label: str
     paper: bool = False
+    reward: Mapping[str, float] = field(default_factory=dict)
 
 
 #: Every method of the ablation tables, named for its observation and safety layer.
@@ -49,6 +53,21 @@ for _method in (
     Method("ttc_sumo", EnvConfig(obs="ttc", safety="sumo"), "PPO, TTC + SUMO safety"),
     Method("ttc_goal", EnvConfig(obs="ttc_goal"), "PPO, TTC-goal"),
     Method("ttc_goal_scs", EnvConfig(obs="ttc_goal", safety="scs"), "PPO, TTC-goal + SCS"),
+    # the shield as part of learning (issue 21): its mask, a cheaper fallback, reward terms for it
+    Method("ttc_goal_mask_shield", EnvConfig(obs="ttc_goal_mask", safety="shield"), "PPO, TTC-goal + masked shield"),
+    Method("ttc_goal_shield_least", EnvConfig(obs="ttc_goal", safety="shield-least"), "PPO, TTC-goal + shield-least"),
+    Method(
+        "ttc_goal_shield_penalty",
+        EnvConfig(obs="ttc_goal", safety="shield"),
+        "PPO, TTC-goal + shield, penalties",
+        reward={"missed": -10.0, "intervention": -0.1},
+    ),
+    Method(
+        "ttc_goal_mask_shield_penalty",
+        EnvConfig(obs="ttc_goal_mask", safety="shield"),
+        "PPO, TTC-goal + masked shield, penalties",
+        reward={"missed": -10.0, "intervention": -0.1},
+    ),
 ):
     METHODS.register(_method.name, _method)
 

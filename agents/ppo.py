@@ -18,6 +18,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
+from agents.masked_policy import MaskedActorCriticPolicy
 from agents.model_files import resolve_model_path
 from agents.rollout import SegmentRolloutBuffer, SharedPolicyCollector
 
@@ -167,11 +168,14 @@ def build_model(
     seed: int,
     tensorboard_log: str | None,
     collector: SharedPolicyCollector | None = None,
+    masked: bool = False,
 ) -> SharedPPO:
-    """A :class:`SharedPPO` with separate actor and critic MLPs of ``net_arch``."""
+    """A :class:`SharedPPO` with separate actor and critic MLPs of ``net_arch`` (``masked``: the
+    observations end with the action mask, and the policy samples only admissible actions,
+    :class:`~agents.masked_policy.MaskedActorCriticPolicy`)."""
     placeholder = DummyVecEnv([lambda: SpacesOnlyEnv(observation_space, action_space)])
     return SharedPPO(
-        "MlpPolicy",
+        MaskedActorCriticPolicy if masked else "MlpPolicy",
         placeholder,
         collector=collector,
         n_steps=transitions_per_update,

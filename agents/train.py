@@ -39,7 +39,6 @@ from agents.seeds import OFFSETS, episode_seeds, seed_function
 from agents.train_config import DEFAULT_TRAIN_ENV, TrainConfig, saved_train_config
 from agents.workers import EnvPool
 from ttc_sumo.envs.metrics import EPISODE_METRICS, EVAL_FIELDS
-from ttc_sumo.road.scenario import load_scenario
 
 __all__ = [
     "DEFAULT_TRAIN_ENV",
@@ -326,7 +325,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = Tr
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / "config.json"
     cfg = _check_out_dir(cfg, out, resume)
-    scenario = load_scenario(cfg.scenario)
+    scenario = cfg.training_scenario()
     cfg_path.write_text(
         json.dumps({"train": cfg.model_dump(), "scenario": scenario.model_dump(mode="json")}, indent=2) + "\n"
     )

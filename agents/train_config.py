@@ -16,7 +16,7 @@ from agents.seeds import SeedScheme, policy_seed
 from ttc_sumo.config_errors import FieldsError
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.migrations import migrate_env_options
-from ttc_sumo.road.scenario import load_scenario
+from ttc_sumo.road.scenario import RewardWeights, Scenario, load_scenario
 
 if TYPE_CHECKING:
     from agents.ppo import SharedPPO
@@ -88,6 +88,9 @@ class TrainConfig(BaseModel):
     eval_every: PositiveInt = Field(15_360, description="timesteps between evaluations")
     eval_episodes: PositiveInt = Field(5, description="episodes per evaluation point")
     checkpoint_every: PositiveInt = Field(4, description="updates between checkpoints")
+    reward: RewardWeights | None = Field(
+        None, description="reward weights of the training episodes instead of the scenario's (None: the scenario's)"
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -147,6 +150,7 @@ class TrainConfig(BaseModel):
         (``collector``: where its rollouts come from; needed before ``learn()``)."""
         from gymnasium import spaces
 
+        from agents.masked_policy import carries_mask
         from agents.ppo import build_model  # torch and SB3 only when a model is built
         from ttc_sumo.state.actions import N_ACTIONS
 
@@ -165,11 +169,17 @@ class TrainConfig(BaseModel):
             seed=policy_seed(self.seed, self.seed_scheme),
             tensorboard_log=tensorboard_log,
             collector=collector,
+            masked=carries_mask(self.env.obs),
         )
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`~ttc_sumo.envs.ramp_merge.RampMergeEnv` for the training episodes."""
-        return {"scenario": load_scenario(self.scenario), "config": self.env}
+        return {"scenario": self.training_scenario(), "config": self.env}
+
+    def training_scenario(self) -> Scenario:
+        """The scenario of the training episodes: :attr:`scenario` with :attr:`reward` if given."""
+        sc = load_scenario(self.scenario)
+        return sc if self.reward is None else sc.model_copy(update={"reward": self.reward})
 
 
 def saved_train_config(data: dict[str, Any]) -> TrainConfig:

@@ -156,3 +156,14 @@ def test_ctrl_c_stops_the_running_runs_once_and_starts_no_other(tmp_path):
     started = {p.parent.name for p in tmp_path.glob("run_*/started")}
     stopped = {p.parent.name for p in tmp_path.glob("run_*/stopped")}
     assert len(started) == 2 and stopped == started  # the queued runs never started
+
+
+def test_a_method_with_reward_terms_trains_on_them_and_evaluates_on_the_task(tmp_path):
+    (spec,) = ex.ablation_specs("simple", 1, tmp_path, methods=["ttc_goal_mask_shield_penalty"])
+    cfg = spec.config
+    assert cfg.env.obs == "ttc_goal_mask" and cfg.env.safety == "shield"
+    reward = cfg.env_kwargs()["scenario"].reward
+    assert (reward.missed, reward.intervention, reward.arrival) == (-10.0, -0.1, 10.0)  # the rest: the task's
+    assert cfg.scenario == "simple"  # evaluations: the task as it is (metrics do not read the reward)
+    (plain,) = ex.ablation_specs("simple", 1, tmp_path, methods=["ttc_goal_shield"])
+    assert plain.config.reward is None and plain.config.env_kwargs()["scenario"].reward.missed == 0.0

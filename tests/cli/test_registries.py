@@ -123,8 +123,12 @@ def _tiny_scenario(tmp_path: Path) -> str:
 def test_a_registered_observation_and_layer_run_from_the_cli(toy_plugin, tmp_path, capsys):
     for command in ("run", "eval", "train", "replay"):
         text = _help([command], capsys)
-        assert "{kinematic,ttc,ttc_goal,toy}" in text and "toy: each AV's own speed / 40 m/s" in text, command
-        assert "{none,scs,scs-brake,shield,sumo,toy}" in text and "toy: keeps every action (a test's)" in text
+        assert "{kinematic,ttc,ttc_goal,ttc_goal_mask,toy}" in text and "toy: each AV's own speed / 40 m/s" in text, (
+            command
+        )
+        assert (
+            "{none,scs,scs-brake,shield,shield-least,sumo,toy}" in text and "toy: keeps every action (a test's)" in text
+        )
     out = tmp_path / "toy.json"
     argv = ["run", "--obs", "toy", "--safety", "toy", "--episodes", "1", "--scenario", _tiny_scenario(tmp_path)]
     assert main([*argv, "--json", str(out)]) == 0
@@ -154,8 +158,8 @@ def _cli(argv: list[str], plugin_dir: Path) -> subprocess.CompletedProcess:
 def test_the_plugin_option_imports_its_module_before_the_choices_are_made(tmp_path):
     plugin_dir = _write_plugin(tmp_path / "plugins")
     helped = _cli(["--plugin", PLUGIN_MODULE, "run", "--help"], plugin_dir)
-    assert helped.returncode == 0 and "{kinematic,ttc,ttc_goal,toy}" in helped.stdout, helped.stderr
-    assert "{none,scs,scs-brake,shield,sumo,toy}" in helped.stdout
+    assert helped.returncode == 0 and "{kinematic,ttc,ttc_goal,ttc_goal_mask,toy}" in helped.stdout, helped.stderr
+    assert "{none,scs,scs-brake,shield,shield-least,sumo,toy}" in helped.stdout
     without = _cli(["run", "--obs", "toy"], plugin_dir)
     assert without.returncode == 2 and "invalid choice: 'toy'" in without.stderr
     missing = _cli(["--plugin", "no_such_plugin_module", "run"], plugin_dir)
@@ -186,7 +190,13 @@ def test_a_registered_method_is_an_ablation_choice(toy_method_and_executor, caps
     ex = build_parser().parse_args(["experiment", "ablation", "--task", "simple", "--safety", "scs-brake"])
     assert experiment_methods(ex) == ("toy",)
     ex = build_parser().parse_args(["experiment", "ablation", "--task", "simple", "--safety", "shield"])
-    assert experiment_methods(ex) == ("ttc_shield", "ttc_goal_shield")
+    assert experiment_methods(ex) == (
+        "ttc_shield",
+        "ttc_goal_shield",
+        "ttc_goal_mask_shield",
+        "ttc_goal_shield_penalty",
+        "ttc_goal_mask_shield_penalty",
+    )
     assert "the paper's kinematic ttc ttc_scs toy; also ttc_shield" in _help(["experiment"], capsys)
 
 

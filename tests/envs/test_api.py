@@ -51,7 +51,7 @@ def test_gymnasium_make_and_check_env():
         obs, info = env.reset(seed=1)
         assert env.observation_space.contains(obs)
         obs, reward, term, trunc, info = env.step(1)
-        assert set(info["reward_terms"]) == {"collision", "arrival", "speed", "lane_change", "missed"}
+        assert set(info["reward_terms"]) == {"collision", "arrival", "speed", "lane_change", "missed", "intervention"}
     finally:
         env.close()
 

@@ -54,7 +54,10 @@ def settle(
         speed = 0.0 if result == CRASHED else readings.speed_of(a)
         if result != CRASHED:
             ep.metrics.add_speed(speed)
-        parts = reward_terms(weights, result, speed, decision.lane_changed[a], target_speeds[0], target_speeds[-1])
+        replaced = a in decision.records
+        parts = reward_terms(
+            weights, result, speed, decision.lane_changed[a], target_speeds[0], target_speeds[-1], replaced
+        )
         rewards[a] = float(sum(parts.values()))
         terms[a] = result is not None
         truncs[a] = truncate and result is None

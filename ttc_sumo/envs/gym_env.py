@@ -54,6 +54,7 @@ class RampMergeGymEnv(gym.Env[np.ndarray, int]):
         self.observation_space = self.env.observation_space(self.agent)
         self.action_space = self.env.action_space(self.agent)
         self.render_mode = render_mode
+        self._last_mask = np.ones(int(self.action_space.n), dtype=np.int8)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
@@ -61,12 +62,22 @@ class RampMergeGymEnv(gym.Env[np.ndarray, int]):
         # reset(seed=s) fixes the episode and reset() continues the sequence.
         episode_seed = int(self.np_random.integers(0, 2**31 - 1))
         obs, infos = self.env.reset(seed=episode_seed, options=options)
+        self._last_mask = infos[self.agent]["action_mask"]
         return obs[self.agent], infos[self.agent]
 
     def step(self, action: int | np.integer) -> tuple[np.ndarray, float, bool, bool, dict]:
         obs, rewards, terms, truncs, infos = self.env.step({self.agent: int(action)})
         a = self.agent
+        self._last_mask = infos[a]["action_mask"]
         return obs[a], rewards[a], terms[a], truncs[a], infos[a]
+
+    def action_masks(self) -> np.ndarray:
+        """The AV's action mask (bool, one per action) of the last reset or step: the actions the
+        safety layer keeps whatever happens (all True without a masking layer; all False: none is,
+        the fallback runs). sb3-contrib's ``MaskablePPO`` calls it; an all-False mask is given
+        as all True, since a categorical over no action is undefined."""
+        mask = np.asarray(self._last_mask, dtype=bool)
+        return mask if mask.any() else np.ones_like(mask)
 
     def render(self) -> Any:  # gymnasium types it with an unbound RenderFrame TypeVar
         return self.env.render()

@@ -11,6 +11,7 @@ buffer can stack a whole episode's infos (TorchRL, Tianshou, AgileRL, skrl).
   index of :data:`SCS_KINDS` (0 none, 1 replaced, 2 fallback), ``proposed``, ``chosen`` (-1 if
   kept), ``ttc_before``, ``ttc_after`` (s; -1.0 if kept, ``inf`` for no conflict);
 - ``braked_steps``, ``invariant_violations``: counts of the decision period;
+- ``action_mask``: ``int8`` per action, 1 where the layer would keep it (:mod:`~ttc_sumo.envs.masks`);
 - ``reward_terms``: the reward's terms (zeros at reset).
 
 The last step's infos add ``episode_metrics`` (the episode's numbers). SUMO's lane ids are in
@@ -24,7 +25,7 @@ from typing import Any
 
 OUTCOMES = ("driving", "arrived", "crashed", "missed", "timeout")
 SCS_KINDS = ("none", "replaced", "fallback")
-REWARD_TERMS = ("collision", "arrival", "speed", "lane_change", "missed")
+REWARD_TERMS = ("collision", "arrival", "speed", "lane_change", "missed", "intervention")
 NOT_REPLACED: dict[str, float | int] = {
     "replaced": 0,
     "kind": 0,

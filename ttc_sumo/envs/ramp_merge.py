@@ -17,6 +17,7 @@ from ttc_sumo.envs.decision import Decision, settle
 from ttc_sumo.envs.episode import Episode
 from ttc_sumo.envs.global_state import ParallelSurface
 from ttc_sumo.envs.infos import reset_info
+from ttc_sumo.envs.masks import ActionMasks
 from ttc_sumo.envs.metrics import EPISODE_METRICS, EpisodeMetrics
 from ttc_sumo.envs.outcomes import Outcomes
 from ttc_sumo.kernels.cache import announce_first_compilation
@@ -25,7 +26,7 @@ from ttc_sumo.road.geometry import Road
 from ttc_sumo.road.lanes import LaneMap
 from ttc_sumo.road.scenario import Scenario, load_scenario
 from ttc_sumo.road.traffic import write_route_file
-from ttc_sumo.safety import LayerContext, SafetyLayer, Supervisor
+from ttc_sumo.safety import LayerContext, SafetyLayer
 from ttc_sumo.safety.base import check_agents
 from ttc_sumo.safety.supervision import StepSupervision, Violation
 from ttc_sumo.safety.v2v import V2VChannel
@@ -132,7 +133,8 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         failsafe = self.safety if layer.failsafe else None
         self._actuation = Actuation(self.sim, self.lane_map, sc, policy, guarded, failsafe)  # type: ignore[arg-type]
         self._outcomes = Outcomes(self.sim, self.lane_map, sc, policy and not guarded)
-        self._supervision = self._supervision_of(self.safety)
+        self._supervision = StepSupervision.of(self.safety, self.sim, self.lane_map)
+        self._masks = ActionMasks(self.safety, self.lane_map.road)
         self._v2v = V2VChannel(sc.v2v, layer_models_faults=layer.v2v, layer=cfg.safety)
         self._rgb: Any = None  # the RgbView, made at the first rgb_array render
         self._positions = self._observation.needs_positions or render_mode == "rgb_array"
@@ -144,11 +146,6 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         self._last_obs: Obs = {}  # for state()
         self._snapshot: TrafficSnapshot | None = None
         self._closed = False
-
-    def _supervision_of(self, layer: SafetyLayer | None) -> StepSupervision | None:
-        if not isinstance(layer, Supervisor):
-            return None
-        return StepSupervision(layer, self.sim, self.lane_map)
 
     # -- options and spaces ----------------------------------------------------------
 
@@ -195,7 +192,8 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         self._read()
         if self._supervision is not None:
             self._supervision.start(self._readings)
-        return self._observe(self.agents), {a: reset_info(self._readings.where(a)) for a in self.agents}
+        infos = {a: reset_info(self._readings.where(a)) for a in self.agents}
+        return self._observe(self.agents, infos), infos
 
     def step(self, actions: dict[str, int]) -> tuple[Obs, dict[str, float], dict[str, bool], dict[str, bool], Infos]:
         """One decision: act (safety layer, actuation, SUMO steps, outcomes), observe, reward, end, info."""
@@ -208,7 +206,7 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         rewards, terms, truncs, infos = settle(
             decision, self.agents, self._readings, ep, self.scenario.reward, ts, truncate
         )
-        obs = self._observe(self.agents)
+        obs = self._observe(self.agents, infos)
         self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
         self._gui.follow(self.agents)
         if not self.agents:
@@ -287,11 +285,12 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
             self._snapshot = self._reader.snapshot(self._readings, ep.params_of, ep.target)
         return self._snapshot
 
-    def _observe(self, agents: list[str]) -> Obs:
-        shape = self._observation_space.shape
-        self._last_obs = observe_agents(
-            self._observation, shape, agents, self._readings, self.snapshot, self.lane_map, self.config
-        )
+    def _observe(self, agents: list[str], infos: Infos) -> Obs:  # and the action masks into infos
+        r = self._readings
+        for a, mask in self._masks.of(agents, r, self.snapshot).items():
+            infos[a]["action_mask"] = mask
+        o, shape, masks = self._observation, self._observation_space.shape, lambda ego: self._masks.rows(r, ego)
+        self._last_obs = observe_agents(o, shape, agents, r, self.snapshot, self.lane_map, self.config, masks)
         return self._last_obs
 
     def vehicle_states(self) -> dict[str, list]:

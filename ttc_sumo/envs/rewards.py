@@ -1,4 +1,5 @@
-"""The paper's reward terms of one AV and decision (r_c, r_a, r_s, r_l, and our r_missed)."""
+"""The paper's reward terms of one AV and decision (r_c, r_a, r_s, r_l, and our r_missed and
+r_intervention)."""
 
 from __future__ import annotations
 
@@ -7,10 +8,17 @@ from ttc_sumo.road.scenario import RewardWeights
 
 
 def reward_terms(
-    weights: RewardWeights, result: str | None, speed: float, lane_changed: bool, v_lo: float, v_hi: float
+    weights: RewardWeights,
+    result: str | None,
+    speed: float,
+    lane_changed: bool,
+    v_lo: float,
+    v_hi: float,
+    replaced: bool = False,
 ) -> dict[str, float]:
-    """The named terms for an AV with ``result`` (its outcome, None if it drives on) at ``speed``;
-    the speed term scales the speed to [0, 1] between the lowest and highest target speed."""
+    """The named terms for an AV with ``result`` (its outcome, None if it drives on) at ``speed``
+    (``replaced``: the safety layer replaced its action at this decision); the speed term scales
+    the speed to [0, 1] between the lowest and highest target speed."""
     crashed = result == CRASHED
     scaled = min(max(float((speed - v_lo) / (v_hi - v_lo)), 0.0), 1.0) if v_hi > v_lo else 1.0
     return {
@@ -19,4 +27,5 @@ def reward_terms(
         "speed": 0.0 if crashed else weights.speed * scaled,
         "lane_change": weights.lane_change if lane_changed else 0.0,
         "missed": weights.missed if result == MISSED else 0.0,
+        "intervention": weights.intervention if replaced else 0.0,
     }

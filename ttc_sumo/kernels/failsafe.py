@@ -598,6 +598,7 @@ def shield_resolve(
     prefix: np.ndarray,
     n_policy_actions: int,
     fallback: int,
+    keep_lane: int,
     s: np.ndarray,
     length: np.ndarray,
     speed: np.ndarray,
@@ -621,8 +622,10 @@ def shield_resolve(
     """The shield's decision (:meth:`ttc_sumo.safety.shield.Shield.check`) on arrays: AVs at rows
     ``avs`` propose ``prop``; positions ``order`` (into ``avs``) are resolved in turn against
     the broadcast plans; ``heard[k, j]``: AV ``avs[k]`` received vehicle ``j``'s plans (V2V);
-    ``worst_prefix``: each vehicle's accelerating speeds (for AVs not heard). Returns
-    ``(executed, kind)``; ``kind`` 0 kept, 1 replaced, 2 fallback."""
+    ``worst_prefix``: each vehicle's accelerating speeds (for AVs not heard). With no admissible
+    action an AV executes ``fallback``, or with ``keep_lane >= 0`` its proposal if that keeps
+    its lane, else action ``keep_lane`` (the step supervisor then brakes only as needed).
+    Returns ``(executed, kind)``; ``kind`` 0 kept, 1 replaced, 2 fallback."""
     n, m = s.size, avs.size
     lane1 = lane0.copy()
     planned = np.zeros(n, dtype=np.bool_)
@@ -660,12 +663,62 @@ def shield_resolve(
                     chosen = a
             kind[k] = 1 if chosen >= 0 else 2
             if chosen < 0:
-                chosen = fallback
+                if keep_lane < 0:
+                    chosen = fallback
+                else:
+                    chosen = a0 if lane_to[k, a0] == lane0[i] else keep_lane
         executed[k] = chosen
         lane1[i] = lane_to[k, chosen]
         plan_prefix[i] = prefix[k, chosen]
         resolved[i] = True
     return executed, kind
+
+
+@njit(cache=True)
+def shield_masks(
+    avs: np.ndarray,
+    lane_to: np.ndarray,
+    prefix: np.ndarray,
+    n_policy_actions: int,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    worst: np.ndarray,
+    max_speed: np.ndarray,
+    is_static: np.ndarray,
+    min_gap: np.ndarray,
+    idm: np.ndarray,
+    lane0: np.ndarray,
+    worst_prefix: np.ndarray,
+    barriers: np.ndarray,
+    clearance: float,
+    exit_end: float,
+    headway: float,
+    dt: float,
+    margin: float,
+) -> np.ndarray:
+    """``(len(avs), n_policy_actions)``: whether each AV's action is admissible whatever the
+    other AVs do (:func:`candidate_admissible` with no plan heard: each other AV may do the worst
+    its dynamics allow, as under a lost V2V message): the preemptive shield's action mask."""
+    n, m = s.size, avs.size
+    planned = np.zeros(n, dtype=np.bool_)
+    for k in range(m):
+        planned[avs[k]] = True
+    resolved = np.zeros(n, dtype=np.bool_)
+    heard = np.zeros(n, dtype=np.bool_)
+    plan_prefix = np.zeros((n, prefix.shape[2]))
+    out = np.zeros((m, n_policy_actions), dtype=np.bool_)
+    for k in range(m):
+        i = avs[k]
+        for a in range(n_policy_actions):
+            out[k, a] = candidate_admissible(
+                i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, worst, max_speed,
+                is_static, min_gap, idm, lane0, lane0, planned, resolved, plan_prefix, heard, worst_prefix, barriers,
+                clearance, exit_end, headway, dt, margin,
+            )  # fmt: skip
+    return out
 
 
 @njit(cache=True)

@@ -32,6 +32,7 @@ from gymnasium import spaces
 
 from ttc_sumo.registry import Registry
 from ttc_sumo.road.lanes import LaneMap
+from ttc_sumo.state.actions import N_ACTIONS
 from ttc_sumo.state.readings import VehicleReadings
 from ttc_sumo.state.snapshot import TrafficSnapshot
 
@@ -57,6 +58,8 @@ class ObservationInput:
         lane_map: the net's lanes in the road frame, and its :class:`~ttc_sumo.road.geometry.Road`.
         ego: rows of ``readings`` (and of the snapshot) of the AVs to observe.
         settings: the env's options.
+        action_mask: the ``(len(ego), N_ACTIONS)`` action masks of those AVs
+            (:mod:`ttc_sumo.envs.masks`; all 1 where the env has none).
     """
 
     readings: VehicleReadings
@@ -64,6 +67,13 @@ class ObservationInput:
     lane_map: LaneMap
     ego: np.ndarray
     settings: ObservationSettings
+    action_mask: Callable[[], np.ndarray] | None = None
+
+    def masks(self) -> np.ndarray:
+        """The AVs' action masks, float32 (all 1 without any)."""
+        if self.action_mask is None:
+            return np.ones((len(self.ego), N_ACTIONS), dtype=np.float32)
+        return np.asarray(self.action_mask(), dtype=np.float32)
 
 
 class ObservationType(Protocol):
@@ -97,15 +107,19 @@ def observe_agents(
     snapshot: Callable[[], TrafficSnapshot],
     lane_map: LaneMap,
     settings: ObservationSettings,
+    action_mask: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
     """Each agent's observation of ``kind``; an agent no longer in ``readings`` (it left) gets
-    zeros of ``shape`` (the space's). In the agents' order."""
+    zeros of ``shape`` (the space's). In the agents' order. ``action_mask(ego)``: the masks of
+    the AVs at rows ``ego``."""
     index = readings.index
     live = [a for a in agents if a in index]
     out: dict[str, np.ndarray] = {}
     if live:
         ego = np.array([index[a] for a in live], dtype=np.int64)
-        out = dict(zip(live, kind.observe(ObservationInput(readings, snapshot, lane_map, ego, settings)), strict=True))
+        masks = None if action_mask is None else lambda: action_mask(ego)
+        inp = ObservationInput(readings, snapshot, lane_map, ego, settings, masks)
+        out = dict(zip(live, kind.observe(inp), strict=True))
     if len(live) < len(agents):
         out = {a: out[a] if a in out else np.zeros(shape, dtype=np.float32) for a in agents}
     return out

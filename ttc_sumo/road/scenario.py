@@ -114,6 +114,9 @@ class RewardWeights(_Strict):
       lowest and highest target speed (clipped): rewards driving fast.
     * ``lane_change`` (r_l): every executed lane change (a penalty, so <= 0).
     * ``missed``: once, when the AV passes the exit in a main lane (not in the paper; 0).
+    * ``intervention``: every decision at which the safety layer replaced the AV's action (not
+      in the paper; 0). Krasowski et al. (*Provably safe RL*) found such a penalty helps a
+      shielded learner; with it the policy learns to propose what the layer keeps.
 
     Defaults: the paper's Table 2 values are not in its text. We keep highway-env's
     proportions (collision -1, high speed 0.4, lane change 0, arrival 1 in its merge/exit
@@ -126,6 +129,7 @@ class RewardWeights(_Strict):
     speed: float = Field(0.1, ge=0.0)
     lane_change: float = Field(-0.05, le=0.0)
     missed: float = Field(0.0, le=0.0)
+    intervention: float = Field(0.0, le=0.0)
 
 
 class V2V(_Strict):

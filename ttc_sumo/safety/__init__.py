@@ -11,6 +11,7 @@ from ttc_sumo.safety import scs, shield, sumo_safety
 from ttc_sumo.safety.base import (
     SAFETY_LAYERS,
     LayerContext,
+    MaskingLayer,
     Replacement,
     SafetyLayer,
     SafetyLayerType,
@@ -24,6 +25,7 @@ from ttc_sumo.safety.base import (
 __all__ = [
     "SAFETY_LAYERS",
     "LayerContext",
+    "MaskingLayer",
     "Replacement",
     "SafetyLayer",
     "SafetyLayerType",

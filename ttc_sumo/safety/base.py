@@ -125,6 +125,15 @@ class SafetyLayer(Protocol):
         ...
 
 
+@runtime_checkable
+class MaskingLayer(Protocol):
+    """A layer that can say beforehand which actions it would keep (the preemptive shield's mask)."""
+
+    def admissible(self, snap: TrafficSnapshot, road: Road, avs: np.ndarray) -> np.ndarray:
+        """``(len(avs), N_ACTIONS)`` bool for the AVs at snapshot rows ``avs``."""
+        ...
+
+
 @dataclass(frozen=True)
 class StepView:
     """Every vehicle at one SUMO step in the road frame, and the AVs to supervise.

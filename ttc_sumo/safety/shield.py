@@ -24,7 +24,11 @@ gap in which it stops braking at its ``decel``. With a faulty V2V channel
 dynamics allow (any lane it can reach; braking ahead, accelerating behind). The proposed action
 stays if admissible; otherwise the admissible action closest to it that does not lead away
 from the exit wins (ties: one toward the exit, then the faster one); if none is admissible,
-the fail-safe itself (``BRAKE``, a ``fallback``).
+the fail-safe itself (``BRAKE``, a ``fallback``). ``--safety shield-least`` falls back more
+cheaply: the AV keeps its lane (its proposal if that keeps it, else ``IDLE``) and the step
+supervision below brakes it only as much as each SUMO step needs. The invariant's induction
+step is that supervision (braking at ``decel`` always keeps a fail-safe that held one step
+before), so the proof is the same; only the speed thrown away differs.
 
 **Between decisions** (:meth:`Shield.supervise`, every SUMO step), an AV whose next step
 would break the invariant gets the least braking that keeps it (RSS's proper response), at
@@ -39,6 +43,8 @@ limit, and then counts as a timeout.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -48,6 +54,7 @@ from ttc_sumo.kernels.failsafe import (
     failsafe_step,
     plan_speeds,
     shield_candidates,
+    shield_masks,
     shield_resolve,
 )
 from ttc_sumo.road.geometry import MAIN_RIGHT, Road
@@ -62,7 +69,7 @@ from ttc_sumo.safety.base import (
 )
 from ttc_sumo.safety.scs import risk_order
 from ttc_sumo.safety.v2v import Broadcasts
-from ttc_sumo.state.actions import BRAKE, LANE_DELTA, N_ACTIONS, SPEED_DELTA, STOPS
+from ttc_sumo.state.actions import BRAKE, LANE_DELTA, N_ACTIONS, SPEED_DELTA, STOPS, Action
 from ttc_sumo.state.snapshot import TrafficSnapshot
 
 #: Default gap (m) kept above contact in every fail-safe check.
@@ -87,6 +94,8 @@ class Shield:
         barrier_clearance: the wall of the acceleration lane stands this far (m) before its end.
         headway: SUMO-driven followers' ``tau`` (s).
         speed_tol: resolution (m/s) of the least braking between decisions.
+        fallback: ``"brake"`` (``BRAKE`` for the whole decision period) or ``"least"`` (keep the
+            lane, the step supervision brakes as needed): with no admissible action.
     """
 
     name = "shield"
@@ -100,6 +109,7 @@ class Shield:
         barrier_clearance: float = DEFAULT_BARRIER_CLEARANCE,
         headway: float = SUMO_HEADWAY,
         speed_tol: float = 0.01,
+        fallback: Literal["brake", "least"] = "brake",
     ) -> None:
         if step_length <= 0 or steps_per_decision < 1:
             raise ValueError(
@@ -107,12 +117,28 @@ class Shield:
             )
         if margin < 0 or barrier_clearance < 0 or speed_tol <= 0:
             raise ValueError("margin and barrier_clearance must be >= 0 and speed_tol > 0")
+        if fallback not in ("brake", "least"):
+            raise ValueError(f"fallback must be 'brake' or 'least', got {fallback!r}")
+        self.fallback = fallback
         self.dt = float(step_length)
         self.steps = int(steps_per_decision)
         self.margin = float(margin)
         self.barrier_clearance = float(barrier_clearance)
         self.headway = float(headway)
         self.speed_tol = float(speed_tol)
+        self._prepared: tuple[TrafficSnapshot, bytes, _Prepared] | None = None
+
+    def _prepare(self, snap: TrafficSnapshot, road: Road, avs: np.ndarray) -> _Prepared:
+        """The columns, every AV's candidate plans and the worst prefixes of one snapshot, kept
+        for the next call on the same snapshot and AVs (the mask, then the decision's check)."""
+        key = avs.tobytes()
+        if self._prepared is not None and self._prepared[0] is snap and self._prepared[1] == key:
+            return self._prepared[2]
+        cols = _columns(snap)
+        candidates = self._candidates(snap, road, avs, cols)
+        prep = _Prepared(cols, *candidates, _worst_prefixes(cols, self.dt, candidates[3].shape[2]))
+        self._prepared = (snap, key, prep)
+        return prep
 
     def check(
         self, snap: TrafficSnapshot, road: Road, proposed: Mapping[int, int], broadcasts: Broadcasts | None = None
@@ -127,9 +153,9 @@ class Shield:
         initial, order = risk_order(snap, road, prop)
         avs = np.array(sorted(prop), dtype=np.int64)
         position = {int(i): k for k, i in enumerate(avs)}
-        cols = _columns(snap)
+        prep = self._prepare(snap, road, avs)
+        cols, lane_to, tindex, vt, prefix = prep.cols, prep.lane_to, prep.tindex, prep.vt, prep.prefix
         s, lane, speed = cols["s"], cols["lane"], cols["speed"]
-        lane_to, tindex, vt, prefix = self._candidates(snap, road, avs, cols)
         exit_start = road.exit_range[0]
         goal = np.where(np.isfinite(exit_start) & (s[avs] >= exit_start), 0, MAIN_RIGHT).astype(np.int64)
         executed_a, kind = shield_resolve(
@@ -143,6 +169,7 @@ class Shield:
             prefix,
             N_ACTIONS,
             BRAKE,
+            int(Action.IDLE) if self.fallback == "least" else -1,
             s,
             cols["length"],
             speed,
@@ -155,10 +182,10 @@ class Shield:
             cols["idm"],
             lane,
             _heard(broadcasts, avs, len(snap)),
-            _worst_prefixes(cols, self.dt, prefix.shape[2]),
-            np.ascontiguousarray(road.barriers, dtype=float).reshape(-1),
+            prep.worst_prefix,
+            _barriers(road),
             self.barrier_clearance,
-            float(road.exit_range[1]) if np.isfinite(road.exit_range[1]) else -np.inf,
+            _exit_end(road),
             self.headway,
             self.dt,
             self.margin,
@@ -167,6 +194,28 @@ class Shield:
         return _result(
             snap, road, prop, executed, {int(i): int(k) for i, k in zip(avs, kind, strict=True)}, initial, order
         )
+
+    def admissible(self, snap: TrafficSnapshot, road: Road, avs: np.ndarray) -> np.ndarray:
+        """``(len(avs), N_ACTIONS)`` bool: the actions of the AVs at snapshot rows ``avs`` that the
+        shield keeps whatever the other AVs choose (no plan heard: each may do the worst its
+        dynamics allow), the preemptive shield's mask. An action outside it may still be kept at
+        the decision (under the plans actually proposed); one inside it is replaced only if a
+        plan broadcast at the decision needs it (counted as an intervention)."""
+        avs = np.asarray(avs, dtype=np.int64)
+        if avs.size == 0:
+            return np.zeros((0, N_ACTIONS), dtype=bool)
+        order = np.argsort(avs, kind="stable")  # the check's AV order: its next call reuses the plans
+        p = self._prepare(snap, road, np.ascontiguousarray(avs[order]))
+        c = p.cols
+        sorted_masks = shield_masks(
+            np.ascontiguousarray(avs[order]), p.lane_to, p.prefix, N_ACTIONS, c["s"], c["length"], c["speed"],
+            c["accel"], c["decel"], c["worst"], c["max_speed"], c["is_static"], c["min_gap"], c["idm"], c["lane"],
+            p.worst_prefix, _barriers(road), self.barrier_clearance, _exit_end(road), self.headway, self.dt,
+            self.margin,
+        )  # fmt: skip
+        out = np.empty_like(sorted_masks)
+        out[order] = sorted_masks
+        return out
 
     def _candidates(
         self, snap: TrafficSnapshot, road: Road, avs: np.ndarray, cols: dict[str, np.ndarray]
@@ -240,6 +289,16 @@ class Shield:
         )
 
 
+@dataclass(frozen=True)
+class _Prepared:
+    cols: dict[str, np.ndarray]
+    lane_to: np.ndarray
+    tindex: np.ndarray
+    vt: np.ndarray
+    prefix: np.ndarray
+    worst_prefix: np.ndarray
+
+
 def _result(
     snap: TrafficSnapshot,
     road: Road,
@@ -276,6 +335,15 @@ def _worst_prefixes(cols: dict[str, np.ndarray], dt: float, steps: int) -> np.nd
     for j in range(out.shape[0]):
         plan_speeds(cols["speed"][j], cols["max_speed"][j], cols["accel"][j], cols["decel"][j], dt, out[j])
     return out
+
+
+def _barriers(road: Road) -> np.ndarray:
+    return np.ascontiguousarray(road.barriers, dtype=float).reshape(-1)
+
+
+def _exit_end(road: Road) -> float:
+    """``s`` of the end of the deceleration lane (-inf without an exit)."""
+    return float(road.exit_range[1]) if np.isfinite(road.exit_range[1]) else -np.inf
 
 
 def _wall(view: StepView, clearance: float) -> np.ndarray:
@@ -329,6 +397,18 @@ SAFETY_LAYERS.register(
         "the fail-safe shield: every AV keeps a way to stop at every SUMO step (beyond the paper)",
         build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision),
         label=lambda s: "shield",
+        kernel_modules=(failsafe.__file__,),
+        v2v=True,
+        failsafe=True,
+    ),
+)
+SAFETY_LAYERS.register(
+    "shield-least",
+    SafetyLayerType(
+        "the shield with a cheaper fallback: no admissible action keeps the lane and brakes only as much as each "
+        "SUMO step needs (beyond the paper)",
+        build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision, fallback="least"),
+        label=lambda s: "shield-least",
         kernel_modules=(failsafe.__file__,),
         v2v=True,
         failsafe=True,

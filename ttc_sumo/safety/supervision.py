@@ -116,6 +116,11 @@ class StepSupervision:
         self._frame: tuple[tuple, _Frame] | None = None
         self._rows: tuple[list[str], np.ndarray] = ([], np.zeros(0, dtype=np.intp))
 
+    @classmethod
+    def of(cls, layer: object, sim: SumoSimulation, lane_map: LaneMap) -> StepSupervision | None:
+        """The supervision of ``layer`` if it supervises between decisions (a :class:`Supervisor`), else None."""
+        return cls(layer, sim, lane_map) if isinstance(layer, Supervisor) else None
+
     def start(self, readings: VehicleReadings) -> None:
         """A new episode: read these vehicles at every step from now on."""
         self.sim.watch(readings.ids)
