@@ -71,6 +71,23 @@ def hierarchical_interval(
     return float(np.mean([r.mean() for r in runs])), float(lo), float(hi)
 
 
+def run_prediction_interval(
+    per_run: Sequence[np.ndarray], n_episodes: int, confidence: float = 0.95, resamples: int = 4000, seed: int = 0
+) -> tuple[float, float]:
+    """Where the mean of one *new* run over ``n_episodes`` new episodes falls: a run drawn from
+    those seen, then ``n_episodes`` of its episodes (a bootstrap of a new run's evaluation; the
+    interval of what a user who trains a new seed and evaluates it should find, wider than the
+    interval of the mean over runs)."""
+    runs = [np.asarray(r, dtype=float) for r in per_run if len(r)]
+    if not runs or n_episodes < 1:
+        return (math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    drawn = rng.integers(len(runs), size=resamples)
+    means = np.array([rng.choice(runs[i], n_episodes).mean() for i in drawn])
+    lo, hi = np.quantile(means, [(1 - confidence) / 2, 1 - (1 - confidence) / 2])
+    return float(lo), float(hi)
+
+
 def paired_difference(
     a: Mapping[int, float], b: Mapping[int, float], confidence: float = 0.95, resamples: int = 2000, seed: int = 0
 ) -> tuple[int, float, float, float]:

@@ -55,6 +55,17 @@ def test_intervals_by_hand():
     assert statistics.paired_difference({1: 1.0}, {2: 1.0})[0] == 0
 
 
+def test_where_a_new_run_lands_by_hand():
+    # constant runs at 1 and 3: a new run is one of them, so its 95 % range is [1, 3]
+    assert statistics.run_prediction_interval([np.ones(5), np.full(5, 3.0)], 100) == (1.0, 3.0)
+    # one run of 0/1 episodes: a new run's mean over 100 episodes spreads like a binomial mean,
+    # 0.5 +- 1.96 * 0.05, much wider than the interval of that run's mean over 10,000 episodes
+    lo, hi = statistics.run_prediction_interval([np.array([0.0, 1.0] * 5000)], 100)
+    assert lo == pytest.approx(0.40, abs=0.02) and hi == pytest.approx(0.60, abs=0.02)
+    _, mlo, mhi = statistics.mean_interval(np.array([0.0, 1.0] * 5000))
+    assert hi - lo > 5 * (mhi - mlo)
+
+
 def test_provenance_names_the_code_and_the_libraries():
     p = provenance(0.0, ["ttc-sumo", "heldout", "--out", "a b"])
     assert p["command"] == "ttc-sumo heldout --out 'a b'"

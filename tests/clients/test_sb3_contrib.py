@@ -48,3 +48,30 @@ def test_recurrent_ppo_learns_and_evaluates():
     assert logged["train/n_updates"] == 2 * STEPS // 128  # n_epochs per rollout
     assert np.isfinite(logged["train/loss"]) and np.isfinite(logged["train/value_loss"])
     assert len(rewards) == 2 and all(0 < n <= 60 for n in lengths)
+
+
+def test_maskable_ppo_samples_only_what_the_shield_keeps():
+    from sb3_contrib import MaskablePPO
+    from sb3_contrib.common.maskable.evaluation import evaluate_policy as evaluate_masked
+
+    torch.set_num_threads(1)
+    env = make()
+    model = MaskablePPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=1, policy_kwargs={"net_arch": [32]})
+    model.learn(STEPS)
+    eval_env = Monitor(make())
+    obs, _ = eval_env.reset(seed=4)
+    kept = total = 0
+    done = False
+    while not done:
+        mask = eval_env.unwrapped.action_masks()
+        action, _ = model.predict(obs, action_masks=mask, deterministic=False)
+        assert mask[int(action)]  # never an action the shield would not keep
+        obs, _, term, trunc, info = eval_env.step(action)
+        kept += 1 - info["scs"]["replaced"]
+        total += 1
+        done = term or trunc
+    rewards, _ = evaluate_masked(model, eval_env, n_eval_episodes=1, return_episode_rewards=True)
+    env.close()
+    eval_env.close()
+    assert model.num_timesteps == STEPS and len(rewards) == 1
+    assert kept >= 0.9 * total  # the shield keeps what the mask allows (it may still need a broadcast plan)

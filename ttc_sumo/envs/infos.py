@@ -1,5 +1,6 @@
 """The per-AV ``info`` of every ``reset`` and ``step``: one fixed schema, numbers only, so any
-buffer can stack a whole episode's infos (TorchRL, Tianshou, AgileRL, skrl).
+buffer can stack a whole episode's infos (Tianshou, skrl, AgileRL; TorchRL, which wants flat keys
+only, through :class:`~ttc_sumo.envs.flat_infos.FlatInfos`).
 
 ``info[agent]`` (docs/env.md#infos):
 
