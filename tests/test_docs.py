@@ -131,3 +131,13 @@ def test_the_heldout_table_is_made_from_its_result_files():
     doc = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
     assert table.section() in doc, "docs/results.md's held-out table is stale: python scripts/heldout/table.py --write"
     assert table.table().count("\n") >= 3  # header, rule and at least one evaluation
+
+
+def test_the_readme_results_table_is_made_from_the_study_files():
+    spec = importlib.util.spec_from_file_location("study_table", ROOT / "scripts" / "study" / "table.py")
+    assert spec is not None and spec.loader is not None
+    table = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(table)
+    doc = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert table.section() in doc, "README.md's results table is stale: python scripts/study/table.py --write"
+    assert table.table().count("\n") >= 3  # header, rule and at least one row

@@ -1,0 +1,103 @@
+"""The safety/performance frontier on the held-out suite (issue 21): arrivals and mean speed against
+crashed AVs per episode, per task, for every evaluation in ``results/heldout/`` (shipped
+controllers and reference policies) and every method of ``results/study/`` (its runs pooled by
+the hierarchical bootstrap), each with its 95 % intervals.
+
+    python scripts/study/frontier.py                      # writes docs/frontier.png
+    python scripts/study/frontier.py --out /tmp/f.png
+
+An existing file is replaced only with ``--force`` or when it is the default (a figure the
+README shows, rebuilt from the committed result files).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from agents.methods import METHODS
+from agents.statistics import hierarchical_interval
+from ttc_sumo.atomic_files import atomic_path
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDY = ROOT / "results" / "study"
+HELDOUT = ROOT / "results" / "heldout"
+DEFAULT_OUT = ROOT / "docs" / "frontier.png"
+TASKS = ("simple", "hard")
+
+
+def _episodes(path: Path) -> dict[str, np.ndarray]:
+    with path.open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    return {k: np.array([float(r[k]) for r in rows]) for k in ("arrivals", "collisions", "mean_speed")}
+
+
+def points(task: str, study: Path = STUDY, heldout: Path = HELDOUT) -> list[tuple[str, str, dict[str, tuple]]]:
+    """(label, what it is, {metric: (mean, lo, hi)}) of every evaluation group of ``task``."""
+    groups: list[tuple[str, str, list[dict[str, np.ndarray]]]] = []
+    for name, method in METHODS.items():
+        runs = [_episodes(p) for p in sorted((study / task / name).glob("seed_*/episodes.csv"))]
+        if runs:
+            groups.append((method.label, f"{len(runs)} runs", runs))
+    for path in sorted(heldout.glob(f"{task}_*/episodes.csv")):
+        name = path.parent.name.removeprefix(f"{task}_").replace("_", " ")
+        groups.append((name, "shipped controller or reference", [_episodes(path)]))
+    keys = ("arrivals", "collisions", "mean_speed")
+    return [
+        (label, what, {k: hierarchical_interval([r[k] for r in runs]) for k in keys}) for label, what, runs in groups
+    ]
+
+
+def plot(out: Path, study: Path = STUDY, heldout: Path = HELDOUT) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(12, 9))
+    by_task = {task: points(task, study, heldout) for task in TASKS}
+    labels = sorted({label for pts in by_task.values() for label, _, _ in pts})
+    colour = {label: f"C{k % 10}" for k, label in enumerate(labels)}
+    handles: dict[str, object] = {}
+    names: dict[str, str] = {}
+    for col, task in enumerate(TASKS):
+        for row, metric in enumerate(("arrivals", "mean_speed")):
+            ax = axes[row, col]
+            for label, what, s in by_task[task]:
+                (cx, clo, chi), (y, lo, hi) = s["collisions"], s[metric]
+                handles[label] = ax.errorbar(
+                    cx, y, xerr=[[cx - clo], [chi - cx]], yerr=[[y - lo], [hi - y]], fmt="o", capsize=3,
+                    color=colour[label],
+                )  # fmt: skip
+                names.setdefault(label, f"{label} ({what})")
+            ax.set_xlabel("crashed AVs per episode (95 % CI)")
+            ax.set_ylabel("arrivals per episode" if metric == "arrivals" else "mean speed, m/s")
+            ax.set_title(f"{task}: {'arrivals' if metric == 'arrivals' else 'speed'} vs crashes (held-out suite)")
+            ax.grid(alpha=0.3)
+    fig.legend(list(handles.values()), [names[k] for k in handles], loc="lower center", ncol=2, fontsize=8)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the PNG to write (default: docs/frontier.png)")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out")
+    args = parser.parse_args(argv)
+    if args.out.is_dir():
+        parser.error(f"--out {args.out} is a directory: give a .png file path")
+    if args.out.exists() and args.out != DEFAULT_OUT and not args.force:
+        parser.error(f"--out {args.out} exists: pass --force to replace it")
+    plot(args.out)
+    print(args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,114 @@
+"""The README's headline table from the study's held-out evaluations (issue 20).
+
+    python scripts/study/table.py            # print the table
+    python scripts/study/table.py --write    # put it between README.md's study markers
+
+Per method and task: every run of ``results/study/<task>/<method>/seed_<k>/`` (one
+``ttc-sumo heldout`` each, made by ``scripts/study/heldout.sh``), the mean over runs with a 95 %
+interval resampling runs and then their episodes (:func:`agents.statistics.hierarchical_interval`),
+where one *new* run evaluated on 100 unseen episodes lands (95 %,
+:func:`agents.statistics.run_prediction_interval`), crashed AVs as a total with their exact bound.
+Reference policies (no training: one evaluation of the suite) come from ``results/heldout/``.
+A test fails when the README's table differs from what this prints (tests/test_docs.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from agents.methods import METHODS
+from agents.statistics import binomial_upper, hierarchical_interval, percent, run_prediction_interval
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDY = ROOT / "results" / "study"
+REFERENCES = ROOT / "results" / "heldout"
+README = ROOT / "README.md"
+BEGIN, END = "<!-- study-results -->", "<!-- /study-results -->"
+N_AVS = {"simple": 4, "hard": 8}
+#: The reference evaluations of results/heldout/ shown beside the methods, and their labels.
+REFERENCE_ROWS = {"sumo_driver": "`sumo` rule-based driver (reference)"}
+NEW_RUN_EPISODES = 100
+
+
+def _episodes(path: Path) -> dict[str, np.ndarray]:
+    with path.open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    keys = ("arrivals", "collisions", "missed", "mean_speed", "interventions", "invariant_violations")
+    return {k: np.array([float(r[k] or 0) for r in rows]) for k in keys}
+
+
+def _cell(runs: list[dict[str, np.ndarray]], key: str, digits: int, predict: bool) -> str:
+    mean, lo, hi = hierarchical_interval([r[key] for r in runs])
+    text = f"{mean:.{digits}f} ({lo:.{digits}f}–{hi:.{digits}f})"
+    if predict and len(runs) > 1:
+        plo, phi = run_prediction_interval([r[key] for r in runs], NEW_RUN_EPISODES)
+        text += f" [{plo:.{digits}f}–{phi:.{digits}f}]"
+    return text
+
+
+def _row(label: str, task: str, runs: list[dict[str, np.ndarray]], commits: set[str]) -> str:
+    episodes = sum(len(r["arrivals"]) for r in runs)
+    crashed = int(sum(r["collisions"].sum() for r in runs))
+    bound = binomial_upper(crashed, episodes * N_AVS[task])
+    violations = int(sum(r["invariant_violations"].sum() for r in runs))
+    return (
+        f"| {task} | {label} | {len(runs)} × {episodes // len(runs)} | {_cell(runs, 'arrivals', 2, True)} | "
+        f"{crashed} (≤ {percent(bound)}) | {_cell(runs, 'missed', 2, False)} | {_cell(runs, 'mean_speed', 1, True)} | "
+        f"{_cell(runs, 'interventions', 1, False)} | {violations} | {', '.join(sorted(commits))} |"
+    )
+
+
+def _commit(summary: Path) -> str:
+    return str(json.loads(summary.read_text())["provenance"]["commit"])[:7]
+
+
+def table(study: Path = STUDY, references: Path = REFERENCES) -> str:
+    """One row per (task, method) with runs in ``study``, then the reference rows of its tasks."""
+    rows = []
+    tasks = sorted(p.name for p in study.iterdir() if p.is_dir()) if study.is_dir() else []
+    for task in tasks:
+        for name, method in METHODS.items():
+            dirs = sorted((study / task / name).glob("seed_*/episodes.csv"))
+            if dirs:
+                runs = [_episodes(p) for p in dirs]
+                rows.append(_row(method.label, task, runs, {_commit(p.parent / "summary.json") for p in dirs}))
+        for ref, label in REFERENCE_ROWS.items():
+            path = references / f"{task}_{ref}" / "episodes.csv"
+            if path.is_file():
+                rows.append(_row(label, task, [_episodes(path)], {_commit(path.parent / "summary.json")}))
+    head = (
+        "| task | method | runs × episodes | arrivals (95 % CI) [a new run, 100 episodes] | crashed AVs (≤ rate) "
+        "| missed exits | m/s (95 % CI) [a new run] | interventions | invariant violations | evaluated at |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    return head + "\n".join(rows) + "\n"
+
+
+def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
+    """What goes between the README's markers."""
+    return f"{BEGIN}\n{table(study, references)}{END}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--write", action="store_true", help="write it into README.md")
+    args = parser.parse_args(argv)
+    if not args.write:
+        sys.stdout.write(table())
+        return 0
+    doc = README.read_text()
+    if BEGIN not in doc or END not in doc:
+        parser.error(f"{README}: no {BEGIN} ... {END} markers")
+    start, end = doc.index(BEGIN), doc.index(END) + len(END)
+    README.write_text(doc[:start] + section() + doc[end:])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
