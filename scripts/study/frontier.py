@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -35,11 +36,16 @@ def _episodes(path: Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) for r in rows]) for k in ("arrivals", "collisions", "mean_speed")}
 
 
+def _finished(evaluation: Path) -> bool:
+    summary = evaluation / "summary.json"
+    return summary.is_file() and json.loads(summary.read_text()).get("status") == "ok"
+
+
 def points(task: str, study: Path = STUDY, heldout: Path = HELDOUT) -> list[tuple[str, str, dict[str, tuple]]]:
     """(label, what it is, {metric: (mean, lo, hi)}) of every evaluation group of ``task``."""
     groups: list[tuple[str, str, list[dict[str, np.ndarray]]]] = []
     for name, method in METHODS.items():
-        runs = [_episodes(p) for p in sorted((study / task / name).glob("seed_*/episodes.csv"))]
+        runs = [_episodes(p) for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if _finished(p.parent)]
         if runs:
             groups.append((method.label, f"{len(runs)} runs", runs))
     for path in sorted(heldout.glob(f"{task}_*/episodes.csv")):

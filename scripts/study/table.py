@@ -31,8 +31,14 @@ REFERENCES = ROOT / "results" / "heldout"
 README = ROOT / "README.md"
 BEGIN, END = "<!-- study-results -->", "<!-- /study-results -->"
 N_AVS = {"simple": 4, "hard": 8}
-#: The reference evaluations of results/heldout/ shown beside the methods, and their labels.
-REFERENCE_ROWS = {"sumo_driver": "`sumo` rule-based driver (reference)"}
+#: The evaluations of results/heldout/ shown beside the methods (one shipped controller or a
+#: reference policy each, no training), and their labels.
+REFERENCE_ROWS = {
+    "ttc_goal_shield": "shipped controller: PPO, TTC-goal + shield",
+    "ttc_sumo": "shipped controller: PPO, TTC + SUMO safety",
+    "ttc_scs": "shipped controller: PPO, TTC + SCS (the paper's)",
+    "sumo_driver": "`sumo` rule-based driver (reference)",
+}
 NEW_RUN_EPISODES = 100
 
 
@@ -64,6 +70,12 @@ def _row(label: str, task: str, runs: list[dict[str, np.ndarray]], commits: set[
     )
 
 
+def _finished(evaluation: Path) -> bool:
+    """Whether a ``ttc-sumo heldout`` output is complete (an evaluation under way is left out)."""
+    summary = evaluation / "summary.json"
+    return summary.is_file() and json.loads(summary.read_text()).get("status") == "ok"
+
+
 def _commit(summary: Path) -> str:
     return str(json.loads(summary.read_text())["provenance"]["commit"])[:7]
 
@@ -71,10 +83,11 @@ def _commit(summary: Path) -> str:
 def table(study: Path = STUDY, references: Path = REFERENCES) -> str:
     """One row per (task, method) with runs in ``study``, then the reference rows of its tasks."""
     rows = []
-    tasks = sorted(p.name for p in study.iterdir() if p.is_dir()) if study.is_dir() else []
-    for task in tasks:
+    tasks = {p.name for p in study.iterdir() if p.is_dir()} if study.is_dir() else set()
+    tasks |= {p.parent.name.split("_")[0] for p in references.glob("*/episodes.csv")}
+    for task in sorted(tasks, key=lambda t: (t not in N_AVS, list(N_AVS).index(t) if t in N_AVS else 0, t)):
         for name, method in METHODS.items():
-            dirs = sorted((study / task / name).glob("seed_*/episodes.csv"))
+            dirs = [p for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if _finished(p.parent)]
             if dirs:
                 runs = [_episodes(p) for p in dirs]
                 rows.append(_row(method.label, task, runs, {_commit(p.parent / "summary.json") for p in dirs}))
