@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import gymnasium
 import numpy as np
 import pytest
 
@@ -87,21 +86,6 @@ def test_pettingzoo_parallel_seed_test_passes():
     from pettingzoo.test import parallel_seed_test
 
     parallel_seed_test(lambda: RampMergeEnv("simple", obs="ttc", safety="shield"), num_cycles=60)
-
-
-def test_gymnasium_sync_vector_env():
-    envs = gymnasium.vector.SyncVectorEnv(
-        [lambda: gymnasium.make("ttc_sumo/RampMerge-v0", scenario="single", obs="ttc", safety="shield")] * 2
-    )
-    try:
-        envs.reset(seed=3)
-        ended = 0
-        for _ in range(60):
-            _, _, term, trunc, infos = envs.step(envs.action_space.sample())
-            ended += int(np.sum(term | trunc))
-        assert ended >= 2 and "outcome" in infos
-    finally:
-        envs.close()
 
 
 def test_sb3_dummy_vec_env_of_two_and_an_in_process_eval_callback(tmp_path):

@@ -69,8 +69,10 @@ def test_record_video_writes_an_episode_video(tmp_path):
     assert all(v.stat().st_size > 1000 for v in videos)
 
 
-def test_async_vector_env_merges_infos():
-    envs = gymnasium.vector.AsyncVectorEnv([lambda: _make(safety="shield")] * 2)
+@pytest.mark.parametrize("vector", ["AsyncVectorEnv", "SyncVectorEnv"])
+def test_vector_envs_merge_infos(vector: str):
+    # SyncVectorEnv: both envs in this process, the second on TraCI (tests/envs/test_backends.py)
+    envs = getattr(gymnasium.vector, vector)([lambda: _make(safety="shield")] * 2)
     try:
         envs.reset(seed=3)
         ended = 0
@@ -78,7 +80,7 @@ def test_async_vector_env_merges_infos():
             _, _, term, trunc, infos = envs.step(envs.action_space.sample())
             ended += int(np.sum(term | trunc))
         assert ended >= 2  # whole episodes ended and were auto-reset, infos merged meanwhile
-        assert "scs" in infos and "reward_terms" in infos
+        assert "scs" in infos and "reward_terms" in infos and "action_mask" in infos
     finally:
         envs.close()
 
