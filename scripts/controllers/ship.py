@@ -7,7 +7,9 @@ seed by the final evaluation (seeds ordered by arrivals, then by fewer crashed A
 median of an even count) is exported with ``agents.controller.export_controller`` to
 ``results/controllers/<task>_<method>.zip`` and evaluated again on its final-evaluation episodes
 (20, seed 20000000 + k) with the current code; ``results/controllers/README.md`` lists them
-(the rows of controllers not shipped again are kept).
+(the rows of controllers not shipped again are kept). With ``--heldout STUDY`` the median is
+picked by the runs' held-out evaluations instead (``STUDY/<task>/<method>/seed_<k>/summary.json``,
+``scripts/study/heldout.sh``; same order and rule), and only runs evaluated there count.
 """
 
 from __future__ import annotations
@@ -26,13 +28,25 @@ from agents.train_config import saved_train_config
 CONTROLLERS = Path(__file__).resolve().parents[2] / "results" / "controllers"
 
 
-def median_seed(method_dir: Path) -> Path | None:
+def median_seed(method_dir: Path, heldout: Path | None = None) -> Path | None:
+    """The lower-median run by arrivals, then fewer crashed AVs, then name: by each run's final
+    evaluation, or by its held-out evaluation in ``heldout`` (the method's directory there)."""
     runs = [d for d in method_dir.glob("seed_*") if (d / "model.zip").exists() and (d / "done.json").exists()]
+    if heldout is not None:
+        runs = [d for d in runs if (heldout / d.name / "summary.json").exists()]
     if not runs:
         return None
-    final = {d: json.loads((d / "done.json").read_text())["final"] for d in runs}
-    ranked = sorted(runs, key=lambda d: (final[d]["arrivals"], -final[d]["collisions"], d.name))
+    score = {d: _score(d, heldout) for d in runs}
+    ranked = sorted(runs, key=lambda d: (score[d][0], -score[d][1], d.name))
     return ranked[(len(ranked) - 1) // 2]
+
+
+def _score(run: Path, heldout: Path | None) -> tuple[float, float]:
+    if heldout is None:
+        final = json.loads((run / "done.json").read_text())["final"]
+        return final["arrivals"], final["collisions"]
+    summary = json.loads((heldout / run.name / "summary.json").read_text())
+    return summary["arrivals"]["mean"], summary["collisions"]["mean"]
 
 
 def _shipped_rows() -> dict[tuple[str, str], str]:
@@ -49,11 +63,15 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", type=Path, default=Path("runs"))
     p.add_argument("--methods", nargs="+", default=list(METHODS))
+    p.add_argument("--heldout", type=Path, default=None, help="pick by the held-out evaluations in this study dir")
     args = p.parse_args()
+    if args.heldout is not None and not args.heldout.is_dir():
+        p.error(f"--heldout {args.heldout} is not a directory (results/study, made by scripts/study/heldout.sh)")
     rows = []
     for task in ("simple", "hard"):
         for method in args.methods:
-            run = median_seed(args.runs / task / method)
+            study = None if args.heldout is None else args.heldout / task / method
+            run = median_seed(args.runs / task / method, study)
             if run is None:
                 continue
             out = export_controller(run, CONTROLLERS / f"{task}_{method}.zip")
@@ -65,11 +83,16 @@ def main() -> None:
     lines = [
         "# Shipped controllers",
         "",
-        "The median seed of each method and task (`python scripts/controllers/ship.py`), actor only",
+        "The median seed of each method and task (`python scripts/controllers/ship.py`; runs of the",
+        "held-out study: `--heldout results/study`, picked by their 500 held-out episodes), actor only",
         "(`agents.controller`), each with its training config: `ttc-sumo run --policy",
         "ppo:results/controllers/<file>` uses its observation and safety layer. Final evaluation: 20",
         "episodes, seed 20000000 + the run's seed; *as trained* is the run's own final evaluation,",
         "*now* the same episodes with the current code.",
+        "",
+        "`simple_ttc_goal_shield.zip` is the held-out median of the study's 10 runs (seed streams,",
+        "trained at `166e6bc`; `ship.py --runs <study runs> --methods ttc_goal_shield --heldout",
+        "results/study`): its final evaluation is the suite's first 20 episodes.",
         "",
         "The paper's methods (kinematic, ttc, ttc_scs) had no models left: their median seeds were",
         "retrained from the committed configs with the code that trained them, and each final",
