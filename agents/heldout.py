@@ -15,7 +15,9 @@ construction in the ``streams`` scheme, whose final evaluations are the suite's 
 
 writes ``DIR/episodes.csv`` (a row per episode, as it comes; resumable), ``DIR/summary.json``
 (means with 95 % bootstrap intervals, crashed AVs with their exact bound) and ``summary.md``, each
-with its provenance (:mod:`agents.provenance`); ``--against DIR2`` adds the paired differences.
+with its provenance (:mod:`agents.provenance`); ``--against DIR2`` adds the paired differences. A
+summary made again without new episodes (e.g. paired anew) keeps the episodes' own provenance as
+``episodes_provenance``.
 """
 
 from __future__ import annotations
@@ -143,8 +145,10 @@ def evaluate(
     started = time.time()
     todo = tasks(scenario, policy, config_json, layer, episodes)
     done = out / "summary.json"
-    if against is None and done.is_file() and not stress.pending(todo, stress.read_rows(out / "episodes.csv")):
-        return dict(json.loads(done.read_text()))  # nothing new: the summary (and its provenance) stands
+    previous = json.loads(done.read_text()) if done.is_file() else None
+    fresh = bool(stress.pending(todo, stress.read_rows(out / "episodes.csv"))) if previous else True
+    if against is None and previous is not None and not fresh:
+        return dict(previous)  # nothing new: the summary (and its provenance) stands
     keys = {t.key[:3] for t in todo}
     rows = [
         r
@@ -160,6 +164,8 @@ def evaluate(
         **summary,
         "provenance": provenance(started, argv),
     }
+    if previous is not None and not fresh:  # re-summarised (e.g. paired anew): the episodes' own stamp stays
+        result["episodes_provenance"] = previous.get("episodes_provenance", previous["provenance"])
     diff = None
     if against is not None:
         diff = paired(rows, _other(against, todo[0].variant.name))

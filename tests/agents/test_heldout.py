@@ -90,5 +90,9 @@ def test_the_cli_evaluates_on_the_suite_resumes_and_pairs(tmp_path, capsys):
     before = [(a / f).read_text() for f in ("episodes.csv", "summary.json")]
     assert main([*common, "--policy", "random", "--out", str(a)]) == 0  # resumed: nothing to run, nothing rewritten
     assert [(a / f).read_text() for f in ("episodes.csv", "summary.json")] == before
+    first = s["provenance"]
+    assert main([*common, "--policy", "idle", "--out", str(b), "--against", str(a)]) == 0  # paired anew, no episode
+    again = json.loads((b / "summary.json").read_text())
+    assert again["episodes_provenance"] == first and again["provenance"]["started"] >= first["started"]
     assert main([*common, "--policy", "random", "--out", str(a), "--against", str(tmp_path)]) == 2
     assert "--against" in capsys.readouterr().err
