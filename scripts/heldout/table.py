@@ -46,7 +46,7 @@ def table(results: Path = RESULTS) -> str:
         rows.append(
             f"| {s['scenario']} | `{path.parent.name}` | {s['config']['safety']} | {s['episodes']} | "
             f"{_ci(s['arrivals'], 2)} | {c['total']} (≤ {percent(c['rate_upper95'])}) | {_ci(s['missed'], 2)} | "
-            f"{_ci(s['mean_speed'], 1)} | {s['provenance']['commit'][:7]} | {versus} |"
+            f"{_ci(s['mean_speed'], 1)} | {s.get('episodes_provenance', s['provenance'])['commit'][:7]} | {versus} |"
         )
     head = (
         "| scenario | evaluation | layer | episodes | arrivals (95 % CI) | crashed AVs (≤ rate per AV-episode) "

@@ -77,7 +77,8 @@ def _finished(evaluation: Path) -> bool:
 
 
 def _commit(summary: Path) -> str:
-    return str(json.loads(summary.read_text())["provenance"]["commit"])[:7]
+    s = json.loads(summary.read_text())
+    return str(s.get("episodes_provenance", s["provenance"])["commit"])[:7]  # the code that ran the episodes
 
 
 def table(study: Path = STUDY, references: Path = REFERENCES) -> str:
