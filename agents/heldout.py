@@ -144,11 +144,9 @@ def evaluate(
     """Run (or resume) the suite for one policy into ``out``; write the summary files; the summary."""
     started = time.time()
     todo = tasks(scenario, policy, config_json, layer, episodes)
-    done = out / "summary.json"
-    previous = json.loads(done.read_text()) if done.is_file() else None
-    fresh = bool(stress.pending(todo, stress.read_rows(out / "episodes.csv"))) if previous else True
-    if against is None and previous is not None and not fresh:
-        return dict(previous)  # nothing new: the summary (and its provenance) stands
+    previous = _finished_summary(out, todo)
+    if against is None and previous is not None:
+        return previous  # nothing new: the summary (and its provenance) stands
     keys = {t.key[:3] for t in todo}
     rows = [
         r
@@ -164,14 +162,26 @@ def evaluate(
         **summary,
         "provenance": provenance(started, argv),
     }
-    if previous is not None and not fresh:  # re-summarised (e.g. paired anew): the episodes' own stamp stays
+    if previous is not None:  # re-summarised (e.g. paired anew): the episodes' own stamp stays
         result["episodes_provenance"] = previous.get("episodes_provenance", previous["provenance"])
     diff = None
     if against is not None:
         diff = paired(rows, _other(against, todo[0].variant.name))
         result["against"] = {"dir": str(against), "paired": diff}
+    _write(out, result, markdown(f"{scenario}, {policy}, {layer}", summary, diff, str(against or "")))
+    return result
+
+
+def _finished_summary(out: Path, todo: list[stress.Task]) -> dict[str, Any] | None:
+    """The summary of ``out`` if every episode of ``todo`` is in it already, else None."""
+    done = out / "summary.json"
+    if not done.is_file() or stress.pending(todo, stress.read_rows(out / "episodes.csv")):
+        return None
+    return dict(json.loads(done.read_text()))
+
+
+def _write(out: Path, result: dict[str, Any], text: str) -> None:
     with atomic_path(out / "summary.json") as tmp:
         tmp.write_text(json.dumps(result, indent=1) + "\n")
     with atomic_path(out / "summary.md") as tmp:
-        tmp.write_text(markdown(f"{scenario}, {policy}, {layer}", summary, diff, str(against or "")))
-    return result
+        tmp.write_text(text)
