@@ -65,7 +65,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes {args.episodes}: give at least 1")
-    print(json.dumps(anatomy(args.policy, args.scenario, args.episodes, args.window), indent=2))
+    try:
+        stats = anatomy(args.policy, args.scenario, args.episodes, args.window)
+    except (FileNotFoundError, ValueError) as exc:
+        parser.error(f"--policy {args.policy}: {exc}")
+    print(json.dumps(stats, indent=2))
     return 0
 
 
