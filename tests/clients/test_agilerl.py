@@ -10,8 +10,6 @@ shield's mask out of AgileRL's ``action_mask`` path, which fails on numpy masks 
 
 from __future__ import annotations
 
-from typing import Any
-
 import pytest
 
 pytest.importorskip("agilerl")
@@ -20,8 +18,8 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from agilerl.algorithms import IPPO  # noqa: E402
 from agilerl.utils.utils import make_multi_agent_vect_envs  # noqa: E402
-from pettingzoo.utils.wrappers import BaseParallelWrapper  # noqa: E402
 
+from tests.clients.probes import Counting  # noqa: E402
 from ttc_sumo.envs.fixed_agents import FixedAgentSet  # noqa: E402
 from ttc_sumo.envs.flat_infos import FlatInfos  # noqa: E402
 from ttc_sumo.envs.ramp_merge import RampMergeEnv  # noqa: E402
@@ -30,22 +28,6 @@ pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
 NUM_ENVS = 2
 STEPS = 300  # env steps in all, 150 per env
-
-
-class Counting(BaseParallelWrapper):
-    """Counts steps and resets in the worker (the test's probe, not part of the recipe)."""
-
-    def __init__(self, env: Any) -> None:
-        super().__init__(env)
-        self.steps = self.resets = 0
-
-    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        self.resets += 1
-        return self.env.reset(seed=seed, options=options)
-
-    def step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
-        self.steps += 1
-        return self.env.step(actions)
 
 
 def make() -> Counting:

@@ -15,13 +15,13 @@ import pytest
 skrl = pytest.importorskip("skrl")
 
 import torch  # noqa: E402
-from pettingzoo.utils.wrappers import BaseParallelWrapper  # noqa: E402
 from skrl.envs.wrappers.torch import wrap_env  # noqa: E402
 from skrl.memories.torch import RandomMemory  # noqa: E402
 from skrl.models.torch import CategoricalMixin, DeterministicMixin, Model  # noqa: E402
 from skrl.multi_agents.torch.mappo import MAPPO, MAPPO_CFG  # noqa: E402
 from skrl.trainers.torch import SequentialTrainer  # noqa: E402
 
+from tests.clients.probes import Counting  # noqa: E402
 from ttc_sumo.envs.fixed_agents import FixedAgentSet  # noqa: E402
 from ttc_sumo.envs.ramp_merge import RampMergeEnv  # noqa: E402
 
@@ -55,22 +55,6 @@ class CentralValue(DeterministicMixin, Model):
 
     def compute(self, inputs: dict[str, Any], role: str = "") -> tuple[torch.Tensor, dict]:
         return self.net(inputs["states"]), {}
-
-
-class Counting(BaseParallelWrapper):
-    """Counts steps and resets (the test's probe, not part of the recipe)."""
-
-    def __init__(self, env: Any) -> None:
-        super().__init__(env)
-        self.steps = self.resets = 0
-
-    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        self.resets += 1
-        return self.env.reset(seed=seed, options=options)
-
-    def step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
-        self.steps += 1
-        return self.env.step(actions)
 
 
 def test_mappo_trains_on_the_parallel_env(tmp_path):
