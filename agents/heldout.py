@@ -172,6 +172,18 @@ def evaluate(
     return result
 
 
+def is_finished(out: Path) -> bool:
+    """Whether ``out`` holds a complete evaluation (an evaluation under way is not)."""
+    summary = out / "summary.json"
+    return summary.is_file() and json.loads(summary.read_text()).get("status") == "ok"
+
+
+def episode_columns(out: Path, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Columns ``keys`` of the episodes of ``out``'s ``episodes.csv`` that ran (status ok)."""
+    rows = [r for r in stress.read_rows(out / "episodes.csv") if r["status"] == "ok"]
+    return {k: np.array([float(r[k] or 0) for r in rows]) for k in keys}
+
+
 def _finished_summary(out: Path, todo: list[stress.Task]) -> dict[str, Any] | None:
     """The summary of ``out`` if every episode of ``todo`` is in it already, else None."""
     done = out / "summary.json"

@@ -13,12 +13,11 @@ README shows, rebuilt from the committed result files).
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 from pathlib import Path
 
 import numpy as np
 
+from agents.heldout import episode_columns, is_finished
 from agents.methods import METHODS
 from agents.statistics import hierarchical_interval
 from ttc_sumo.atomic_files import atomic_path
@@ -28,29 +27,20 @@ STUDY = ROOT / "results" / "study"
 HELDOUT = ROOT / "results" / "heldout"
 DEFAULT_OUT = ROOT / "docs" / "frontier.png"
 TASKS = ("simple", "hard")
-
-
-def _episodes(path: Path) -> dict[str, np.ndarray]:
-    with path.open(newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
-    return {k: np.array([float(r[k]) for r in rows]) for k in ("arrivals", "collisions", "mean_speed")}
-
-
-def _finished(evaluation: Path) -> bool:
-    summary = evaluation / "summary.json"
-    return summary.is_file() and json.loads(summary.read_text()).get("status") == "ok"
+KEYS = ("arrivals", "collisions", "mean_speed")
 
 
 def points(task: str, study: Path = STUDY, heldout: Path = HELDOUT) -> list[tuple[str, str, dict[str, tuple]]]:
     """(label, what it is, {metric: (mean, lo, hi)}) of every evaluation group of ``task``."""
     groups: list[tuple[str, str, list[dict[str, np.ndarray]]]] = []
     for name, method in METHODS.items():
-        runs = [_episodes(p) for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if _finished(p.parent)]
+        done = [p.parent for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if is_finished(p.parent)]
+        runs = [episode_columns(d, KEYS) for d in done]
         if runs:
             groups.append((method.label, f"{len(runs)} runs", runs))
     for path in sorted(heldout.glob(f"{task}_*/episodes.csv")):
         name = path.parent.name.removeprefix(f"{task}_").replace("_", " ")
-        groups.append((name, "shipped controller or reference", [_episodes(path)]))
+        groups.append((name, "shipped controller or reference", [episode_columns(path.parent, KEYS)]))
     keys = ("arrivals", "collisions", "mean_speed")
     return [
         (label, what, {k: hierarchical_interval([r[k] for r in runs]) for k in keys}) for label, what, runs in groups

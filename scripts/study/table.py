@@ -15,13 +15,13 @@ A test fails when the README's table differs from what this prints (tests/test_d
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from agents.heldout import episode_columns, is_finished
 from agents.methods import METHODS
 from agents.statistics import binomial_upper, hierarchical_interval, percent, run_prediction_interval
 
@@ -40,13 +40,7 @@ REFERENCE_ROWS = {
     "sumo_driver": "`sumo` rule-based driver (reference)",
 }
 NEW_RUN_EPISODES = 100
-
-
-def _episodes(path: Path) -> dict[str, np.ndarray]:
-    with path.open(newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
-    keys = ("arrivals", "collisions", "missed", "mean_speed", "interventions", "invariant_violations")
-    return {k: np.array([float(r[k] or 0) for r in rows]) for k in keys}
+KEYS = ("arrivals", "collisions", "missed", "mean_speed", "interventions", "invariant_violations")
 
 
 def _cell(runs: list[dict[str, np.ndarray]], key: str, digits: int, predict: bool) -> str:
@@ -70,12 +64,6 @@ def _row(label: str, task: str, runs: list[dict[str, np.ndarray]], commits: set[
     )
 
 
-def _finished(evaluation: Path) -> bool:
-    """Whether a ``ttc-sumo heldout`` output is complete (an evaluation under way is left out)."""
-    summary = evaluation / "summary.json"
-    return summary.is_file() and json.loads(summary.read_text()).get("status") == "ok"
-
-
 def _commit(summary: Path) -> str:
     s = json.loads(summary.read_text())
     return str(s.get("episodes_provenance", s["provenance"])["commit"])[:7]  # the code that ran the episodes
@@ -88,14 +76,15 @@ def table(study: Path = STUDY, references: Path = REFERENCES) -> str:
     tasks |= {p.parent.name.split("_")[0] for p in references.glob("*/episodes.csv")}
     for task in sorted(tasks, key=lambda t: (t not in N_AVS, list(N_AVS).index(t) if t in N_AVS else 0, t)):
         for name, method in METHODS.items():
-            dirs = [p for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if _finished(p.parent)]
+            dirs = [p for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if is_finished(p.parent)]
             if dirs:
-                runs = [_episodes(p) for p in dirs]
+                runs = [episode_columns(p.parent, KEYS) for p in dirs]
                 rows.append(_row(method.label, task, runs, {_commit(p.parent / "summary.json") for p in dirs}))
         for ref, label in REFERENCE_ROWS.items():
             path = references / f"{task}_{ref}" / "episodes.csv"
             if path.is_file():
-                rows.append(_row(label, task, [_episodes(path)], {_commit(path.parent / "summary.json")}))
+                runs = [episode_columns(path.parent, KEYS)]
+                rows.append(_row(label, task, runs, {_commit(path.parent / "summary.json")}))
     head = (
         "| task | method | runs × episodes | arrivals (95 % CI) [a new run, 100 episodes] | crashed AVs (≤ rate) "
         "| missed exits | m/s (95 % CI) [a new run] | interventions | invariant violations | evaluated at |\n"

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from pettingzoo.utils.env import ParallelEnv
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from ttc_sumo.envs.infos import NOT_REPLACED, REWARD_TERMS
@@ -44,9 +43,6 @@ def flat_info(info: dict[str, Any]) -> dict[str, Any]:
 class FlatInfos(BaseParallelWrapper):
     """The env with flat, fixed-key infos (see the module docstring); everything else as it is."""
 
-    def __init__(self, env: ParallelEnv) -> None:
-        super().__init__(env)
-
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         obs, infos = self.env.reset(seed=seed, options=options)
         return obs, {a: flat_info(i) for a, i in infos.items()}
@@ -54,6 +50,3 @@ class FlatInfos(BaseParallelWrapper):
     def step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
         obs, rewards, terms, truncs, infos = self.env.step(actions)
         return obs, rewards, terms, truncs, {a: flat_info(i) for a, i in infos.items()}
-
-    def state(self) -> Any:
-        return self.env.state()
