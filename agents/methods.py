@@ -40,6 +40,11 @@ class Method:
     reward: Mapping[str, float] = field(default_factory=dict)
 
 
+#: Target speeds (m/s) of the ``*_slow`` methods: the scenario's 20/25/30 and two below. Under the
+#: shield an AV in the left lane next to a platoon at ~20 m/s cannot reach the exit lane at 20 m/s,
+#: the lowest default target (measured: docs/safety.md, "The exit").
+SLOW_SPEEDS = (10.0, 15.0, 20.0, 25.0, 30.0)
+
 #: Every method of the ablation tables, named for its observation and safety layer.
 METHODS: Registry[Method] = Registry("experiment method")
 for _method in (
@@ -67,6 +72,18 @@ for _method in (
         EnvConfig(obs="ttc_goal_mask", safety="shield"),
         "PPO, TTC-goal + masked shield, penalties",
         reward={"missed": -10.0, "intervention": -0.1},
+    ),
+    # the exit (issue 21): SLOWER down to 10 m/s, so an AV can drop behind a platoon to leave
+    Method(
+        "ttc_goal_shield_slow",
+        EnvConfig(obs="ttc_goal", safety="shield", target_speeds=SLOW_SPEEDS),
+        "PPO, TTC-goal + shield, speeds 10-30",
+    ),
+    Method(
+        "ttc_goal_shield_slow_missed",
+        EnvConfig(obs="ttc_goal", safety="shield", target_speeds=SLOW_SPEEDS),
+        "PPO, TTC-goal + shield, speeds 10-30, missed-exit penalty",
+        reward={"missed": -10.0},
     ),
 ):
     METHODS.register(_method.name, _method)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib
 import logging
+import os
 from collections.abc import Iterator
 from importlib.metadata import entry_points
 from typing import Generic, TypeVar
@@ -20,6 +21,9 @@ from typing import Generic, TypeVar
 log = logging.getLogger(__name__)
 T = TypeVar("T")
 PLUGIN_GROUP = "ttc_sumo.plugins"
+#: ``--plugin`` modules, ``os.pathsep``-separated: child processes (``--workers``, Ray's local
+#: workers) inherit the environment, so their registries know the plugin's names too.
+PLUGIN_ENV = "TTC_SUMO_PLUGINS"
 _plugins_loaded = False
 
 
@@ -28,7 +32,8 @@ class UnknownName(ValueError):
 
 
 def load_plugins() -> None:
-    """Import the modules declared as ``ttc_sumo.plugins`` entry points (once per process)."""
+    """Import the modules declared as ``ttc_sumo.plugins`` entry points and those a parent
+    process imported with ``--plugin`` (:data:`PLUGIN_ENV`), once per process."""
     global _plugins_loaded
     if _plugins_loaded:
         return
@@ -38,14 +43,23 @@ def load_plugins() -> None:
             ep.load()
         except Exception as exc:  # a broken plugin must not take the shipped choices down
             log.warning("plugin %s (%s) failed to load: %s", ep.name, ep.value, exc)
+    for module in filter(None, os.environ.get(PLUGIN_ENV, "").split(os.pathsep)):
+        try:
+            importlib.import_module(module)
+        except Exception as exc:
+            log.warning("plugin %s (from %s) failed to load: %s", module, PLUGIN_ENV, exc)
 
 
 def import_plugin(module: str) -> None:
-    """Import ``module`` (``--plugin``): its ``register`` calls add its choices."""
+    """Import ``module`` (``--plugin``): its ``register`` calls add its choices; it is also
+    added to :data:`PLUGIN_ENV`, so worker processes started from here import it too."""
     try:
         importlib.import_module(module)
     except ImportError as exc:
         raise UnknownName(f"plugin module {module!r} cannot be imported: {exc}") from None
+    known = [m for m in os.environ.get(PLUGIN_ENV, "").split(os.pathsep) if m]
+    if module not in known:
+        os.environ[PLUGIN_ENV] = os.pathsep.join([*known, module])
 
 
 class Registry(Generic[T]):

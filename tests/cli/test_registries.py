@@ -20,7 +20,7 @@ from agents.methods import METHODS, Method
 from tests.helpers import tiny_scenario_dict
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.observations import OBSERVATIONS
-from ttc_sumo.registry import import_plugin
+from ttc_sumo.registry import PLUGIN_ENV, import_plugin
 from ttc_sumo.safety import SAFETY_LAYERS
 from ttc_sumo_cli.experiment import _executor, experiment_methods
 from ttc_sumo_cli.main import build_parser, main, plugins
@@ -77,6 +77,7 @@ def _write_plugin(root: Path) -> Path:
 def toy_plugin(tmp_path, monkeypatch) -> Iterator[None]:
     """The toy observation and layer, registered through the plugin module for one test only."""
     monkeypatch.syspath_prepend(str(_write_plugin(tmp_path)))
+    monkeypatch.setenv(PLUGIN_ENV, "")  # import_plugin adds the module; restored after the test
     import_plugin(PLUGIN_MODULE)
     try:
         yield
@@ -180,6 +181,19 @@ def test_a_plugin_module_runs_from_the_cli(tmp_path):
     assert (json.loads(out.read_text())["obs"], json.loads(out.read_text())["safety"]) == ("toy", "toy")
 
 
+@pytest.mark.sumo
+def test_worker_processes_know_the_plugins_names(tmp_path):
+    """``heldout`` runs its episodes in worker processes, which import the ``--plugin`` modules too
+    (through the environment they inherit)."""
+    plugin_dir = _write_plugin(tmp_path / "plugins")
+    out = tmp_path / "heldout"
+    argv = ["--plugin", PLUGIN_MODULE, "heldout", "--policy", "idle", "--obs", "toy", "--safety", "toy"]
+    proc = _cli([*argv, "--episodes", "1", "--workers", "1", "--out", str(out)], plugin_dir)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 1 and not summary.get("failed"), summary
+
+
 def test_plugins_are_the_options_before_the_command():
     argv = ["-v", "--plugin", "a", "--plugin=b.c", "run", "--plugin", "not_global"]
     assert list(plugins(argv)) == ["a", "b.c"]
@@ -196,6 +210,8 @@ def test_a_registered_method_is_an_ablation_choice(toy_method_and_executor, caps
         "ttc_goal_mask_shield",
         "ttc_goal_shield_penalty",
         "ttc_goal_mask_shield_penalty",
+        "ttc_goal_shield_slow",
+        "ttc_goal_shield_slow_missed",
     )
     assert "the paper's kinematic ttc ttc_scs toy; also ttc_shield" in _help(["experiment"], capsys)
 

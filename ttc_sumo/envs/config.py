@@ -12,11 +12,12 @@ from __future__ import annotations
 from typing import Any, Literal
 
 from gymnasium import spaces
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator, model_validator
 
 from ttc_sumo.envs.migrations import migrate_env_options
 from ttc_sumo.observations import OBSERVATIONS
 from ttc_sumo.registry import Registry
+from ttc_sumo.road.scenario import AutonomousVehicles, Scenario
 from ttc_sumo.safety import SAFETY_LAYERS, SafetyLayerType
 
 AvDriver = Literal["policy", "sumo"]
@@ -62,6 +63,11 @@ class EnvConfig(BaseModel):
     ttc_threshold: float = Field(3.0, gt=0, description="SCS threshold, s: an AV whose TTC is below it is re-examined")
     ttc_horizon: float = Field(10.0, gt=0, description="TTC look-ahead, s, of the TTC observation and the SCS")
     ttc_bin_width: float = Field(1.0, gt=0, description="TTC bin width, s, of the TTC observation")
+    target_speeds: tuple[PositiveFloat, ...] | None = Field(
+        None,
+        description="the AVs' target speeds (m/s, increasing) that FASTER/SLOWER step between, instead of the "
+        "scenario's autonomous.target_speeds; the speed reward keeps the scenario's range (None: the scenario's)",
+    )
     reset: ResetMode = Field(
         "reload",
         description="reload: SUMO reloads per episode, every episode reproducible by its seed; fast: SUMO stays "
@@ -77,6 +83,13 @@ class EnvConfig(BaseModel):
     @classmethod
     def _known_safety(cls, v: str) -> str:
         return _registered(SAFETY_LAYERS, v)
+
+    @field_validator("target_speeds")
+    @classmethod
+    def _increasing(cls, v: tuple[float, ...] | None) -> tuple[float, ...] | None:
+        if v is not None and (len(v) < 1 or list(v) != sorted(set(v))):
+            raise ValueError(f"target_speeds must be strictly increasing, got {list(v)}")
+        return v
 
     @model_validator(mode="after")
     def _consistent(self) -> EnvConfig:
@@ -100,6 +113,20 @@ class EnvConfig(BaseModel):
     def from_saved(cls, data: dict[str, Any]) -> EnvConfig:
         """An ``EnvConfig`` from a file's options, old spellings included (:mod:`~ttc_sumo.envs.migrations`)."""
         return cls.model_validate(migrate_env_options(data))
+
+    def scenario_for(self, scenario: Scenario) -> Scenario:
+        """``scenario`` with these options' :attr:`target_speeds` for the AVs (itself if None)."""
+        if self.target_speeds is None:
+            return scenario
+        try:
+            av = AutonomousVehicles.model_validate(
+                {**scenario.autonomous.model_dump(), "target_speeds": self.target_speeds}
+            )
+        except ValidationError as exc:
+            msg = "; ".join(e["msg"].removeprefix("Value error, ") for e in exc.errors())
+            speeds = list(self.target_speeds)
+            raise ValueError(f"target_speeds {speeds} for scenario {scenario.name!r}: {msg}") from None
+        return scenario.model_copy(update={"autonomous": av})
 
     @property
     def layer(self) -> SafetyLayerType:

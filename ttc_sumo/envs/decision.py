@@ -42,11 +42,12 @@ def settle(
     readings: VehicleReadings,
     ep: Episode,
     weights: RewardWeights,
-    target_speeds: np.ndarray,
+    speed_range: np.ndarray,
     truncate: bool,
 ) -> tuple[dict[str, float], dict[str, bool], dict[str, bool], Infos]:
     """Rewards, terminations, truncations and infos of the ``agents`` that drove ``decision``
-    (``truncate``: the time limit is reached); counts their outcomes and speeds in ``ep.metrics``."""
+    (``truncate``: the time limit is reached; the speed term scales speeds between the first and last
+    of ``speed_range``, the task's target speeds); counts their outcomes and speeds in ``ep.metrics``."""
     rewards, terms, truncs, infos = {}, {}, {}, {}
     ep.metrics.invariant_violations = len(ep.supervision.violations)
     for a in agents:
@@ -56,7 +57,7 @@ def settle(
             ep.metrics.add_speed(speed)
         replaced = a in decision.records
         parts = reward_terms(
-            weights, result, speed, decision.lane_changed[a], target_speeds[0], target_speeds[-1], replaced
+            weights, result, speed, decision.lane_changed[a], speed_range[0], speed_range[-1], replaced
         )
         rewards[a] = float(sum(parts.values()))
         terms[a] = result is not None

@@ -113,7 +113,9 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         if render_mode not in (None, "human", "rgb_array"):
             raise ValueError(f"render_mode must be one of ['human', 'rgb_array'] or None, got {render_mode!r}")
         self.render_mode, self.render_size, self.render_span = render_mode, render_size, render_span
-        self.scenario = sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        task = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        self.scenario = sc = cfg.scenario_for(task)
+        self._speed_range = np.asarray(task.autonomous.target_speeds, dtype=float)  # the speed reward's scale
         layer = cfg.layer
         self.safety: SafetyLayer | None = layer.build(LayerContext(sc.step_length, sc.steps_per_decision, cfg))
         self._observation = OBSERVATIONS.get(cfg.obs)
@@ -148,7 +150,6 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         self._closed = False
 
     # -- options and spaces ----------------------------------------------------------
-
     @property
     def road(self) -> Road:
         """The road-frame geometry of the net."""
@@ -202,9 +203,8 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         self.sim.check_live()  # before any SUMO call: another env of this process may own SUMO
         decision = self._act(actions)
         ep, truncate = self._episode, self._tick()
-        ts = self._actuation.target_speeds
         rewards, terms, truncs, infos = settle(
-            decision, self.agents, self._readings, ep, self.scenario.reward, ts, truncate
+            decision, self.agents, self._readings, ep, self.scenario.reward, self._speed_range, truncate
         )
         obs = self._observe(self.agents, infos)
         self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
