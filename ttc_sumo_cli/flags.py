@@ -36,6 +36,15 @@ def flag_name(model: type[BaseModel], name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
+def _sequence_of(annotation: Any) -> type | None:
+    """The item type of ``tuple[float, ...]`` (or ``tuple[float, ...] | None``), else None."""
+    for arg in (annotation, *get_args(annotation)):
+        if get_origin(arg) is tuple:
+            item = get_args(arg)[0]
+            return item if item in (int, float, str) else float  # a constrained float (PositiveFloat)
+    return None
+
+
 def _type_and_choices(model: type[BaseModel], name: str) -> tuple[Callable[[str], Any], tuple[Any, ...] | None]:
     annotation = model.model_fields[name].annotation
     if get_origin(annotation) is Literal:
@@ -43,6 +52,8 @@ def _type_and_choices(model: type[BaseModel], name: str) -> tuple[Callable[[str]
         return type(values[0]), values
     if annotation in (int, float, str):
         return annotation, None  # type: ignore[return-value]
+    if _sequence_of(annotation) is not None:
+        return _sequence_of(annotation), None  # type: ignore[return-value]
     raise TypeError(f"{model.__name__}.{name}: no flag for a field of type {annotation}")
 
 
@@ -93,6 +104,8 @@ class FieldFlags:
         if default is None and default_text:
             text = f"{text} (default: {default_text})".lstrip()
         kwargs.setdefault("type", kind)
+        if _sequence_of(info.annotation) is not None:
+            kwargs.setdefault("nargs", "+")
         action = self.parser.add_argument(
             flag_name(model, name), choices=choices, default=default, help=text.replace("%", "%%"), **kwargs
         )

@@ -1,6 +1,6 @@
 """The env options of ``run``, ``eval``, ``train`` and ``replay``: the flags of
 :class:`~ttc_sumo.envs.config.EnvConfig`'s fields (``--obs``, ``--safety``, ``--ttc-threshold``,
-``--reset``) and the config they give on top of a base (a ``ppo:`` model's own, the training
+``--target-speeds``, ``--reset``) and the config they give on top of a base (a ``ppo:`` model's own, the training
 defaults, or EnvConfig's). The cross-flag checks read the safety layers' registry."""
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ ENV_DEFAULTS = EnvConfig()
 def add_env_flags(
     flags: FieldFlags, *, base: EnvConfig | None = None, model_default: str = "", reset: bool = True
 ) -> None:
-    """``--obs``, ``--safety``, ``--ttc-threshold`` (and ``--reset``). With ``base`` (train),
+    """``--obs``, ``--safety``, ``--ttc-threshold``, ``--target-speeds`` (and ``--reset``). With ``base`` (train),
     the defaults are its values; without (run, eval, replay), the options are not given unless
     given and the command decides (a ``ppo:`` model's own, else :data:`ENV_DEFAULTS`), which
     ``model_default`` says in the help (``{}``: the fallback's value)."""
@@ -37,6 +37,14 @@ def add_env_flags(
     threshold = f"{(base or ENV_DEFAULTS).ttc_threshold}"
     text = threshold if base is not None else f"{threshold}; for a ppo model: the model's"
     flags.add(EnvConfig, "ttc_threshold", default=None, default_text=text)
+    speeds = "the scenario's" if base is None or base.target_speeds is None else str(list(base.target_speeds))
+    flags.add(
+        EnvConfig,
+        "target_speeds",
+        default=None,
+        metavar="M/S",
+        default_text=speeds if base is not None else f"{speeds}; for a ppo model: the model's",
+    )
     if reset:
         flags.add(EnvConfig, "reset")
 
@@ -58,6 +66,16 @@ def env_options(args: argparse.Namespace, base: EnvConfig = ENV_DEFAULTS) -> Env
     given = args.flags.values(args, EnvConfig)
     config = EnvConfig.with_options(base, **{"reset": ENV_DEFAULTS.reset, **given})
     check_threshold_used(args, config)
+    if given.get("target_speeds") is not None and isinstance(getattr(args, "scenario", None), str):
+        from ttc_sumo.road.scenario import load_scenario
+
+        scenario = load_scenario(args.scenario)
+        try:
+            config.scenario_for(scenario)
+        except ValueError as exc:
+            raise ValueError(
+                f"--target-speeds {' '.join(f'{v:g}' for v in given['target_speeds'])}: {str(exc).split(': ', 1)[-1]}"
+            ) from None
     return config
 
 

@@ -66,7 +66,7 @@ class EnvConfig(BaseModel):
     target_speeds: tuple[PositiveFloat, ...] | None = Field(
         None,
         description="the AVs' target speeds (m/s, increasing) that FASTER/SLOWER step between, instead of the "
-        "scenario's autonomous.target_speeds; the speed reward keeps the scenario's range (None: the scenario's)",
+        "scenario's autonomous.target_speeds; the speed reward keeps the scenario's range",
     )
     reset: ResetMode = Field(
         "reload",
@@ -124,8 +124,7 @@ class EnvConfig(BaseModel):
             )
         except ValidationError as exc:
             msg = "; ".join(e["msg"].removeprefix("Value error, ") for e in exc.errors())
-            speeds = list(self.target_speeds)
-            raise ValueError(f"target_speeds {speeds} for scenario {scenario.name!r}: {msg}") from None
+            raise ValueError(f"target_speeds {list(self.target_speeds)}: {msg} (scenario {scenario.name!r})") from None
         return scenario.model_copy(update={"autonomous": av})
 
     @property

@@ -1,0 +1,55 @@
+"""``EnvConfig.target_speeds``: the AVs' target speeds instead of the scenario's (the ``*_slow``
+methods), on the real SUMO; the speed reward keeps the task's range."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from tests.helpers import tiny_scenario_dict
+from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.road.scenario import scenario_from_dict
+from ttc_sumo.state.actions import Action
+
+
+def test_target_speeds_must_increase_and_fit_the_avs():
+    with pytest.raises(ValueError, match="strictly increasing"):
+        EnvConfig(target_speeds=(20.0, 10.0))
+    sc = scenario_from_dict(tiny_scenario_dict())
+    with pytest.raises(ValueError, match="exceeds vehicle.max_speed 40.0"):
+        EnvConfig(target_speeds=(10.0, 50.0)).scenario_for(sc)
+    assert EnvConfig().scenario_for(sc) is sc
+    slow = EnvConfig(target_speeds=(10.0, 20.0, 30.0)).scenario_for(sc)
+    assert slow.autonomous.target_speeds == (10.0, 20.0, 30.0) and sc.autonomous.target_speeds == (20.0, 25.0, 30.0)
+
+
+@pytest.mark.sumo
+def test_slower_reaches_the_lowest_target_and_the_speed_reward_keeps_the_tasks_range(make_env):
+    sc = tiny_scenario_dict(autonomous={"main": 1, "ramp": 0}, environmental={"main": 0, "ramp": 0})
+    env = make_env(sc, target_speeds=(10.0, 15.0, 20.0, 25.0, 30.0))
+    assert list(env.road.target_speeds) == [10.0, 15.0, 20.0, 25.0, 30.0]
+    env.reset(seed=0, options={"placements": [{"kind": "av", "origin": "main", "lane": 0, "pos": 20.0, "speed": 25.0}]})
+    speeds, terms = [], []
+    for _ in range(5):  # SLOWER each decision: 25 -> 20 -> 15 -> 10 m/s targets, at most 4.5 m/s^2
+        _, _, _, _, infos = env.step({"av_0": Action.SLOWER})
+        speeds.append(float(env.vehicle_states()["speed"][0]))
+        terms.append(infos["av_0"]["reward_terms"]["speed"])
+    assert speeds[-1] == pytest.approx(10.0, abs=0.1)  # below 20 m/s, the task's lowest target
+    # the speed term scales between the task's 20 and 30 m/s (0.1 at 30), not the option's 10..30
+    assert terms == pytest.approx([0.1 * min(max((v - 20.0) / 10.0, 0.0), 1.0) for v in speeds], abs=1e-4)
+    assert terms[-1] == 0.0 and (speeds[0] <= 20.0 or terms[0] < 0.1 * (speeds[0] - 10.0) / 20.0)
+
+
+@pytest.mark.sumo
+def test_the_cli_names_target_speeds_that_do_not_fit():
+    code = "import sys; from ttc_sumo_cli.main import main; sys.exit(main(sys.argv[1:]))"
+    for speeds, says in ((["30", "20"], "strictly increasing"), (["10", "50"], "exceeds vehicle.max_speed 40.0")):
+        proc = subprocess.run(
+            [sys.executable, "-c", code, "run", "--target-speeds", *speeds, "--episodes", "1"],
+            capture_output=True,
+            text=True,
+        )
+        assert proc.returncode == 2 and proc.stderr.startswith("ttc-sumo: error: --target-speeds"), proc.stderr
+        assert says in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
