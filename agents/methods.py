@@ -85,6 +85,17 @@ for _method in (
         "PPO, TTC-goal + shield, speeds 10-30, missed-exit penalty",
         reward={"missed": -10.0},
     ),
+    Method(
+        "ttc_goal_mask_shield_slow",
+        EnvConfig(obs="ttc_goal_mask", safety="shield", target_speeds=SLOW_SPEEDS),
+        "PPO, TTC-goal + masked shield, speeds 10-30",
+    ),
+    Method(
+        "ttc_goal_mask_shield_slow_missed",
+        EnvConfig(obs="ttc_goal_mask", safety="shield", target_speeds=SLOW_SPEEDS),
+        "PPO, TTC-goal + masked shield, speeds 10-30, missed-exit penalty",
+        reward={"missed": -10.0},
+    ),
 ):
     METHODS.register(_method.name, _method)
 

@@ -16,6 +16,7 @@ from collections import Counter
 from agents.heldout import HELDOUT_SEED
 from agents.model_files import model_config
 from agents.ppo import PPOPolicy
+from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.envs.infos import OUTCOMES
 from ttc_sumo.envs.ramp_merge import RampMergeEnv
 from ttc_sumo.state.actions import Action
@@ -26,8 +27,7 @@ def anatomy(policy: str, scenario: str, episodes: int, window: float) -> dict[st
     config = model_config(pol.path)
     if config is None:
         raise SystemExit(f"--policy {policy}: it carries no training config")
-    env_cfg = config["train"]["env"]
-    env = RampMergeEnv(scenario, obs=env_cfg["obs"], safety=env_cfg["safety"])
+    env = RampMergeEnv(scenario, EnvConfig.from_saved(config["train"]["env"]))  # the policy's own options
     start = env.road.exit_range[0] - window
     stats: Counter[str] = Counter()
     try:

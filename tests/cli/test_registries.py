@@ -212,6 +212,8 @@ def test_a_registered_method_is_an_ablation_choice(toy_method_and_executor, caps
         "ttc_goal_mask_shield_penalty",
         "ttc_goal_shield_slow",
         "ttc_goal_shield_slow_missed",
+        "ttc_goal_mask_shield_slow",
+        "ttc_goal_mask_shield_slow_missed",
     )
     assert "the paper's kinematic ttc ttc_scs toy; also ttc_shield" in _help(["experiment"], capsys)
 
