@@ -96,6 +96,12 @@ for _method in (
         "PPO, TTC-goal + masked shield, speeds 10-30, missed-exit penalty",
         reward={"missed": -10.0},
     ),
+    # a blocked change toward the exit becomes slowing down (--safety shield-yield), speeds 10-30
+    Method(
+        "ttc_goal_yield_slow",
+        EnvConfig(obs="ttc_goal", safety="shield-yield", target_speeds=SLOW_SPEEDS),
+        "PPO, TTC-goal + yielding shield, speeds 10-30",
+    ),
 ):
     METHODS.register(_method.name, _method)
 

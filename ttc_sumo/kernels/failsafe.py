@@ -578,11 +578,15 @@ def shield_candidates(
 
 
 @njit(cache=True)
-def _rank_key(k: int, a: int, a0: int, lane_from: int, goal: int, lane_to, tindex, vt):
+def _rank_key(k: int, a: int, a0: int, lane_from: int, goal: int, lane_to, tindex, vt, yield_goal: bool):
     """Sort key of replacing ``a0`` by ``a``: away from the exit last, then the lane and speed
-    steps from ``a0``, toward the exit first, faster first, lower index."""
+    steps from ``a0``, toward the exit first, faster first, lower index. With ``yield_goal``, a
+    blocked change toward the exit is replaced by the slowest such action instead (the AV drops
+    back behind what blocks it rather than holding its speed beside it)."""
     toward = np.sign(abs(lane_to[k, a] - goal) - abs(lane_from - goal))
     dist = abs((lane_to[k, a] - lane_from) - (lane_to[k, a0] - lane_from)) + abs(tindex[k, a] - tindex[k, a0])
+    if yield_goal and abs(lane_to[k, a0] - goal) < abs(lane_from - goal):
+        return (1 if toward > 0 else 0, 0, toward, vt[k, a], a)
     return (1 if toward > 0 else 0, dist, toward, -vt[k, a], a)
 
 
@@ -599,6 +603,7 @@ def shield_resolve(
     n_policy_actions: int,
     fallback: int,
     keep_lane: int,
+    yield_goal: bool,
     s: np.ndarray,
     length: np.ndarray,
     speed: np.ndarray,
@@ -624,7 +629,8 @@ def shield_resolve(
     the broadcast plans; ``heard[k, j]``: AV ``avs[k]`` received vehicle ``j``'s plans (V2V);
     ``worst_prefix``: each vehicle's accelerating speeds (for AVs not heard). With no admissible
     action an AV executes ``fallback``, or with ``keep_lane >= 0`` its proposal if that keeps
-    its lane, else action ``keep_lane`` (the step supervisor then brakes only as needed).
+    its lane, else action ``keep_lane`` (the step supervisor then brakes only as needed);
+    ``yield_goal``: see :func:`_rank_key`.
     Returns ``(executed, kind)``; ``kind`` 0 kept, 1 replaced, 2 fallback."""
     n, m = s.size, avs.size
     lane1 = lane0.copy()
@@ -657,8 +663,8 @@ def shield_resolve(
                     barriers, clearance, exit_end, headway, dt, margin,
                 ):  # fmt: skip
                     continue
-                if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt) < _rank_key(
-                    k, chosen, a0, lane0[i], goal[k], lane_to, tindex, vt
+                if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt, yield_goal) < _rank_key(
+                    k, chosen, a0, lane0[i], goal[k], lane_to, tindex, vt, yield_goal
                 ):
                     chosen = a
             kind[k] = 1 if chosen >= 0 else 2

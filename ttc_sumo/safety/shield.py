@@ -96,6 +96,10 @@ class Shield:
         speed_tol: resolution (m/s) of the least braking between decisions.
         fallback: ``"brake"`` (``BRAKE`` for the whole decision period) or ``"least"`` (keep the
             lane, the step supervision brakes as needed): with no admissible action.
+        replacement: ``"nearest"`` (the admissible action nearest the proposal, faster first) or
+            ``"yield"`` (a blocked lane change toward the exit becomes the slowest admissible
+            action: the AV drops back to let the blocker pass). Which admissible action replaces
+            a proposal never touches the proof.
     """
 
     name = "shield"
@@ -110,6 +114,7 @@ class Shield:
         headway: float = SUMO_HEADWAY,
         speed_tol: float = 0.01,
         fallback: Literal["brake", "least"] = "brake",
+        replacement: Literal["nearest", "yield"] = "nearest",
     ) -> None:
         if step_length <= 0 or steps_per_decision < 1:
             raise ValueError(
@@ -119,7 +124,10 @@ class Shield:
             raise ValueError("margin and barrier_clearance must be >= 0 and speed_tol > 0")
         if fallback not in ("brake", "least"):
             raise ValueError(f"fallback must be 'brake' or 'least', got {fallback!r}")
+        if replacement not in ("nearest", "yield"):
+            raise ValueError(f"replacement must be 'nearest' or 'yield', got {replacement!r}")
         self.fallback = fallback
+        self.replacement = replacement
         self.dt = float(step_length)
         self.steps = int(steps_per_decision)
         self.margin = float(margin)
@@ -170,6 +178,7 @@ class Shield:
             N_ACTIONS,
             BRAKE,
             int(Action.IDLE) if self.fallback == "least" else -1,
+            self.replacement == "yield",
             s,
             cols["length"],
             speed,
@@ -409,6 +418,18 @@ SAFETY_LAYERS.register(
         "SUMO step needs (beyond the paper)",
         build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision, fallback="least"),
         label=lambda s: "shield-least",
+        kernel_modules=(failsafe.__file__,),
+        v2v=True,
+        failsafe=True,
+    ),
+)
+SAFETY_LAYERS.register(
+    "shield-yield",
+    SafetyLayerType(
+        "the shield whose replacement of a blocked lane change toward the exit slows the AV down, so it drops "
+        "back behind what blocks it (beyond the paper)",
+        build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision, replacement="yield"),
+        label=lambda s: "shield-yield",
         kernel_modules=(failsafe.__file__,),
         v2v=True,
         failsafe=True,
