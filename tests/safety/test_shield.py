@@ -245,6 +245,26 @@ def test_an_av_that_needs_the_exit_prefers_a_lane_toward_it():
     assert shield().check(snap, ROAD, {0: IDLE}).executed == {0: RIGHT}
 
 
+def test_the_yielding_shield_drops_back_behind_a_car_that_blocks_the_change_toward_the_exit():
+    # Ego in lane 2 at s 600, 25 m/s (target index 1), wants right; a car alongside in lane 1
+    # at s 601, 25 m/s, blocks it. Both replacements are admissible actions of the same
+    # check: the nearest to LANE_RIGHT keeps the speed beside the car (LANE_LEFT is a no-op
+    # in the leftmost lane: lane 2, target 25); the yielding one slows down (SLOWER: target
+    # 20) so the car passes and the change becomes possible.
+    snap = make_snapshot(car(s=600.0, lane=2, speed=25.0, av=True, ti=1), car(s=601.0, lane=1, speed=25.0))
+    nearest = shield().check(snap, ROAD, {0: RIGHT})
+    yielding = Shield(DT, 10, margin=MARGIN, barrier_clearance=1.0, replacement="yield").check(snap, ROAD, {0: RIGHT})
+    assert nearest.executed == {0: LEFT} and nearest.replacements[0].kind == "replaced"
+    assert yielding.executed == {0: SLOWER} and yielding.replacements[0].kind == "replaced"
+    # a proposal that is not a change toward the exit is replaced as before
+    ahead = make_snapshot(car(s=500.0, lane=1, speed=20.0, av=True, ti=0), dict(s=550.0, lane=1, static=True))
+    assert Shield(DT, 10, margin=MARGIN, barrier_clearance=1.0, replacement="yield").check(
+        ahead, ROAD, {0: IDLE}
+    ).executed == {0: LEFT}
+    with pytest.raises(ValueError, match="replacement must be 'nearest' or 'yield'"):
+        Shield(DT, 10, replacement="slowest")  # type: ignore[arg-type]
+
+
 def test_priority_and_broadcast_two_avs_do_not_swap_or_merge_into_each_other():
     # Side by side: av 0 proposes right into lane 1 where av 1 is, av 1 left into lane 2.
     snap = make_snapshot(
