@@ -24,7 +24,9 @@ gap in which it stops braking at its ``decel``. With a faulty V2V channel
 dynamics allow (any lane it can reach; braking ahead, accelerating behind). The proposed action
 stays if admissible; otherwise the admissible action closest to it that does not lead away
 from the exit wins (ties: one toward the exit, then the faster one); if none is admissible,
-the fail-safe itself (``BRAKE``, a ``fallback``). ``--safety shield-least`` falls back more
+the fail-safe itself (``BRAKE``, a ``fallback``). ``--safety shield-yield`` replaces a blocked
+change toward the exit by the slowest admissible action instead (the AV drops back behind what
+blocks it); ``--safety shield-least`` falls back more
 cheaply: the AV keeps its lane (its proposal if that keeps it, else ``IDLE``) and the step
 supervision below brakes it only as much as each SUMO step needs. The invariant's induction
 step is that supervision (braking at ``decel`` always keeps a fail-safe that held one step
@@ -44,7 +46,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -400,38 +402,31 @@ def _columns(snap: TrafficSnapshot) -> dict[str, np.ndarray]:
     }
 
 
-SAFETY_LAYERS.register(
-    "shield",
-    SafetyLayerType(
-        "the fail-safe shield: every AV keeps a way to stop at every SUMO step (beyond the paper)",
-        build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision),
-        label=lambda s: "shield",
+def _shield_layer(name: str, description: str, **options: Any) -> SafetyLayerType:
+    """The registry entry of a shield variant: a :class:`Shield` built with ``options``."""
+    return SafetyLayerType(
+        description,
+        build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision, **options),
+        label=lambda s: name,
         kernel_modules=(failsafe.__file__,),
         v2v=True,
         failsafe=True,
-    ),
-)
-SAFETY_LAYERS.register(
-    "shield-least",
-    SafetyLayerType(
+    )
+
+
+for _name, _description, _options in (
+    ("shield", "the fail-safe shield: every AV keeps a way to stop at every SUMO step (beyond the paper)", {}),
+    (
+        "shield-least",
         "the shield with a cheaper fallback: no admissible action keeps the lane and brakes only as much as each "
         "SUMO step needs (beyond the paper)",
-        build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision, fallback="least"),
-        label=lambda s: "shield-least",
-        kernel_modules=(failsafe.__file__,),
-        v2v=True,
-        failsafe=True,
+        {"fallback": "least"},
     ),
-)
-SAFETY_LAYERS.register(
-    "shield-yield",
-    SafetyLayerType(
+    (
+        "shield-yield",
         "the shield whose replacement of a blocked lane change toward the exit slows the AV down, so it drops "
         "back behind what blocks it (beyond the paper)",
-        build=lambda ctx: Shield(ctx.step_length, ctx.steps_per_decision, replacement="yield"),
-        label=lambda s: "shield-yield",
-        kernel_modules=(failsafe.__file__,),
-        v2v=True,
-        failsafe=True,
+        {"replacement": "yield"},
     ),
-)
+):
+    SAFETY_LAYERS.register(_name, _shield_layer(_name, _description, **_options))
