@@ -53,3 +53,26 @@ def test_the_cli_names_target_speeds_that_do_not_fit():
         )
         assert proc.returncode == 2 and proc.stderr.startswith("ttc-sumo: error: --target-speeds"), proc.stderr
         assert says in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.sumo
+def test_a_model_and_its_controller_carry_their_target_speeds_into_every_evaluation(tmp_path):
+    import argparse
+
+    from agents.controller import export_controller
+    from agents.train import train
+    from tests.helpers import tiny_train_config
+    from ttc_sumo_cli.main import build_parser
+    from ttc_sumo_cli.options import policy_env_options
+
+    speeds = (10.0, 15.0, 20.0, 25.0, 30.0)
+    cfg = tiny_train_config("single", env=EnvConfig(obs="ttc_goal", safety="shield-yield", target_speeds=speeds))
+    train(cfg, tmp_path / "run", progress=False)
+    ctl = export_controller(tmp_path / "run", tmp_path / "ctl.zip")
+    for path in (tmp_path / "run", ctl):
+        args: argparse.Namespace = build_parser().parse_args(["run", "--policy", f"ppo:{path}"])
+        config = policy_env_options(args, args.policy)
+        assert (config.target_speeds, config.safety) == (speeds, "shield-yield")
+    # a flag given on top replaces the model's set
+    args = build_parser().parse_args(["run", "--policy", f"ppo:{ctl}", "--target-speeds", "20", "30"])
+    assert policy_env_options(args, args.policy).target_speeds == (20.0, 30.0)
