@@ -201,8 +201,8 @@ def run_task(task: Task) -> list[dict[str, Any]]:
             config = EnvConfig.model_validate_json(task.config)
             env = RampMergeEnv(task.variant.scenario(), config, av_driver=pol.av_driver)
         else:
-            obs = _policy_obs(task.policy)
-            env = RampMergeEnv(task.variant.scenario(), obs=obs, safety=task.layer, av_driver=pol.av_driver)
+            own = _policy_options(task.policy)
+            env = RampMergeEnv(task.variant.scenario(), safety=task.layer, av_driver=pol.av_driver, **own)
     except ValueError as exc:  # ScenarioError and the env's refusals are ValueErrors
         return [{**base, "seed": task.seed, "status": f"rejected: {exc}"}]
     try:
@@ -214,13 +214,15 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         env.close()
 
 
-def _policy_obs(policy: str) -> str:
+def _policy_options(policy: str) -> dict[str, Any]:
+    """The env options a policy brings to the stress suite: a ``ppo:`` model's observation and
+    target speeds (what its actions mean), else the TTC grid."""
     if policy.startswith("ppo:"):
         from agents.model_files import model_config
 
-        cfg = model_config(policy[4:]) or {}
-        return str(cfg.get("train", {}).get("env", {}).get("obs", "ttc"))
-    return "ttc"
+        env = (model_config(policy[4:]) or {}).get("train", {}).get("env", {})
+        return {"obs": str(env.get("obs", "ttc")), "target_speeds": env.get("target_speeds")}
+    return {"obs": "ttc"}
 
 
 def _episodes(env: Any, pol: Any, task: Task, run_episodes: Any) -> Iterator[tuple[dict[str, Any], str]]:

@@ -73,6 +73,9 @@ def test_a_model_and_its_controller_carry_their_target_speeds_into_every_evaluat
         args: argparse.Namespace = build_parser().parse_args(["run", "--policy", f"ppo:{path}"])
         config = policy_env_options(args, args.policy)
         assert (config.target_speeds, config.safety) == (speeds, "shield-yield")
+    from agents.stress import _policy_options  # the stress suite runs the model with its own set too
+
+    assert _policy_options(f"ppo:{ctl}") == {"obs": "ttc_goal", "target_speeds": list(speeds)}
     # a flag given on top replaces the model's set
     args = build_parser().parse_args(["run", "--policy", f"ppo:{ctl}", "--target-speeds", "20", "30"])
     assert policy_env_options(args, args.policy).target_speeds == (20.0, 30.0)
