@@ -28,6 +28,7 @@ import numpy as np
 from agents.methods import METHODS, method_labels, method_order, paper_methods
 from agents.provenance import provenance
 from agents.seeds import HELDOUT_SEED, OFFSETS
+from agents.statistics import mean_interval
 from agents.train_config import TrainConfig, saved_train_config
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.config import EnvConfig
@@ -327,19 +328,19 @@ def _pyplot():
     return plt
 
 
-def _curve(rows: list[dict], group: str, metric: str) -> tuple[list, np.ndarray, np.ndarray, int]:
-    """``group``'s timesteps marks, the mean and std over seeds of ``metric`` at each, and the
-    most seeds at a mark."""
+def _curve(rows: list[dict], group: str, metric: str) -> tuple[list, np.ndarray, np.ndarray, np.ndarray, int]:
+    """``group``'s timesteps marks, the mean over seeds of ``metric`` at each with its 95 %
+    bootstrap interval over seeds (one seed: the point itself), and the most seeds at a mark."""
     mine = [r for r in rows if r["group"] == group]
     steps = sorted({r["timesteps"] for r in mine})
-    vals = [[r[metric] for r in mine if r["timesteps"] == t] for t in steps]
-    mean = np.array([np.mean(v) for v in vals])
-    std = np.array([np.std(v) for v in vals])
-    return steps, mean, std, max((len(v) for v in vals), default=0)
+    seeds = [np.array([r[metric] for r in mine if r["timesteps"] == t], dtype=float) for t in steps]
+    marks = np.array([mean_interval(v) for v in seeds]).reshape(-1, 3)
+    return steps, marks[:, 0], marks[:, 1], marks[:, 2], max((v.size for v in seeds), default=0)
 
 
 def plot_curves(rows: list[dict], out_dir: Path, prefix: str, labels: dict[str, str] | None = None) -> list[Path]:
-    """One figure per metric: mean ± std over seeds against timesteps, one line per group."""
+    """One figure per metric: the mean over seeds against timesteps with its 95 % interval band
+    (bootstrap over seeds, :func:`_curve`), one line per group."""
     plt = _pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -348,9 +349,9 @@ def plot_curves(rows: list[dict], out_dir: Path, prefix: str, labels: dict[str, 
     for metric, ylabel in PLOT_METRICS.items():
         fig, ax = plt.subplots(figsize=(6, 4))
         for g in groups:
-            steps, mean, std, n = _curve(rows, g, metric)
+            steps, mean, lo, hi, n = _curve(rows, g, metric)
             ax.plot(steps, mean, label=f"{names.get(g, g)} (n={n})")
-            ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+            ax.fill_between(steps, lo, hi, alpha=0.2)
         ax.set_xlabel("timesteps")
         ax.set_ylabel(ylabel)
         ax.set_title(f"{prefix}: {ylabel}")

@@ -167,3 +167,17 @@ def test_a_method_with_reward_terms_trains_on_them_and_evaluates_on_the_task(tmp
     assert cfg.scenario == "simple"  # evaluations: the task as it is (metrics do not read the reward)
     (plain,) = ex.ablation_specs("simple", 1, tmp_path, methods=["ttc_goal_shield"])
     assert plain.config.reward is None and plain.config.env_kwargs()["scenario"].reward.missed == 0.0
+
+
+def test_a_curve_band_is_the_95_percent_interval_over_seeds():
+    """Two seeds at 1 and 3: the bootstrap means are 1, 2 or 3 (each extreme with probability 1/4,
+    beyond the 2.5 % tails), so the band is 1 to 3 around 2; one seed is a point."""
+    rows = [
+        {"group": "a", "timesteps": 0, "arrivals": 1.0},
+        {"group": "a", "timesteps": 0, "arrivals": 3.0},
+        {"group": "a", "timesteps": 10, "arrivals": 2.5},
+        {"group": "b", "timesteps": 0, "arrivals": 9.0},
+    ]
+    steps, mean, lo, hi, n = ex._curve(rows, "a", "arrivals")
+    assert steps == [0, 10] and n == 2
+    assert mean.tolist() == [2.0, 2.5] and lo.tolist() == [1.0, 2.5] and hi.tolist() == [3.0, 2.5]
