@@ -99,6 +99,39 @@ def paired_difference(
     return (len(common), *mean_interval(d, confidence, resamples, seed))
 
 
+def paired_runs_difference(
+    a_runs: Sequence[np.ndarray],
+    b_runs: Sequence[np.ndarray],
+    confidence: float = 0.95,
+    resamples: int = 2000,
+    seed: int = 0,
+) -> tuple[float, float, float]:
+    """Mean over ``a_runs`` minus mean over ``b_runs``, every run an array over the *same* episodes in
+    the same order, with a bootstrap interval that resamples each side's runs and, once for both
+    sides, the episodes: the spread between runs stays in, the episodes' difficulty cancels."""
+    a, b = (
+        np.stack([np.asarray(r, dtype=float) for r in a_runs]),
+        np.stack([np.asarray(r, dtype=float) for r in b_runs]),
+    )
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"paired runs need the same episodes: {a.shape[1]} against {b.shape[1]}")
+    rng = np.random.default_rng(seed)
+    episodes = rng.integers(a.shape[1], size=(resamples, a.shape[1]))
+
+    def drawn_means(runs: np.ndarray) -> np.ndarray:
+        # per resample: the drawn runs' mean at every episode (a weighted sum of runs), then the
+        # mean over the drawn episodes, shared by both sides
+        weights = np.stack(
+            [np.bincount(d, minlength=len(runs)) for d in rng.integers(len(runs), size=(resamples, len(runs)))]
+        )
+        per_episode = (weights / len(runs)) @ runs
+        return np.take_along_axis(per_episode, episodes, axis=1).mean(axis=1)
+
+    diffs = drawn_means(a) - drawn_means(b)
+    lo, hi = np.quantile(diffs, [(1 - confidence) / 2, 1 - (1 - confidence) / 2])
+    return float(a.mean() - b.mean()), float(lo), float(hi)
+
+
 def percent(rate: float) -> str:
     """A rate as a percentage, two significant digits (no exponent): 0.0075 -> "0.75 %", 1.0 -> "100 %"."""
     pct = 100 * rate

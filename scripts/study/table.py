@@ -17,13 +17,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from agents.heldout import episode_columns, is_finished
 from agents.methods import METHODS
-from agents.statistics import binomial_upper, hierarchical_interval, percent, run_prediction_interval
+from agents.statistics import (
+    binomial_upper,
+    hierarchical_interval,
+    paired_runs_difference,
+    percent,
+    run_prediction_interval,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "results" / "study"
@@ -40,7 +47,11 @@ REFERENCE_ROWS = {
     "sumo_driver": "`sumo` rule-based driver (reference)",
 }
 NEW_RUN_EPISODES = 100
-KEYS = ("arrivals", "collisions", "missed", "mean_speed", "interventions", "invariant_violations")
+KEYS = ("seed", "arrivals", "collisions", "missed", "mean_speed", "interventions", "invariant_violations")
+#: Every other row of a task is paired with this method's runs on the same episodes (or, where the
+#: study has no runs of it, with its shipped controller).
+BASELINE = "ttc_goal_shield"
+PAIRED = (("arrivals", 2), ("missed", 2), ("mean_speed", 1))
 
 
 def _cell(runs: list[dict[str, np.ndarray]], key: str, digits: int, predict: bool) -> str:
@@ -69,22 +80,44 @@ def _commit(summary: Path) -> str:
     return str(s.get("episodes_provenance", s["provenance"])["commit"])[:7]  # the code that ran the episodes
 
 
-def table(study: Path = STUDY, references: Path = REFERENCES) -> str:
-    """One row per (task, method) with runs in ``study``, then the reference rows of its tasks."""
-    rows = []
+@dataclass
+class Group:
+    """One row: a method's runs or a reference's one evaluation, on one task."""
+
+    task: str
+    name: str
+    label: str
+    runs: list[dict[str, np.ndarray]]
+    commits: set[str]
+
+
+def groups(study: Path = STUDY, references: Path = REFERENCES) -> list[Group]:
+    """Per task (simple, hard, then others): the methods with runs in ``study``, then the references."""
+    found = []
     tasks = {p.name for p in study.iterdir() if p.is_dir()} if study.is_dir() else set()
     tasks |= {p.parent.name.split("_")[0] for p in references.glob("*/episodes.csv")}
     for task in sorted(tasks, key=lambda t: (t not in N_AVS, list(N_AVS).index(t) if t in N_AVS else 0, t)):
         for name, method in METHODS.items():
-            dirs = [p for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if is_finished(p.parent)]
+            dirs = [
+                p.parent for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if is_finished(p.parent)
+            ]
             if dirs:
-                runs = [episode_columns(p.parent, KEYS) for p in dirs]
-                rows.append(_row(method.label, task, runs, {_commit(p.parent / "summary.json") for p in dirs}))
+                runs = [episode_columns(d, KEYS) for d in dirs]
+                found.append(Group(task, name, method.label, runs, {_commit(d / "summary.json") for d in dirs}))
         for ref, label in REFERENCE_ROWS.items():
-            path = references / f"{task}_{ref}" / "episodes.csv"
-            if path.is_file():
-                runs = [episode_columns(path.parent, KEYS)]
-                rows.append(_row(label, task, runs, {_commit(path.parent / "summary.json")}))
+            path = references / f"{task}_{ref}"
+            if (path / "episodes.csv").is_file():
+                found.append(
+                    Group(
+                        task, f"shipped:{ref}", label, [episode_columns(path, KEYS)], {_commit(path / "summary.json")}
+                    )
+                )
+    return found
+
+
+def table(study: Path = STUDY, references: Path = REFERENCES) -> str:
+    """One row per (task, method) with runs in ``study``, then the reference rows of its tasks."""
+    rows = [_row(g.label, g.task, g.runs, g.commits) for g in groups(study, references)]
     head = (
         "| task | method | runs × episodes | arrivals (95 % CI) [a new run, 100 episodes] | crashed AVs (≤ rate) "
         "| missed exits | m/s (95 % CI) [a new run] | interventions | invariant violations | evaluated at |\n"
@@ -93,9 +126,49 @@ def table(study: Path = STUDY, references: Path = REFERENCES) -> str:
     return head + "\n".join(rows) + "\n"
 
 
+def _paired_cells(a: Group, b: Group) -> tuple[int, list[str]]:
+    """The episodes every run of ``a`` and ``b`` has, and ``a - b`` on them per :data:`PAIRED` metric."""
+    common = sorted(set.intersection(*(set(r["seed"].tolist()) for r in a.runs + b.runs)))
+
+    def on_common(runs: list[dict[str, np.ndarray]], key: str) -> list[np.ndarray]:
+        # each run's rows in the order of ``common`` (a run's episodes.csv is in the order its chunks ended)
+        return [r[key][np.argsort(r["seed"])][np.searchsorted(np.sort(r["seed"]), common)] for r in runs]
+
+    cells = []
+    for key, digits in PAIRED:
+        mean, lo, hi = paired_runs_difference(on_common(a.runs, key), on_common(b.runs, key))
+        cells.append(f"{mean:+.{digits}f} ({lo:+.{digits}f} to {hi:+.{digits}f})")
+    return len(common), cells
+
+
+def paired_table(study: Path = STUDY, references: Path = REFERENCES) -> str:
+    """Every row of a task minus its baseline (:data:`BASELINE`'s runs, else its shipped
+    controller), paired on the episodes both evaluated (:func:`agents.statistics.paired_runs_difference`)."""
+    found = groups(study, references)
+    rows = []
+    for task in dict.fromkeys(g.task for g in found):
+        mine = [g for g in found if g.task == task]
+        base = next((g for g in mine if g.name == BASELINE), None) or next(
+            (g for g in mine if g.name == f"shipped:{BASELINE}"), None
+        )
+        for g in mine if base is not None else []:
+            if g is not base:
+                n, cells = _paired_cells(g, base)
+                rows.append(f"| {task} | {g.label} | {base.label} | {n} | " + " | ".join(cells) + " |")
+    head = (
+        "| task | method | minus | paired episodes | arrivals (95 % CI) | missed exits (95 % CI) | m/s (95 % CI) |\n"
+        "|---|---|---|---|---|---|---|\n"
+    )
+    return head + "\n".join(rows) + "\n"
+
+
 def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     """What goes between the README's markers."""
-    return f"{BEGIN}\n{table(study, references)}{END}"
+    return (
+        f"{BEGIN}\n{table(study, references)}\nPaired differences on the same held-out episodes (each run's "
+        "evaluation aligned by episode seed; the interval resamples each side's runs and the episodes, "
+        f"once for both):\n\n{paired_table(study, references)}{END}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -103,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--write", action="store_true", help="write it into README.md")
     args = parser.parse_args(argv)
     if not args.write:
-        sys.stdout.write(table())
+        sys.stdout.write(table() + "\n" + paired_table())
         return 0
     doc = README.read_text()
     if BEGIN not in doc or END not in doc:

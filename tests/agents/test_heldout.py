@@ -55,6 +55,17 @@ def test_intervals_by_hand():
     assert statistics.paired_difference({1: 1.0}, {2: 1.0})[0] == 0
 
 
+def test_paired_runs_difference_by_hand():
+    # one run each, a constant 0.5 apart on episodes that differ wildly: pairing cancels them
+    hard_and_easy = np.array([0.0, 10.0, 3.0, 7.0])
+    assert statistics.paired_runs_difference([hard_and_easy + 0.5], [hard_and_easy]) == (0.5, 0.5, 0.5)
+    # two constant runs at 1 and 3 against one at 2: drawing both runs 0 (or both 1) has
+    # probability 1/4, beyond the 2.5 % tails, so the interval is [-1, +1] around 0
+    assert statistics.paired_runs_difference([np.ones(4), np.full(4, 3.0)], [np.full(4, 2.0)]) == (0.0, -1.0, 1.0)
+    with pytest.raises(ValueError, match="same episodes: 3 against 4"):
+        statistics.paired_runs_difference([np.ones(3)], [np.ones(4)])
+
+
 def test_where_a_new_run_lands_by_hand():
     # constant runs at 1 and 3: a new run is one of them, so its 95 % range is [1, 3]
     assert statistics.run_prediction_interval([np.ones(5), np.full(5, 3.0)], 100) == (1.0, 3.0)
