@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import importlib.util
 import re
+import sys
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -123,21 +125,26 @@ def test_readme_test_command_is_cis():
     assert lines[at + 2] == cmd.group(1), "README's test command differs from .ci/run's"
 
 
-def test_the_heldout_table_is_made_from_its_result_files():
-    spec = importlib.util.spec_from_file_location("heldout_table", ROOT / "scripts" / "heldout" / "table.py")
+def _script(name: str, path: Path) -> ModuleType:
+    """A script as a module, registered in ``sys.modules`` as importing it would (its dataclasses
+    look their module up there)."""
+    spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
-    table = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(table)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_heldout_table_is_made_from_its_result_files():
+    table = _script("heldout_table", ROOT / "scripts" / "heldout" / "table.py")
     doc = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
     assert table.section() in doc, "docs/results.md's held-out table is stale: python scripts/heldout/table.py --write"
     assert table.table().count("\n") >= 3  # header, rule and at least one evaluation
 
 
 def test_the_readme_results_table_is_made_from_the_study_files():
-    spec = importlib.util.spec_from_file_location("study_table", ROOT / "scripts" / "study" / "table.py")
-    assert spec is not None and spec.loader is not None
-    table = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(table)
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
     doc = (ROOT / "README.md").read_text(encoding="utf-8")
     assert table.section() in doc, "README.md's results table is stale: python scripts/study/table.py --write"
     assert table.table().count("\n") >= 3  # header, rule and at least one row
