@@ -37,7 +37,7 @@ def points(task: str, study: Path = STUDY, heldout: Path = HELDOUT) -> list[tupl
         done = [p.parent for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if is_finished(p.parent)]
         runs = [episode_columns(d, KEYS) for d in done]
         if runs:
-            groups.append((method.label, f"{len(runs)} runs", runs))
+            groups.append((method.label, f"{len(runs)} run{'s' if len(runs) > 1 else ''}", runs))
     for path in sorted(heldout.glob(f"{task}_*/episodes.csv")):
         name = path.parent.name.removeprefix(f"{task}_").replace("_", " ")
         groups.append((name, "shipped controller or reference", [episode_columns(path.parent, KEYS)]))
@@ -53,10 +53,11 @@ def plot(out: Path, study: Path = STUDY, heldout: Path = HELDOUT) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(12, 9))
+    fig, axes = plt.subplots(2, 2, figsize=(12, 11))
     by_task = {task: points(task, study, heldout) for task in TASKS}
     labels = sorted({label for pts in by_task.values() for label, _, _ in pts})
-    colour = {label: f"C{k % 10}" for k, label in enumerate(labels)}
+    palette = plt.get_cmap("tab20").colors
+    style = {label: (palette[k % 20], "os^Dv"[k // 20 % 5]) for k, label in enumerate(labels)}
     handles: dict[str, object] = {}
     names: dict[str, str] = {}
     for col, task in enumerate(TASKS):
@@ -65,8 +66,8 @@ def plot(out: Path, study: Path = STUDY, heldout: Path = HELDOUT) -> Path:
             for label, what, s in by_task[task]:
                 (cx, clo, chi), (y, lo, hi) = s["collisions"], s[metric]
                 handles[label] = ax.errorbar(
-                    cx, y, xerr=[[cx - clo], [chi - cx]], yerr=[[y - lo], [hi - y]], fmt="o", capsize=3,
-                    color=colour[label],
+                    cx, y, xerr=[[cx - clo], [chi - cx]], yerr=[[y - lo], [hi - y]], fmt=style[label][1],
+                    capsize=3, color=style[label][0],
                 )  # fmt: skip
                 names.setdefault(label, f"{label} ({what})")
             ax.set_xlabel("crashed AVs per episode (95 % CI)")
@@ -74,7 +75,7 @@ def plot(out: Path, study: Path = STUDY, heldout: Path = HELDOUT) -> Path:
             ax.set_title(f"{task}: {'arrivals' if metric == 'arrivals' else 'speed'} vs crashes (held-out suite)")
             ax.grid(alpha=0.3)
     fig.legend(list(handles.values()), [names[k] for k in handles], loc="lower center", ncol=2, fontsize=8)
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    fig.tight_layout(rect=(0, 0.15, 1, 1))
     with atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)

@@ -42,6 +42,7 @@ N_AVS = {"simple": 4, "hard": 8}
 #: reference policy each, no training), and their labels.
 REFERENCE_ROWS = {
     "ttc_goal_shield": "shipped controller: PPO, TTC-goal + shield",
+    "ttc_goal_yield_slow": "shipped controller: PPO, TTC-goal + yielding shield, speeds 10-30",
     "ttc_sumo": "shipped controller: PPO, TTC + SUMO safety",
     "ttc_scs": "shipped controller: PPO, TTC + SCS (the paper's)",
     "sumo_driver": "`sumo` rule-based driver (reference)",
