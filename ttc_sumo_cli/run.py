@@ -125,7 +125,8 @@ def evaluate_episodes(args: argparse.Namespace, scenario: str, policy: str, conf
 
 def _report(args: argparse.Namespace, ev: Evaluation, interrupted: bool = False, started: float | None = None) -> None:
     c = ev.config
-    print(f"scenario={ev.scenario} policy={ev.policy} obs={c.obs} {c.describe_safety()} seed={ev.seed}")
+    speeds = f" target-speeds={'/'.join(f'{v:g}' for v in c.target_speeds)}" if c.target_speeds else ""
+    print(f"scenario={ev.scenario} policy={ev.policy} obs={c.obs} {c.describe_safety()}{speeds} seed={ev.seed}")
     rows = [(str(k), m) for k, m in enumerate(ev.episodes)]
     print(metrics_table([*rows, ("mean", ev.mean)]))
     if args.json:

@@ -79,3 +79,13 @@ def test_a_model_and_its_controller_carry_their_target_speeds_into_every_evaluat
     # a flag given on top replaces the model's set
     args = build_parser().parse_args(["run", "--policy", f"ppo:{ctl}", "--target-speeds", "20", "30"])
     assert policy_env_options(args, args.policy).target_speeds == (20.0, 30.0)
+
+
+@pytest.mark.sumo
+def test_run_names_the_target_speeds_it_drives_with():
+    code = "import sys; from ttc_sumo_cli.main import main; sys.exit(main(sys.argv[1:]))"
+    base = [sys.executable, "-c", code, "run", "--scenario", "single", "--policy", "idle", "--episodes", "1"]
+    slow = subprocess.run([*base, "--target-speeds", "10", "20", "30"], capture_output=True, text=True, check=True)
+    plain = subprocess.run(base, capture_output=True, text=True, check=True)
+    assert " target-speeds=10/20/30 seed=0" in slow.stdout.splitlines()[0]
+    assert "target-speeds" not in plain.stdout.splitlines()[0]
