@@ -147,4 +147,4 @@ def test_the_readme_results_table_is_made_from_the_study_files():
     table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
     doc = (ROOT / "README.md").read_text(encoding="utf-8")
     assert table.section() in doc, "README.md's results table is stale: python scripts/study/table.py --write"
-    assert table.table().count("\n") >= 3  # header, rule and at least one row
+    assert table.table(table.groups()).count("\n") >= 3  # header, rule and at least one row

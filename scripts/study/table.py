@@ -116,9 +116,9 @@ def groups(study: Path = STUDY, references: Path = REFERENCES) -> list[Group]:
     return found
 
 
-def table(study: Path = STUDY, references: Path = REFERENCES) -> str:
-    """One row per (task, method) with runs in ``study``, then the reference rows of its tasks."""
-    rows = [_row(g.label, g.task, g.runs, g.commits) for g in groups(study, references)]
+def table(found: list[Group]) -> str:
+    """One row per group of :func:`groups`: the methods with runs, then the references, per task."""
+    rows = [_row(g.label, g.task, g.runs, g.commits) for g in found]
     head = (
         "| task | method | runs × episodes | arrivals (95 % CI) [a new run, 100 episodes] | crashed AVs (≤ rate) "
         "| missed exits | m/s (95 % CI) [a new run] | interventions | invariant violations | evaluated at |\n"
@@ -142,10 +142,9 @@ def _paired_cells(a: Group, b: Group) -> tuple[int, list[str]]:
     return len(common), cells
 
 
-def paired_table(study: Path = STUDY, references: Path = REFERENCES) -> str:
+def paired_table(found: list[Group]) -> str:
     """Every row of a task minus its baseline (:data:`BASELINE`'s runs, else its shipped
     controller), paired on the episodes both evaluated (:func:`agents.statistics.paired_runs_difference`)."""
-    found = groups(study, references)
     rows = []
     for task in dict.fromkeys(g.task for g in found):
         mine = [g for g in found if g.task == task]
@@ -165,10 +164,11 @@ def paired_table(study: Path = STUDY, references: Path = REFERENCES) -> str:
 
 def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     """What goes between the README's markers."""
+    found = groups(study, references)
     return (
-        f"{BEGIN}\n{table(study, references)}\nPaired differences on the same held-out episodes (each run's "
+        f"{BEGIN}\n{table(found)}\nPaired differences on the same held-out episodes (each run's "
         "evaluation aligned by episode seed; the interval resamples each side's runs and the episodes, "
-        f"once for both):\n\n{paired_table(study, references)}{END}"
+        f"once for both):\n\n{paired_table(found)}{END}"
     )
 
 
@@ -177,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--write", action="store_true", help="write it into README.md")
     args = parser.parse_args(argv)
     if not args.write:
-        sys.stdout.write(table() + "\n" + paired_table())
+        found = groups()
+        sys.stdout.write(table(found) + "\n" + paired_table(found))
         return 0
     doc = README.read_text()
     if BEGIN not in doc or END not in doc:
