@@ -174,10 +174,11 @@ def ablation_specs(
     root: Path,
     timesteps: int | None = None,
     methods: Sequence[str] | None = None,
+    first_seed: int = 0,
     **overrides,
 ) -> list[RunSpec]:
     """The runs of ``methods`` (names of :data:`~agents.methods.METHODS`; default: the paper's)
-    x ``seeds`` on ``task``."""
+    x ``seeds`` seeds from ``first_seed`` on ``task``."""
     methods = paper_methods() if methods is None else methods
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
@@ -188,7 +189,7 @@ def ablation_specs(
         reward = None
         if m.reward:  # the task's weights with the method's on top
             reward = RewardWeights.model_validate({**load_scenario(task).reward.model_dump(), **m.reward})
-        for seed in range(seeds):
+        for seed in range(first_seed, first_seed + seeds):
             cfg = TrainConfig(
                 scenario=task,
                 env=m.env,
@@ -209,11 +210,12 @@ def threshold_specs(
     seeds: int = 1,
     timesteps: int | None = None,
     final_eval_episodes: int = 50,
+    first_seed: int = 0,
     **overrides,
 ) -> list[RunSpec]:
     specs = []
     for t in thresholds:
-        for seed in range(seeds):
+        for seed in range(first_seed, first_seed + seeds):
             cfg = TrainConfig(
                 scenario=task,
                 env=EnvConfig(obs="ttc", safety="scs", ttc_threshold=t),

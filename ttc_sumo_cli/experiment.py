@@ -35,6 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     ex.add_argument("which", choices=("ablation", "thresholds"))
     ex.add_argument("--task", default=None, help="simple | hard (ablation: required; thresholds: hard)")
     ex.add_argument("--seeds", type=int, default=None, help="seeds per method/threshold (ablation 10, sweep 1)")
+    ex.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help="train seeds FIRST_SEED..FIRST_SEED+SEEDS-1 (to spread a study over machines or sessions)",
+    )
     ex.add_argument("--methods", nargs="+", default=None, metavar="METHOD", help=_methods_help())
     ex.add_argument(
         "--safety", choices=SAFETY_LAYERS.names(), default=None, help="ablation: the methods with this safety layer"
@@ -100,6 +106,10 @@ def _check_args(args: argparse.Namespace) -> None:
         raise ValueError(f"experiment ablation needs --task {'|'.join(TASKS)}")
     if args.seeds is None:
         args.seeds = 10 if args.which == "ablation" else 1
+    if args.seeds < 1:
+        raise ValueError(f"--seeds {args.seeds}: train at least one seed")
+    if args.first_seed < 0:
+        raise ValueError(f"--first-seed {args.first_seed}: run seeds are >= 0")
     check_output_dir("--runs", args.runs)
     if args.results is None:
         args.results = _fresh_results(args)
@@ -173,7 +183,15 @@ def _ablation(args: argparse.Namespace, executor: Executor) -> dict[str, Path]:
 
     methods = experiment_methods(args)
     return run_ablation(
-        args.task, args.seeds, args.runs, args.results, executor, methods=methods, force=args.force, **_overrides(args)
+        args.task,
+        args.seeds,
+        args.runs,
+        args.results,
+        executor,
+        methods=methods,
+        force=args.force,
+        first_seed=args.first_seed,
+        **_overrides(args),
     )
 
 
@@ -186,6 +204,7 @@ def _thresholds(args: argparse.Namespace, executor: Executor) -> dict[str, Path]
         args.results,
         executor,
         seeds=args.seeds,
+        first_seed=args.first_seed,
         final_eval_episodes=args.eval_episodes_final,
         force=args.force,
         **({"task": args.task} if args.task else {}),

@@ -85,3 +85,25 @@ def test_an_experiment_writes_a_fresh_directory_unless_told(tmp_path, monkeypatc
     [fresh] = (tmp_path / "experiments").iterdir()
     assert fresh.name.startswith("ablation_simple_") and (fresh / "ablation_simple_final.csv").exists()
     assert not any((tmp_path / "results").iterdir())  # rebuilding the committed tables is explicit
+
+
+def test_first_seed_trains_only_the_seeds_asked_for(tmp_path, monkeypatch, capsys):
+    ran: list[str] = []
+
+    def fake(spec):
+        ran.append(spec.name)
+        _fake_run(spec, 1.0)
+        return {}
+
+    monkeypatch.setattr(ex, "run_training", fake)
+    runs = ["--runs", str(tmp_path / "runs"), "--results", str(tmp_path / "res"), "--parallel", "1"]
+    argv = ["experiment", "ablation", "--task", "simple", "--methods", "ttc", "--seeds", "2", "--first-seed", "3"]
+    assert main([*argv, *runs]) == 0
+    assert ran == ["simple/ttc/seed_3", "simple/ttc/seed_4"]
+    assert [s.config.seed for s in ex.ablation_specs("simple", 2, tmp_path, methods=["ttc"], first_seed=3)] == [3, 4]
+    assert [s.config.seed for s in ex.threshold_specs([1.0], tmp_path, seeds=2, first_seed=5)] == [5, 6]
+    capsys.readouterr()
+    assert main(["experiment", "ablation", "--task", "simple", "--first-seed", "-1", *runs]) == 2
+    assert capsys.readouterr().err == "ttc-sumo: error: --first-seed -1: run seeds are >= 0\n"
+    assert main(["experiment", "ablation", "--task", "simple", "--seeds", "0", *runs]) == 2
+    assert capsys.readouterr().err == "ttc-sumo: error: --seeds 0: train at least one seed\n"
