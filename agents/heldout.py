@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from agents import stress
+from agents.model_files import model_config
 from agents.provenance import provenance
 from agents.seeds import HELDOUT_SEED, OFFSETS
 from agents.statistics import binomial_upper, mean_interval, paired_difference, percent
@@ -160,6 +161,7 @@ def evaluate(
         "config": json.loads(config_json),
         "suite_seed": HELDOUT_SEED,
         **summary,
+        **_training(policy),
         "provenance": provenance(started, argv),
     }
     if previous is not None:  # re-summarised (e.g. paired anew): the episodes' own stamp stays
@@ -170,6 +172,17 @@ def evaluate(
         result["against"] = {"dir": str(against), "paired": diff}
     _write(out, result, markdown(f"{scenario}, {policy}, {layer}", summary, diff, str(against or "")))
     return result
+
+
+def _training(policy: str) -> dict[str, Any]:
+    """``{"training": {"seed", "sessions"}}`` of a model or controller that records them (its
+    run's seed and train sessions: was it resumed, at which commits, on which CPUs); else ``{}``."""
+    if not policy.startswith("ppo:"):
+        return {}
+    cfg = model_config(policy[4:]) or {}
+    if "sessions" not in cfg:  # trained before runs recorded their sessions
+        return {}
+    return {"training": {"seed": cfg.get("train", {}).get("seed"), "sessions": cfg["sessions"]}}
 
 
 def is_finished(out: Path) -> bool:

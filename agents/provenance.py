@@ -47,6 +47,32 @@ def libraries() -> dict[str, str | None]:
     return out
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; else what :mod:`platform` says): float results of
+    the same code and seed may differ between CPUs (vector instruction sets)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def training_session(from_timesteps: int) -> dict[str, Any]:
+    """One ``train`` invocation of a run, as its ``config.json`` records it: where it started
+    (0, or the checkpoint it resumed from), the code and the machine. A resumed run is not
+    bit-identical to one trained in one go (the episodes in flight at the checkpoint are dropped
+    and the random generators restart), so a run's sessions say whether it was resumed."""
+    return {
+        "from_timesteps": from_timesteps,
+        **code_state(),
+        "host": platform.node(),
+        "cpu": cpu_model(),
+        "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
 def provenance(started: float, argv: list[str] | None = None, command: str | None = None) -> dict[str, Any]:
     """The stamp of a result made by ``argv`` (default: this process's command line; ``command``:
     a description instead, e.g. in a worker process) since ``started`` (``time.time()``)."""
@@ -60,6 +86,7 @@ def provenance(started: float, argv: list[str] | None = None, command: str | Non
             "platform": platform.platform(),
             "python": platform.python_version(),
             "cpus": os.cpu_count(),
+            "cpu": cpu_model(),
         },
         "started": datetime.fromtimestamp(started, timezone.utc).isoformat(timespec="seconds"),
         "wall_s": round(time.time() - started, 1),

@@ -2,7 +2,9 @@
 
 An output directory holds::
 
-    config.json        the exact TrainConfig (and the scenario it resolved to)
+    config.json        the exact TrainConfig (and the scenario it resolved to), and its
+                       sessions: one per train call, where it started (0 or the checkpoint
+                       resumed from), the commit and the machine
     model.zip          the final model (SB3 format)
     checkpoints/       model_<timesteps>.zip + state_<timesteps>.json, every checkpoint_every updates
     metrics.csv        one row per evaluation: timesteps, arrivals, collisions, missed, mean_speed, ...
@@ -34,6 +36,7 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 
 from agents.model_files import embed_config
 from agents.ppo import SharedPPO
+from agents.provenance import training_session
 from agents.rollout import SharedPolicyCollector
 from agents.seeds import OFFSETS, episode_seeds, seed_function
 from agents.train_config import DEFAULT_TRAIN_ENV, TrainConfig, saved_train_config
@@ -326,9 +329,11 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = Tr
     cfg_path = out / "config.json"
     cfg = _check_out_dir(cfg, out, resume)
     scenario = cfg.training_scenario()
-    cfg_path.write_text(
-        json.dumps({"train": cfg.model_dump(), "scenario": scenario.model_dump(mode="json")}, indent=2) + "\n"
-    )
+    latest = _latest_checkpoint(out) if resume else None
+    sessions = json.loads(cfg_path.read_text()).get("sessions", []) if resume else []
+    session = training_session(latest[1]["num_timesteps"] if latest else 0)
+    saved = {"train": cfg.model_dump(), "scenario": scenario.model_dump(mode="json"), "sessions": [*sessions, session]}
+    cfg_path.write_text(json.dumps(saved, indent=2) + "\n")
     pool = make_pool(cfg)
     try:
         collector = SharedPolicyCollector(
@@ -336,7 +341,6 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: bool = Tr
         )
         model = cfg.build_model(tensorboard_log=str(out / "tb"), collector=collector)
         reset_num_timesteps = True
-        latest = _latest_checkpoint(out) if resume else None
         if resume and latest is None:
             log.warning("--resume: %s has no checkpoint yet; training starts from step 0", out)
         if latest is not None:

@@ -82,7 +82,7 @@ def test_provenance_names_the_code_and_the_libraries():
     assert p["command"] == "ttc-sumo heldout --out 'a b'"
     assert len(p["commit"]) == 40 and isinstance(p["dirty"], bool)  # the tests run in a checkout
     assert p["libraries"]["eclipse-sumo"] and p["libraries"]["torch"].startswith("2.")
-    assert p["machine"]["cpus"] >= 1 and p["wall_s"] > 0
+    assert p["machine"]["cpus"] >= 1 and p["machine"]["cpu"] and p["wall_s"] > 0
 
 
 @pytest.mark.sumo

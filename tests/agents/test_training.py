@@ -297,6 +297,33 @@ def test_tiny_train_eval_json_round_trip(write_scenario, tmp_path):
     assert json.loads(js.read_text())["safety"] == "shield"
 
 
+def _params(model_zip) -> bytes:
+    return b"".join(p.detach().numpy().tobytes() for p in SharedPPO.load(str(model_zip)).policy.parameters())
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_a_seed_trains_the_same_model_in_another_process_and_the_run_records_its_session(write_scenario, tmp_path):
+    from agents.heldout import _training
+    from agents.model_files import model_config
+
+    cfg = _cfg(_tiny_path(write_scenario), seed=4, env={"obs": "ttc_goal", "safety": "shield-yield"})
+    here = train(cfg, tmp_path / "here", progress=False)
+    code = (
+        "import sys; from pathlib import Path; from agents.train import TrainConfig, train; "
+        "train(TrainConfig.model_validate_json(sys.argv[1]), Path(sys.argv[2]), progress=False)"
+    )
+    subprocess.run([sys.executable, "-c", code, cfg.model_dump_json(), str(tmp_path / "there")], check=True)
+    assert _params(here) == _params(tmp_path / "there" / "model.zip")  # bit for bit, a fresh interpreter
+    other = train(cfg.model_copy(update={"seed": 5}), tmp_path / "other", progress=False)
+    assert _params(other) != _params(here)
+    [session] = json.loads((tmp_path / "here" / "config.json").read_text())["sessions"]
+    assert session["from_timesteps"] == 0 and len(session["commit"]) == 40 and session["cpu"]
+    assert model_config(here)["sessions"] == [session]  # the model file carries them
+    assert _training(f"ppo:{here}") == {"training": {"seed": 4, "sessions": [session]}}
+    assert _training("random") == {}
+
+
 @pytest.mark.sumo
 @pytest.mark.slow
 def test_resume_after_an_interrupted_run_continues_the_count(write_scenario, tmp_path):
@@ -348,6 +375,8 @@ def test_resume_after_an_interrupted_run_continues_the_count(write_scenario, tmp
     assert target <= after < target + 128 + 8  # continued from the checkpoint, not from 0
     steps = [int(r.split(",")[0]) for r in (out / "train_episodes.csv").read_text().splitlines()[1:]]
     assert steps == sorted(steps) and steps[-1] > done_before
+    first, resumed = json.loads((out / "config.json").read_text())["sessions"]  # the run says it was resumed
+    assert (first["from_timesteps"], resumed["from_timesteps"]) == (0, done_before)
 
 
 @pytest.mark.sumo
