@@ -37,13 +37,15 @@ class Method:
     env: EnvConfig
     label: str
     paper: bool = False
-    reward: Mapping[str, float] = field(default_factory=dict)
+    reward: Mapping[str, float | tuple[float, float]] = field(default_factory=dict)
 
 
 #: Target speeds (m/s) of the ``*_slow`` methods: the scenario's 20/25/30 and two below. Under the
 #: shield an AV in the left lane next to a platoon at ~20 m/s cannot reach the exit lane at 20 m/s,
 #: the lowest default target (measured: docs/safety.md, "The exit").
 SLOW_SPEEDS = (10.0, 15.0, 20.0, 25.0, 30.0)
+#: ... up to the main road's speed limit (``RampGeometry.main_speed``), which SUMO's driver uses.
+LIMIT_SPEEDS = (*SLOW_SPEEDS, 33.33)
 
 #: Every method of the ablation tables, named for its observation and safety layer.
 METHODS: Registry[Method] = Registry("experiment method")
@@ -101,6 +103,13 @@ for _method in (
         "ttc_goal_yield_slow",
         EnvConfig(obs="ttc_goal", safety="shield-yield", target_speeds=SLOW_SPEEDS),
         "PPO, TTC-goal + yielding shield, speeds 10-30",
+    ),
+    # ... with the main road's limit as the top target, its speed reward scaled up to that limit
+    Method(
+        "ttc_goal_yield_limit",
+        EnvConfig(obs="ttc_goal", safety="shield-yield", target_speeds=LIMIT_SPEEDS),
+        "PPO, TTC-goal + yielding shield, speeds 10-33.33 (the road's limit)",
+        reward={"speed_range": (20.0, LIMIT_SPEEDS[-1])},
     ),
 ):
     METHODS.register(_method.name, _method)

@@ -43,6 +43,30 @@ def test_slower_reaches_the_lowest_target_and_the_speed_reward_keeps_the_tasks_r
 
 
 @pytest.mark.sumo
+def test_a_reward_speed_range_rescales_the_speed_term_to_the_faster_targets(make_env):
+    sc = tiny_scenario_dict(
+        autonomous={"main": 1, "ramp": 0},
+        environmental={"main": 0, "ramp": 0},
+        reward={"speed_range": [20.0, 33.33]},
+        time_limit=60.0,
+    )
+    env = make_env(sc, target_speeds=(10.0, 15.0, 20.0, 25.0, 30.0, 33.33))
+    env.reset(seed=0, options={"placements": [{"kind": "av", "origin": "main", "lane": 0, "pos": 5.0, "speed": 25.0}]})
+    speeds, terms = [], []
+    for _ in range(4):  # FASTER: 25 -> 30 -> 33.33 m/s targets, at most 2.6 m/s^2
+        _, _, terms_done, _, infos = env.step({"av_0": Action.FASTER})
+        if terms_done.get("av_0"):
+            break
+        speeds.append(float(env.vehicle_states()["speed"][0]))
+        terms.append(infos["av_0"]["reward_terms"]["speed"])
+    assert max(speeds) > 30.5  # past the task's top target
+    # the term scales between 20 and 33.33 m/s: above 30 m/s it is still below its 0.1
+    assert terms == pytest.approx([0.1 * min(max((v - 20.0) / 13.33, 0.0), 1.0) for v in speeds], abs=1e-4)
+    with pytest.raises(ValueError, match="low < high"):
+        scenario_from_dict(tiny_scenario_dict(reward={"speed_range": [30.0, 20.0]}))
+
+
+@pytest.mark.sumo
 def test_the_cli_names_target_speeds_that_do_not_fit():
     code = "import sys; from ttc_sumo_cli.main import main; sys.exit(main(sys.argv[1:]))"
     for speeds, says in ((["30", "20"], "strictly increasing"), (["10", "50"], "exceeds vehicle.max_speed 40.0")):

@@ -47,7 +47,8 @@ def settle(
 ) -> tuple[dict[str, float], dict[str, bool], dict[str, bool], Infos]:
     """Rewards, terminations, truncations and infos of the ``agents`` that drove ``decision``
     (``truncate``: the time limit is reached; the speed term scales speeds between the first and last
-    of ``speed_range``, the task's target speeds); counts their outcomes and speeds in ``ep.metrics``."""
+    of ``speed_range``: ``reward.speed_range``, else the task's target speeds); counts their
+    outcomes and speeds in ``ep.metrics``."""
     rewards, terms, truncs, infos = {}, {}, {}, {}
     ep.metrics.invariant_violations = len(ep.supervision.violations)
     for a in agents:

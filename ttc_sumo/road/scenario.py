@@ -111,7 +111,9 @@ class RewardWeights(_Strict):
     * ``collision`` (r_c): once, when the AV is involved in a collision or hits the barrier.
     * ``arrival`` (r_a): once, when the AV enters the off-ramp.
     * ``speed`` (r_s): every decision, times the AV's speed scaled to [0, 1] between the
-      lowest and highest target speed (clipped): rewards driving fast.
+      lowest and highest target speed of the task (clipped): rewards driving fast.
+      ``speed_range`` (m/s, low and high) replaces that scale, e.g. to reward speeds above the
+      task's top target for AVs given faster targets (not in the paper; default: the task's).
     * ``lane_change`` (r_l): every executed lane change (a penalty, so <= 0).
     * ``missed``: once, when the AV passes the exit in a main lane (not in the paper; 0).
     * ``intervention``: every decision at which the safety layer replaced the AV's action (not
@@ -130,6 +132,13 @@ class RewardWeights(_Strict):
     lane_change: float = Field(-0.05, le=0.0)
     missed: float = Field(0.0, le=0.0)
     intervention: float = Field(0.0, le=0.0)
+    speed_range: tuple[PositiveFloat, PositiveFloat] | None = None
+
+    @model_validator(mode="after")
+    def _increasing_range(self) -> RewardWeights:
+        if self.speed_range is not None and not self.speed_range[0] < self.speed_range[1]:
+            raise ValueError(f"reward.speed_range must be (low, high) with low < high, got {list(self.speed_range)}")
+        return self
 
 
 class V2V(_Strict):
