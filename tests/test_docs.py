@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -148,3 +149,18 @@ def test_the_readme_results_table_is_made_from_the_study_files():
     doc = (ROOT / "README.md").read_text(encoding="utf-8")
     assert table.section() in doc, "README.md's results table is stale: python scripts/study/table.py --write"
     assert table.table(table.groups()).count("\n") >= 3  # header, rule and at least one row
+
+
+def test_the_study_table_pairs_the_papers_claim_by_hand():
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
+
+    def run(arrivals: list[float], seeds: list[int]) -> dict[str, np.ndarray]:
+        z = np.zeros(len(seeds))
+        return {"seed": np.array(seeds), "arrivals": np.array(arrivals), "missed": z, "mean_speed": z + 20.0}
+
+    ttc = table.Group("simple", "ttc", "TTC", [run([1.0, 3.0, 2.0], [7, 5, 6])], {"c"})
+    scs = table.Group("simple", "ttc_scs", "TTC + SCS", [run([4.0, 3.0], [5, 6])], {"c"})
+    rows = table.paired_table([ttc, scs]).splitlines()[2:]
+    # no baseline here: only the contrast, on the episodes both ran (seed 5: 4 - 3, seed 6: 3 - 2)
+    cells = "+1.00 (+1.00 to +1.00) | +0.00 (+0.00 to +0.00) | +0.0 (+0.0 to +0.0)"
+    assert rows == [f"| simple | TTC + SCS | TTC | 2 | {cells} |"]

@@ -53,6 +53,14 @@ KEYS = ("seed", "arrivals", "collisions", "missed", "mean_speed", "interventions
 #: study has no runs of it, with its shipped controller).
 BASELINE = "ttc_goal_shield"
 PAIRED = (("arrivals", 2), ("missed", 2), ("mean_speed", 1))
+#: Further pairs (row, minus) shown where a task has both: the paper's claim that the SCS helps a
+#: TTC policy, each speed step of issue 21, and its best rows against SUMO's driver.
+CONTRASTS = (
+    ("ttc_scs", "ttc"),
+    ("ttc_goal_yield_limit", "ttc_goal_yield_slow"),
+    ("ttc_goal_yield_slow", "shipped:sumo_driver"),
+    ("ttc_goal_yield_limit", "shipped:sumo_driver"),
+)
 
 
 def _cell(runs: list[dict[str, np.ndarray]], key: str, digits: int, predict: bool) -> str:
@@ -144,17 +152,20 @@ def _paired_cells(a: Group, b: Group) -> tuple[int, list[str]]:
 
 def paired_table(found: list[Group]) -> str:
     """Every row of a task minus its baseline (:data:`BASELINE`'s runs, else its shipped
-    controller), paired on the episodes both evaluated (:func:`agents.statistics.paired_runs_difference`)."""
+    controller), then the :data:`CONTRASTS` it has, paired on the episodes both evaluated
+    (:func:`agents.statistics.paired_runs_difference`)."""
     rows = []
     for task in dict.fromkeys(g.task for g in found):
         mine = [g for g in found if g.task == task]
         base = next((g for g in mine if g.name == BASELINE), None) or next(
             (g for g in mine if g.name == f"shipped:{BASELINE}"), None
         )
-        for g in mine if base is not None else []:
-            if g is not base:
-                n, cells = _paired_cells(g, base)
-                rows.append(f"| {task} | {g.label} | {base.label} | {n} | " + " | ".join(cells) + " |")
+        pairs = [(g, base) for g in mine if base is not None and g is not base]
+        by_name = {g.name: g for g in mine}
+        pairs += [(by_name[a], by_name[b]) for a, b in CONTRASTS if a in by_name and b in by_name]
+        for g, minus in pairs:
+            n, cells = _paired_cells(g, minus)
+            rows.append(f"| {task} | {g.label} | {minus.label} | {n} | " + " | ".join(cells) + " |")
     head = (
         "| task | method | minus | paired episodes | arrivals (95 % CI) | missed exits (95 % CI) | m/s (95 % CI) |\n"
         "|---|---|---|---|---|---|---|\n"
