@@ -7,9 +7,10 @@ seed by the final evaluation (seeds ordered by arrivals, then by fewer crashed A
 median of an even count) is exported with ``agents.controller.export_controller`` to
 ``results/controllers/<task>_<method>.zip`` and evaluated again on its final-evaluation episodes
 (20, seed 20000000 + k) with the current code; ``results/controllers/README.md`` lists them
-(the rows of controllers not shipped again are kept). With ``--heldout STUDY`` the median is
-picked by the runs' held-out evaluations instead (``STUDY/<task>/<method>/seed_<k>/summary.json``,
-``scripts/study/heldout.sh``; same order and rule), and only runs evaluated there count.
+(the rows of controllers not shipped again are kept, and so is its text above the table). With
+``--heldout STUDY`` the median is picked by the runs' held-out evaluations instead
+(``STUDY/<task>/<method>/seed_<k>/summary.json``, ``scripts/study/heldout.sh``; same order and
+rule), and only runs evaluated there count.
 """
 
 from __future__ import annotations
@@ -49,6 +50,19 @@ def _score(run: Path, heldout: Path | None) -> tuple[float, float]:
     return summary["arrivals"]["mean"], summary["collisions"]["mean"]
 
 
+TABLE_HEAD = "| task | method | seed | file | arrivals (as trained / now) | crashed AVs | missed | m/s |"
+
+
+def _kept_prose() -> list[str]:
+    """The README's text down to its table's rule, as it stands (notes written since the template
+    are kept); empty if there is no README or no table in it."""
+    readme = CONTROLLERS / "README.md"
+    lines = readme.read_text().splitlines() if readme.exists() else []
+    if TABLE_HEAD not in lines:
+        return []
+    return lines[: lines.index(TABLE_HEAD) + 2]
+
+
 def _shipped_rows() -> dict[tuple[str, str], str]:
     readme = CONTROLLERS / "README.md"
     rows = {}
@@ -80,7 +94,7 @@ def main() -> None:
             trained = json.loads((run / "done.json").read_text())["final"]
             rows.append((task, method, run.name, out.name, trained, ev.mean))
             print(f"{out.name}: {run} -> arrivals {ev.mean['arrivals']:.2f} crashed AVs {ev.mean['collisions']:.2f}")
-    lines = [
+    template = [
         "# Shipped controllers",
         "",
         "The median seed of each method and task (`python scripts/controllers/ship.py`; runs of the",
@@ -110,9 +124,10 @@ def main() -> None:
         "*Now* differs from *as trained* where the env changed since (e.g. `698ac11`: an AV leaving",
         "the exit lane at its very end is handed to SUMO only after its change).",
         "",
-        "| task | method | seed | file | arrivals (as trained / now) | crashed AVs | missed | m/s |",
+        TABLE_HEAD,
         "|---|---|---|---|---|---|---|---|",
     ]
+    lines = _kept_prose() or template
     table = _shipped_rows()  # the controllers shipped before, unless shipped again now
     for task, method, seed, name, t, n in rows:
         table[(task, method)] = (
