@@ -43,6 +43,7 @@ N_AVS = {"simple": 4, "hard": 8}
 REFERENCE_ROWS = {
     "ttc_goal_shield": "shipped controller: PPO, TTC-goal + shield",
     "ttc_goal_yield_slow": "shipped controller: PPO, TTC-goal + yielding shield, speeds 10-30",
+    "ttc_goal_yield_limit": "shipped controller: PPO, TTC-goal + yielding shield, speeds 10-33.33",
     "ttc_sumo": "shipped controller: PPO, TTC + SUMO safety",
     "ttc_scs": "shipped controller: PPO, TTC + SCS (the paper's)",
     "sumo_driver": "`sumo` rule-based driver (reference)",
