@@ -104,12 +104,7 @@ def _check_args(args: argparse.Namespace) -> None:
     """Refuse what cannot work, before any training; fill the seeds' default."""
     if args.which == "ablation" and args.task not in TASKS:
         raise ValueError(f"experiment ablation needs --task {'|'.join(TASKS)}")
-    if args.seeds is None:
-        args.seeds = 10 if args.which == "ablation" else 1
-    if args.seeds < 1:
-        raise ValueError(f"--seeds {args.seeds}: train at least one seed")
-    if args.first_seed < 0:
-        raise ValueError(f"--first-seed {args.first_seed}: run seeds are >= 0")
+    _check_seeds(args)
     check_output_dir("--runs", args.runs)
     if args.results is None:
         args.results = _fresh_results(args)
@@ -118,6 +113,16 @@ def _check_args(args: argparse.Namespace) -> None:
         raise ValueError("--methods picks ablation methods; the threshold sweep trains TTC + SCS")
     if args.which == "thresholds" and args.safety not in (None, "scs"):
         raise ValueError(f"--safety {args.safety}: the threshold sweep is of the SCS threshold (--safety scs)")
+
+
+def _check_seeds(args: argparse.Namespace) -> None:
+    """Fill ``--seeds``' default (ablation 10, sweep 1); refuse no seeds or a negative first one."""
+    if args.seeds is None:
+        args.seeds = 10 if args.which == "ablation" else 1
+    if args.seeds < 1:
+        raise ValueError(f"--seeds {args.seeds}: train at least one seed")
+    if args.first_seed < 0:
+        raise ValueError(f"--first-seed {args.first_seed}: run seeds are >= 0")
 
 
 def _fresh_results(args: argparse.Namespace) -> Path:

@@ -115,8 +115,7 @@ class RampMergeEnv(ParallelSurface, ParallelEnv[str, np.ndarray, int]):
         self.render_mode, self.render_size, self.render_span = render_mode, render_size, render_span
         task = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.scenario = sc = cfg.scenario_for(task)
-        # the speed reward's scale: the task's target speeds, not the AVs' own (EnvConfig.target_speeds)
-        self._speed_range = np.asarray(sc.reward.speed_range or task.autonomous.target_speeds, dtype=float)
+        self._speed_range = np.asarray(sc.reward.speed_range or task.autonomous.target_speeds, dtype=float)  # not cfg's
         layer = cfg.layer
         self.safety: SafetyLayer | None = layer.build(LayerContext(sc.step_length, sc.steps_per_decision, cfg))
         self._observation = OBSERVATIONS.get(cfg.obs)
