@@ -156,11 +156,17 @@ def test_the_study_table_pairs_the_papers_claim_by_hand():
 
     def run(arrivals: list[float], seeds: list[int]) -> dict[str, np.ndarray]:
         z = np.zeros(len(seeds))
-        return {"seed": np.array(seeds), "arrivals": np.array(arrivals), "missed": z, "mean_speed": z + 20.0}
+        return {
+            "seed": np.array(seeds),
+            "arrivals": np.array(arrivals),
+            "collisions": 4.0 - np.array(arrivals),
+            "missed": z,
+            "mean_speed": z + 20.0,
+        }
 
     ttc = table.Group("simple", "ttc", "TTC", [run([1.0, 3.0, 2.0], [7, 5, 6])], {"c"})
     scs = table.Group("simple", "ttc_scs", "TTC + SCS", [run([4.0, 3.0], [5, 6])], {"c"})
     rows = table.paired_table([ttc, scs]).splitlines()[2:]
     # no baseline here: only the contrast, on the episodes both ran (seed 5: 4 - 3, seed 6: 3 - 2)
-    cells = "+1.00 (+1.00 to +1.00) | +0.00 (+0.00 to +0.00) | +0.0 (+0.0 to +0.0)"
+    cells = "+1.00 (+1.00 to +1.00) | -1.00 (-1.00 to -1.00) | +0.00 (+0.00 to +0.00) | +0.0 (+0.0 to +0.0)"
     assert rows == [f"| simple | TTC + SCS | TTC | 2 | {cells} |"]

@@ -53,11 +53,13 @@ KEYS = ("seed", "arrivals", "collisions", "missed", "mean_speed", "interventions
 #: Every other row of a task is paired with this method's runs on the same episodes (or, where the
 #: study has no runs of it, with its shipped controller).
 BASELINE = "ttc_goal_shield"
-PAIRED = (("arrivals", 2), ("missed", 2), ("mean_speed", 1))
-#: Further pairs (row, minus) shown where a task has both: the paper's claim that the SCS helps a
-#: TTC policy, each speed step of issue 21, and its best rows against SUMO's driver.
+PAIRED = (("arrivals", 2), ("collisions", 2), ("missed", 2), ("mean_speed", 1))
+#: Further pairs (row, minus) shown where a task has both: the paper's claims (the SCS helps a TTC
+#: policy, TTC features beat kinematic ones), each speed step of issue 21, and its best rows
+#: against SUMO's driver.
 CONTRASTS = (
     ("ttc_scs", "ttc"),
+    ("ttc", "kinematic"),
     ("ttc_goal_yield_limit", "ttc_goal_yield_slow"),
     ("ttc_goal_yield_slow", "shipped:sumo_driver"),
     ("ttc_goal_yield_limit", "shipped:sumo_driver"),
@@ -168,8 +170,9 @@ def paired_table(found: list[Group]) -> str:
             n, cells = _paired_cells(g, minus)
             rows.append(f"| {task} | {g.label} | {minus.label} | {n} | " + " | ".join(cells) + " |")
     head = (
-        "| task | method | minus | paired episodes | arrivals (95 % CI) | missed exits (95 % CI) | m/s (95 % CI) |\n"
-        "|---|---|---|---|---|---|---|\n"
+        "| task | method | minus | paired episodes | arrivals (95 % CI) | crashed AVs per episode (95 % CI) "
+        "| missed exits (95 % CI) | m/s (95 % CI) |\n"
+        "|---|---|---|---|---|---|---|---|\n"
     )
     return head + "\n".join(rows) + "\n"
 
