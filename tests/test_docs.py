@@ -170,3 +170,20 @@ def test_the_study_table_pairs_the_papers_claim_by_hand():
     # no baseline here: only the contrast, on the episodes both ran (seed 5: 4 - 3, seed 6: 3 - 2)
     cells = "+1.00 (+1.00 to +1.00) | -1.00 (-1.00 to -1.00) | +0.00 (+0.00 to +0.00) | +0.0 (+0.0 to +0.0)"
     assert rows == [f"| simple | TTC + SCS | TTC | 2 | {cells} |"]
+
+
+def test_the_study_table_says_what_changed_against_the_first_published_means(tmp_path, monkeypatch):
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
+    assert [table.verdict(x, 1.0, 2.0) for x in (1.0, 2.0, 0.9, 2.1)] == ["holds", "holds", "higher now", "lower now"]
+    (tmp_path / "ablation_simple_final.csv").write_text(
+        "group,seeds,arrivals,collisions,mean_speed\nttc,10,3.5,0.5,20.0\nkinematic,10,1,1,1\n"
+    )
+    monkeypatch.setattr(table, "FIRST_PUBLISHED", tmp_path / "ablation_{task}_final.csv")
+    one = {"arrivals": np.array([3.0, 3.0]), "collisions": np.array([0.5, 0.5]), "mean_speed": np.array([20.0, 20.0])}
+    ttc = table.Group("simple", "ttc", "TTC", [one, one], {"c"})
+    rows = table.changed_table([ttc, table.Group("simple", "ttc_scs", "SCS", [one], {"c"})]).splitlines()[2:]
+    # only ttc has a first-published row; every run gives 3.0 arrivals, so the interval is [3, 3]
+    assert rows == [
+        "| simple | TTC | 10 / 2 | 3.50 → 3.00 (3.00–3.00): lower now | 0.50 → 0.50 (0.50–0.50): holds "
+        "| 20.0 → 20.0 (20.0–20.0): holds |"
+    ]

@@ -15,6 +15,7 @@ A test fails when the README's table differs from what this prints (tests/test_d
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import sys
 from dataclasses import dataclass
@@ -36,6 +37,10 @@ ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "results" / "study"
 REFERENCES = ROOT / "results" / "heldout"
 README = ROOT / "README.md"
+#: The first published tables (each run's final evaluation: 20 episodes shared by all seeds).
+FIRST_PUBLISHED = ROOT / "results" / "ablation_{task}_final.csv"
+#: Metrics of the first-published comparison: (column, digits, label).
+CHANGED = (("arrivals", 2, "arrivals"), ("collisions", 2, "crashed AVs per episode"), ("mean_speed", 1, "m/s"))
 BEGIN, END = "<!-- study-results -->", "<!-- /study-results -->"
 N_AVS = {"simple": 4, "hard": 8}
 #: The evaluations of results/heldout/ shown beside the methods (one shipped controller or a
@@ -177,13 +182,55 @@ def paired_table(found: list[Group]) -> str:
     return head + "\n".join(rows) + "\n"
 
 
+def verdict(first: float, lo: float, hi: float) -> str:
+    """Where a first-published mean stands against the held-out interval ``[lo, hi]``."""
+    return "holds" if lo <= first <= hi else ("lower now" if hi < first else "higher now")
+
+
+def _first_published(task: str) -> dict[str, dict[str, str]]:
+    path = Path(str(FIRST_PUBLISHED).format(task=task))
+    if not path.is_file():
+        return {}
+    with path.open(newline="") as f:
+        return {row["group"]: row for row in csv.DictReader(f)}
+
+
+def changed_table(found: list[Group]) -> str:
+    """Each method that has both: its first-published mean (:data:`FIRST_PUBLISHED`) against its
+    held-out mean and interval, per :data:`CHANGED` metric, with :func:`verdict`."""
+    rows = []
+    for g in found:
+        first = _first_published(g.task).get(g.name)
+        if first is None or g.name.startswith("shipped:"):
+            continue
+        cells = []
+        for key, digits, _ in CHANGED:
+            mean, lo, hi = hierarchical_interval([r[key] for r in g.runs])
+            old = float(first[key])
+            cells.append(
+                f"{old:.{digits}f} → {mean:.{digits}f} ({lo:.{digits}f}–{hi:.{digits}f}): {verdict(old, lo, hi)}"
+            )
+        rows.append(f"| {g.task} | {g.label} | {first['seeds']} / {len(g.runs)} | " + " | ".join(cells) + " |")
+    head = (
+        "| task | method | runs: first published / held-out | "
+        + " | ".join(f"{label}: first published → held-out (95 % CI)" for _, _, label in CHANGED)
+        + " |\n|---|---|---|"
+        + "---|" * len(CHANGED)
+        + "\n"
+    )
+    return head + "\n".join(rows) + "\n"
+
+
 def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     """What goes between the README's markers."""
     found = groups(study, references)
     return (
         f"{BEGIN}\n{table(found)}\nPaired differences on the same held-out episodes (each run's "
         "evaluation aligned by episode seed; the interval resamples each side's runs and the episodes, "
-        f"once for both):\n\n{paired_table(found)}{END}"
+        f"once for both):\n\n{paired_table(found)}\nWhat changed: each re-run row's first published "
+        "mean (its runs' final evaluations, 20 episodes shared by every seed, `results/ablation_<task>_final.csv`) "
+        "against its held-out mean and interval; the shield rows also run the corrected shield of the guarantee "
+        f"issue:\n\n{changed_table(found)}{END}"
     )
 
 
@@ -193,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.write:
         found = groups()
-        sys.stdout.write(table(found) + "\n" + paired_table(found))
+        sys.stdout.write(table(found) + "\n" + paired_table(found) + "\n" + changed_table(found))
         return 0
     doc = README.read_text()
     if BEGIN not in doc or END not in doc:
