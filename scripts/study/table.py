@@ -3,6 +3,9 @@
     python scripts/study/table.py            # print the table
     python scripts/study/table.py --write    # put it between README.md's study markers
 
+Three tables: the rows, their paired differences, and what changed against the first
+published means (:func:`changed_table`).
+
 Per method and task: every run of ``results/study/<task>/<method>/seed_<k>/`` (one
 ``ttc-sumo heldout`` each, made by ``scripts/study/heldout.sh``), the mean over runs with a 95 %
 interval resampling runs and then their episodes (:func:`agents.statistics.hierarchical_interval`),
@@ -199,8 +202,9 @@ def changed_table(found: list[Group]) -> str:
     """Each method that has both: its first-published mean (:data:`FIRST_PUBLISHED`) against its
     held-out mean and interval, per :data:`CHANGED` metric, with :func:`verdict`."""
     rows = []
+    published = {task: _first_published(task) for task in dict.fromkeys(g.task for g in found)}
     for g in found:
-        first = _first_published(g.task).get(g.name)
+        first = published[g.task].get(g.name)
         if first is None or g.name.startswith("shipped:"):
             continue
         cells = []
