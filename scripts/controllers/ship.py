@@ -1,6 +1,6 @@
 """Export the median seed of each trained method and task as a shipped controller.
 
-    python scripts/controllers/ship.py [--runs runs] [--methods ttc_shield ttc_goal_shield ...]
+    python scripts/controllers/ship.py [--runs runs] [--methods ttc_shield ...] [--tasks simple hard]
 
 For every ``runs/<task>/<method>/seed_<k>`` with a ``model.zip`` and a ``done.json``: the median
 seed by the final evaluation (seeds ordered by arrivals, then by fewer crashed AVs; the lower
@@ -76,13 +76,16 @@ def _shipped_rows() -> dict[tuple[str, str], str]:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", type=Path, default=Path("runs"))
-    p.add_argument("--methods", nargs="+", default=list(METHODS))
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD")
+    p.add_argument("--tasks", nargs="+", default=["simple", "hard"], choices=["simple", "hard"])
     p.add_argument("--heldout", type=Path, default=None, help="pick by the held-out evaluations in this study dir")
     args = p.parse_args()
+    if not args.runs.is_dir():
+        p.error(f"--runs {args.runs} is not a directory (runs/<task>/<method>/seed_<k>)")
     if args.heldout is not None and not args.heldout.is_dir():
         p.error(f"--heldout {args.heldout} is not a directory (results/study, made by scripts/study/heldout.sh)")
     rows = []
-    for task in ("simple", "hard"):
+    for task in args.tasks:
         for method in args.methods:
             study = None if args.heldout is None else args.heldout / task / method
             run = median_seed(args.runs / task / method, study)
