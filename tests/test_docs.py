@@ -187,3 +187,40 @@ def test_the_study_table_says_what_changed_against_the_first_published_means(tmp
         "| simple | TTC | 10 / 2 | 3.50 → 3.00 (3.00–3.00): lower now | 0.50 → 0.50 (0.50–0.50): holds "
         "| 20.0 → 20.0 (20.0–20.0): holds |"
     ]
+
+
+def test_the_threshold_sweep_table_is_made_from_its_files():
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
+    doc = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    assert table.threshold_section() in doc, "docs/results.md's sweep is stale: python scripts/study/table.py --write"
+
+
+def _evaluation(out: Path, rows: list[tuple[int, float, float]], status: str = "ok") -> None:
+    """A held-out evaluation of (seed, arrivals, collisions) episodes, as ``ttc-sumo heldout`` writes it."""
+    out.mkdir(parents=True)
+    head = "status,seed,arrivals,collisions,missed,mean_speed,interventions,invariant_violations\n"
+    body = "".join(f"ok,{s},{a},{c},0,20.0,1,0\n" for s, a, c in rows)
+    (out / "episodes.csv").write_text(head + body)
+    (out / "summary.json").write_text(f'{{"status": "{status}", "provenance": {{"commit": "abcdef0123"}}}}')
+
+
+def test_the_threshold_sweep_falls_back_on_the_ablation_for_the_default_and_pairs_by_hand(tmp_path):
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
+    assert table.DEFAULT_THRESHOLD == 3.0  # the paper's, and the ablation's TTC + SCS runs'
+    _evaluation(tmp_path / "thresholds" / "hard" / "t1" / "seed_0", [(5, 8.0, 0.0), (6, 6.0, 1.0)])
+    _evaluation(tmp_path / "thresholds" / "hard" / "t9" / "seed_0", [(5, 1.0, 1.0)], status="running")
+    (tmp_path / "thresholds" / "hard" / "tall").mkdir()  # not a threshold: ignored
+    _evaluation(tmp_path / "hard" / "ttc_scs" / "seed_0", [(5, 7.0, 0.0), (6, 4.0, 2.0), (7, 8.0, 0.0)])
+    _evaluation(tmp_path / "hard" / "ttc_scs" / "seed_1", [(6, 6.0, 1.0), (5, 7.0, 0.0)])
+    found = table.threshold_groups(tmp_path)
+    # t9's evaluation is under way, so only t1 and the default (from the ablation's two runs)
+    assert [(g.name, len(g.runs)) for g in found] == [("t1", 1), ("t3", 2)]
+    assert found[1].label == "SCS threshold 3 s (default; the ablation's TTC + SCS runs)"
+    text = table.threshold_tables(found)
+    assert "Fewest crashed AVs per episode: hard: SCS threshold 1 s (0.50)." in text
+    # paired on seeds 5 and 6: t1 - run 0 = (+1, +2) arrivals, t1 - run 1 = (+1, 0); crashed AVs
+    # t1 (0, 1) against run 0's (0, 2) and run 1's (1, 0): -0.25
+    minus = "SCS threshold 3 s (default; the ablation's TTC + SCS runs)"
+    pair = next(line for line in text.splitlines() if line.startswith(f"| hard | SCS threshold 1 s | {minus} |"))
+    cells = pair.split(" | ")
+    assert cells[3] == "2" and cells[4].startswith("+1.00 (") and cells[5].startswith("-0.25 (")

@@ -1,10 +1,11 @@
 """The README's headline table from the study's held-out evaluations (issue 20).
 
-    python scripts/study/table.py            # print the table
-    python scripts/study/table.py --write    # put it between README.md's study markers
+    python scripts/study/table.py            # print the tables
+    python scripts/study/table.py --write    # README.md's study section, docs/results.md's sweep
 
 Three tables: the rows, their paired differences, and what changed against the first
-published means (:func:`changed_table`).
+published means (:func:`changed_table`). The SCS threshold sweep gets the same three in
+docs/results.md (:func:`threshold_section`).
 
 Per method and task: every run of ``results/study/<task>/<method>/seed_<k>/`` (one
 ``ttc-sumo heldout`` each, made by ``scripts/study/heldout.sh``), the mean over runs with a 95 %
@@ -35,6 +36,7 @@ from agents.statistics import (
     percent,
     run_prediction_interval,
 )
+from ttc_sumo.envs.config import EnvConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "results" / "study"
@@ -45,6 +47,15 @@ FIRST_PUBLISHED = ROOT / "results" / "ablation_{task}_final.csv"
 #: Metrics of the first-published comparison: (column, digits, label).
 CHANGED = (("arrivals", 2, "arrivals"), ("collisions", 2, "crashed AVs per episode"), ("mean_speed", 1, "m/s"))
 BEGIN, END = "<!-- study-results -->", "<!-- /study-results -->"
+RESULTS_DOC = ROOT / "docs" / "results.md"
+SWEEP_BEGIN, SWEEP_END = "<!-- threshold-results -->", "<!-- /threshold-results -->"
+#: The sweep's first published means (2 runs per threshold, 50 final-evaluation episodes each).
+FIRST_SWEEP = ROOT / "results" / "thresholds_final.csv"
+#: The sweep's default threshold (the paper's 3 s): its row is the ablation's TTC + SCS runs
+#: (``ttc_scs``, the same training config) unless the sweep has runs of its own.
+DEFAULT_THRESHOLD = EnvConfig().ttc_threshold
+#: The sweep's task (the paper's Fig. 6, ``ttc-sumo experiment thresholds``'s default).
+SWEEP_TASK = "hard"
 N_AVS = {"simple": 4, "hard": 8}
 #: The evaluations of results/heldout/ shown beside the methods (one shipped controller or a
 #: reference policy each, no training), and their labels.
@@ -174,15 +185,20 @@ def paired_table(found: list[Group]) -> str:
         pairs = [(g, base) for g in mine if base is not None and g is not base]
         by_name = {g.name: g for g in mine}
         pairs += [(by_name[a], by_name[b]) for a, b in CONTRASTS if a in by_name and b in by_name]
-        for g, minus in pairs:
-            n, cells = _paired_cells(g, minus)
-            rows.append(f"| {task} | {g.label} | {minus.label} | {n} | " + " | ".join(cells) + " |")
-    head = (
-        "| task | method | minus | paired episodes | arrivals (95 % CI) | crashed AVs per episode (95 % CI) "
-        "| missed exits (95 % CI) | m/s (95 % CI) |\n"
-        "|---|---|---|---|---|---|---|---|\n"
-    )
-    return head + "\n".join(rows) + "\n"
+        rows += [_paired_row(g, minus) for g, minus in pairs]
+    return PAIRED_HEAD + "\n".join(rows) + "\n"
+
+
+PAIRED_HEAD = (
+    "| task | method | minus | paired episodes | arrivals (95 % CI) | crashed AVs per episode (95 % CI) "
+    "| missed exits (95 % CI) | m/s (95 % CI) |\n"
+    "|---|---|---|---|---|---|---|---|\n"
+)
+
+
+def _paired_row(g: Group, minus: Group) -> str:
+    n, cells = _paired_cells(g, minus)
+    return f"| {g.task} | {g.label} | {minus.label} | {n} | " + " | ".join(cells) + " |"
 
 
 def verdict(first: float, lo: float, hi: float) -> str:
@@ -190,19 +206,21 @@ def verdict(first: float, lo: float, hi: float) -> str:
     return "holds" if lo <= first <= hi else ("lower now" if hi < first else "higher now")
 
 
-def _first_published(task: str) -> dict[str, dict[str, str]]:
-    path = Path(str(FIRST_PUBLISHED).format(task=task))
+def _first_published(task: str, pattern: Path | None = None) -> dict[str, dict[str, str]]:
+    """Rows by group of the first-published CSV (``pattern``, default :data:`FIRST_PUBLISHED`)."""
+    path = Path(str(pattern or FIRST_PUBLISHED).format(task=task))
     if not path.is_file():
         return {}
     with path.open(newline="") as f:
         return {row["group"]: row for row in csv.DictReader(f)}
 
 
-def changed_table(found: list[Group]) -> str:
-    """Each method that has both: its first-published mean (:data:`FIRST_PUBLISHED`) against its
-    held-out mean and interval, per :data:`CHANGED` metric, with :func:`verdict`."""
+def changed_table(found: list[Group], first_published: Path | None = None) -> str:
+    """Each group that has both: its first-published mean (``first_published``, default
+    :data:`FIRST_PUBLISHED`) against its held-out mean and interval, per :data:`CHANGED` metric,
+    with :func:`verdict`."""
     rows = []
-    published = {task: _first_published(task) for task in dict.fromkeys(g.task for g in found)}
+    published = {task: _first_published(task, first_published) for task in dict.fromkeys(g.task for g in found)}
     for g in found:
         first = published[g.task].get(g.name)
         if first is None or g.name.startswith("shipped:"):
@@ -238,19 +256,85 @@ def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     )
 
 
+def _threshold(name: str) -> float | None:
+    try:
+        return float(name[1:]) if name.startswith("t") else None
+    except ValueError:
+        return None
+
+
+def threshold_label(t: float, ablation: bool = False) -> str:
+    default = " (default; the ablation's TTC + SCS runs)" if ablation else " (default)"
+    return f"SCS threshold {t:g} s" + (default if t == DEFAULT_THRESHOLD else "")
+
+
+def threshold_groups(study: Path = STUDY) -> list[Group]:
+    """Per task and threshold: the finished runs of ``study/thresholds/<task>/t<T>/seed_*``
+    (``scripts/study/heldout.sh RUNS/thresholds study/thresholds``), in threshold order; the
+    default threshold's row falls back on the task's ``ttc_scs`` runs (see :data:`DEFAULT_THRESHOLD`)."""
+    found = []
+    sweep = study / "thresholds"
+    tasks = {SWEEP_TASK} | ({p.name for p in sweep.iterdir() if p.is_dir()} if sweep.is_dir() else set())
+    for task in sorted(tasks):
+        task_dir = sweep / task
+        dirs_of = {t: d for d in task_dir.glob("t*") if d.is_dir() and (t := _threshold(d.name)) is not None}
+        if DEFAULT_THRESHOLD not in dirs_of:
+            dirs_of[DEFAULT_THRESHOLD] = study / task / "ttc_scs"
+        for t in sorted(dirs_of):
+            dirs = [p.parent for p in sorted(dirs_of[t].glob("seed_*/episodes.csv")) if is_finished(p.parent)]
+            if dirs:
+                runs = [episode_columns(d, KEYS) for d in dirs]
+                commits = {_commit(d / "summary.json") for d in dirs}
+                label = threshold_label(t, ablation=dirs_of[t].name == "ttc_scs")
+                found.append(Group(task, f"t{t:g}", label, runs, commits))
+    return found
+
+
+def threshold_tables(found: list[Group]) -> str:
+    """The sweep's rows, each threshold minus the default on the same episodes, and what changed
+    against the first published sweep (:data:`FIRST_SWEEP`)."""
+    default = {g.task: g for g in found if g.name == f"t{DEFAULT_THRESHOLD:g}"}
+    pairs = [_paired_row(g, default[g.task]) for g in found if g.task in default and g is not default[g.task]]
+    fewest: dict[str, tuple[str, float]] = {}
+    for g in (g for g in found if sum(h.task == g.task for h in found) > 1):
+        mean = hierarchical_interval([r["collisions"] for r in g.runs])[0]
+        if g.task not in fewest or mean < fewest[g.task][1]:
+            fewest[g.task] = (g.label, mean)
+    best = "; ".join(f"{task}: {label} ({mean:.2f})" for task, (label, mean) in fewest.items())
+    return (
+        f"{table(found)}\nFewest crashed AVs per episode: {best or 'one threshold has runs so far'}.\n\n"
+        f"Each threshold minus the default, paired on the same held-out episodes:\n\n"
+        f"{PAIRED_HEAD + chr(10).join(pairs)}\n\nWhat changed against the first published sweep "
+        f"(`results/thresholds_final.csv`):\n\n{changed_table(found, FIRST_SWEEP)}"
+    )
+
+
+def threshold_section(study: Path = STUDY) -> str:
+    """What goes between docs/results.md's sweep markers."""
+    return f"{SWEEP_BEGIN}\n{threshold_tables(threshold_groups(study))}{SWEEP_END}"
+
+
+def _between(doc: str, begin: str, end: str, text: str) -> str:
+    start, stop = doc.index(begin), doc.index(end) + len(end)
+    return doc[:start] + text + doc[stop:]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true", help="write it into README.md")
     args = parser.parse_args(argv)
     if not args.write:
         found = groups()
-        sys.stdout.write(table(found) + "\n" + paired_table(found) + "\n" + changed_table(found))
+        sys.stdout.write(table(found) + "\n" + paired_table(found) + "\n" + changed_table(found) + "\n")
+        sys.stdout.write(threshold_tables(threshold_groups()))
         return 0
-    doc = README.read_text()
-    if BEGIN not in doc or END not in doc:
-        parser.error(f"{README}: no {BEGIN} ... {END} markers")
-    start, end = doc.index(BEGIN), doc.index(END) + len(END)
-    README.write_text(doc[:start] + section() + doc[end:])
+    targets = ((README, BEGIN, END, section), (RESULTS_DOC, SWEEP_BEGIN, SWEEP_END, threshold_section))
+    docs = {path: path.read_text() for path, *_ in targets}
+    for path, begin, end, _ in targets:  # both checked before either is written
+        if begin not in docs[path] or end not in docs[path]:
+            parser.error(f"{path}: no {begin} ... {end} markers")
+    for path, begin, end, make in targets:
+        path.write_text(_between(docs[path], begin, end, make()))
     return 0
 
 
