@@ -457,6 +457,11 @@ class SumoSimulation:
         if self.gui:
             self._api.gui.screenshot("View #0", str(path), width, height)
 
+    def gui_center(self, center: tuple[float, float]) -> None:
+        """Centre the view on ``center`` (x, y in m)."""
+        if self.gui:
+            self._api.gui.setOffset("View #0", *center)
+
     def gui_zoom(self, zoom: float, center: tuple[float, float] | None = None) -> None:
         if self.gui:
             self._api.gui.setZoom("View #0", zoom)

@@ -30,10 +30,17 @@ class GuiView:
             self.follow(agents)
 
     def follow(self, agents: list[str]) -> None:
-        """Keep the camera on an AV that is still driving."""
-        if self.on and self.tracked not in agents and agents:
+        """Keep the camera on an AV that is still driving, centred on it at every decision."""
+        if not self.on or not agents:
+            return
+        if self.tracked not in agents:
             self.tracked = agents[0]
             self.sim.gui_track(self.tracked)
+        # sumo-gui centres a tracked vehicle in its own thread, which at --delay 0 on a loaded
+        # machine lagged the simulation by seconds (screenshots of an empty road; SUMO #18018):
+        # the view's offset, set from the simulation's position, is what the next screenshot shows
+        xy, _ = self.sim.read_xy([self.tracked])
+        self.sim.gui_center((float(xy[0, 0]), float(xy[0, 1])))
 
     def show_decision(
         self, replaced: Collection[str], before: tuple[Collection[str], Collection[str]], live: Container[str]
