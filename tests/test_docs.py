@@ -212,11 +212,12 @@ def test_the_threshold_sweep_falls_back_on_the_ablation_for_the_default_and_pair
     (tmp_path / "thresholds" / "hard" / "tall").mkdir()  # not a threshold: ignored
     _evaluation(tmp_path / "hard" / "ttc_scs" / "seed_0", [(5, 7.0, 0.0), (6, 4.0, 2.0), (7, 8.0, 0.0)])
     _evaluation(tmp_path / "hard" / "ttc_scs" / "seed_1", [(6, 6.0, 1.0), (5, 7.0, 0.0)])
+    _evaluation(tmp_path / "hard" / "ttc" / "seed_0", [(6, 5.0, 1.0), (5, 8.0, 0.0)])  # no SCS
     found = table.threshold_groups(tmp_path)
     # t9's evaluation is under way, so only t1 and the default (from the ablation's two runs)
     assert [(g.name, len(g.runs)) for g in found] == [("t1", 1), ("t3", 2)]
     assert found[1].label == "SCS threshold 3 s (default; the ablation's TTC + SCS runs)"
-    text = table.threshold_tables(found)
+    text = table.threshold_tables(found, table.without_scs(tmp_path, found))
     assert "Fewest crashed AVs per episode: hard: SCS threshold 1 s (0.50)." in text
     # paired on seeds 5 and 6: t1 - run 0 = (+1, +2) arrivals, t1 - run 1 = (+1, 0); crashed AVs
     # t1 (0, 1) against run 0's (0, 2) and run 1's (1, 0): -0.25
@@ -224,3 +225,7 @@ def test_the_threshold_sweep_falls_back_on_the_ablation_for_the_default_and_pair
     pair = next(line for line in text.splitlines() if line.startswith(f"| hard | SCS threshold 1 s | {minus} |"))
     cells = pair.split(" | ")
     assert cells[3] == "2" and cells[4].startswith("+1.00 (") and cells[5].startswith("-0.25 (")
+    # and each threshold minus TTC without the SCS: t1 (8, 6) against (8, 5) arrivals, (0, 1) crashes both
+    no_scs = next(line for line in text.splitlines() if line.startswith("| hard | SCS threshold 1 s | PPO, TTC |"))
+    cells = no_scs.split(" | ")
+    assert cells[3] == "2" and cells[4].startswith("+0.50 (") and cells[5].startswith("+0.00 (")

@@ -56,6 +56,8 @@ FIRST_SWEEP = ROOT / "results" / "thresholds_final.csv"
 DEFAULT_THRESHOLD = EnvConfig().ttc_threshold
 #: The sweep's task (the paper's Fig. 6, ``ttc-sumo experiment thresholds``'s default).
 SWEEP_TASK = "hard"
+#: The sweep's rows are also paired with this method: the same policy and features, no SCS.
+SWEEP_BASE = "ttc"
 N_AVS = {"simple": 4, "hard": 8}
 #: The evaluations of results/heldout/ shown beside the methods (one shipped controller or a
 #: reference policy each, no training), and their labels.
@@ -122,19 +124,22 @@ class Group:
     commits: set[str]
 
 
+def method_group(study: Path, task: str, name: str) -> Group | None:
+    """The finished held-out evaluations of method ``name``'s runs on ``task``, if any."""
+    dirs = [p.parent for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if is_finished(p.parent)]
+    if not dirs:
+        return None
+    runs = [episode_columns(d, KEYS) for d in dirs]
+    return Group(task, name, METHODS.get(name).label, runs, {_commit(d / "summary.json") for d in dirs})
+
+
 def groups(study: Path = STUDY, references: Path = REFERENCES) -> list[Group]:
     """Per task (simple, hard, then others): the methods with runs in ``study``, then the references."""
     found = []
     tasks = {p.name for p in study.iterdir() if p.is_dir()} if study.is_dir() else set()
     tasks |= {p.parent.name.split("_")[0] for p in references.glob("*/episodes.csv")}
     for task in sorted(tasks, key=lambda t: (t not in N_AVS, list(N_AVS).index(t) if t in N_AVS else 0, t)):
-        for name, method in METHODS.items():
-            dirs = [
-                p.parent for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if is_finished(p.parent)
-            ]
-            if dirs:
-                runs = [episode_columns(d, KEYS) for d in dirs]
-                found.append(Group(task, name, method.label, runs, {_commit(d / "summary.json") for d in dirs}))
+        found += [g for name in METHODS if (g := method_group(study, task, name)) is not None]
         for ref, label in REFERENCE_ROWS.items():
             path = references / f"{task}_{ref}"
             if (path / "episodes.csv").is_file():
@@ -290,11 +295,13 @@ def threshold_groups(study: Path = STUDY) -> list[Group]:
     return found
 
 
-def threshold_tables(found: list[Group]) -> str:
-    """The sweep's rows, each threshold minus the default on the same episodes, and what changed
-    against the first published sweep (:data:`FIRST_SWEEP`)."""
+def threshold_tables(found: list[Group], without: dict[str, Group] | None = None) -> str:
+    """The sweep's rows; each threshold minus the default, then minus ``without`` (per task: the
+    same policy without the SCS, :data:`SWEEP_BASE`) on the same episodes; what changed against
+    the first published sweep (:data:`FIRST_SWEEP`)."""
     default = {g.task: g for g in found if g.name == f"t{DEFAULT_THRESHOLD:g}"}
     pairs = [_paired_row(g, default[g.task]) for g in found if g.task in default and g is not default[g.task]]
+    pairs += [_paired_row(g, (without or {})[g.task]) for g in found if g.task in (without or {})]
     fewest: dict[str, tuple[str, float]] = {}
     for g in (g for g in found if sum(h.task == g.task for h in found) > 1):
         mean = hierarchical_interval([r["collisions"] for r in g.runs])[0]
@@ -303,15 +310,23 @@ def threshold_tables(found: list[Group]) -> str:
     best = "; ".join(f"{task}: {label} ({mean:.2f})" for task, (label, mean) in fewest.items())
     return (
         f"{table(found)}\nFewest crashed AVs per episode: {best or 'one threshold has runs so far'}.\n\n"
-        f"Each threshold minus the default, paired on the same held-out episodes:\n\n"
+        f"Each threshold minus the default, then minus TTC without the SCS, paired on the same held-out "
+        f"episodes:\n\n"
         f"{PAIRED_HEAD + chr(10).join(pairs)}\n\nWhat changed against the first published sweep "
         f"(`results/thresholds_final.csv`):\n\n{changed_table(found, FIRST_SWEEP)}"
     )
 
 
+def without_scs(study: Path, found: list[Group]) -> dict[str, Group]:
+    """Per task of ``found``: the :data:`SWEEP_BASE` runs, where the study has them."""
+    tasks = dict.fromkeys(g.task for g in found)
+    return {task: g for task in tasks if (g := method_group(study, task, SWEEP_BASE)) is not None}
+
+
 def threshold_section(study: Path = STUDY) -> str:
     """What goes between docs/results.md's sweep markers."""
-    return f"{SWEEP_BEGIN}\n{threshold_tables(threshold_groups(study))}{SWEEP_END}"
+    found = threshold_groups(study)
+    return f"{SWEEP_BEGIN}\n{threshold_tables(found, without_scs(study, found))}{SWEEP_END}"
 
 
 def _between(doc: str, begin: str, end: str, text: str) -> str:
@@ -326,7 +341,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.write:
         found = groups()
         sys.stdout.write(table(found) + "\n" + paired_table(found) + "\n" + changed_table(found) + "\n")
-        sys.stdout.write(threshold_tables(threshold_groups()))
+        sweep = threshold_groups()
+        sys.stdout.write(threshold_tables(sweep, without_scs(STUDY, sweep)))
         return 0
     targets = ((README, BEGIN, END, section), (RESULTS_DOC, SWEEP_BEGIN, SWEEP_END, threshold_section))
     docs = {path: path.read_text() for path, *_ in targets}
