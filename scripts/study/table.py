@@ -124,13 +124,18 @@ class Group:
     commits: set[str]
 
 
-def method_group(study: Path, task: str, name: str) -> Group | None:
-    """The finished held-out evaluations of method ``name``'s runs on ``task``, if any."""
-    dirs = [p.parent for p in sorted((study / task / name).glob("seed_*/episodes.csv")) if is_finished(p.parent)]
+def runs_group(task: str, name: str, label: str, runs_dir: Path) -> Group | None:
+    """The finished held-out evaluations in ``runs_dir/seed_*`` as one row, if any."""
+    dirs = [p.parent for p in sorted(runs_dir.glob("seed_*/episodes.csv")) if is_finished(p.parent)]
     if not dirs:
         return None
     runs = [episode_columns(d, KEYS) for d in dirs]
-    return Group(task, name, METHODS.get(name).label, runs, {_commit(d / "summary.json") for d in dirs})
+    return Group(task, name, label, runs, {_commit(d / "summary.json") for d in dirs})
+
+
+def method_group(study: Path, task: str, name: str) -> Group | None:
+    """The finished held-out evaluations of method ``name``'s runs on ``task``, if any."""
+    return runs_group(task, name, METHODS.get(name).label, study / task / name)
 
 
 def groups(study: Path = STUDY, references: Path = REFERENCES) -> list[Group]:
@@ -286,12 +291,9 @@ def threshold_groups(study: Path = STUDY) -> list[Group]:
         if DEFAULT_THRESHOLD not in dirs_of:
             dirs_of[DEFAULT_THRESHOLD] = study / task / "ttc_scs"
         for t in sorted(dirs_of):
-            dirs = [p.parent for p in sorted(dirs_of[t].glob("seed_*/episodes.csv")) if is_finished(p.parent)]
-            if dirs:
-                runs = [episode_columns(d, KEYS) for d in dirs]
-                commits = {_commit(d / "summary.json") for d in dirs}
-                label = threshold_label(t, ablation=dirs_of[t].name == "ttc_scs")
-                found.append(Group(task, f"t{t:g}", label, runs, commits))
+            label = threshold_label(t, ablation=dirs_of[t].name == "ttc_scs")
+            if (g := runs_group(task, f"t{t:g}", label, dirs_of[t])) is not None:
+                found.append(g)
     return found
 
 
@@ -300,8 +302,9 @@ def threshold_tables(found: list[Group], without: dict[str, Group] | None = None
     same policy without the SCS, :data:`SWEEP_BASE`) on the same episodes; what changed against
     the first published sweep (:data:`FIRST_SWEEP`)."""
     default = {g.task: g for g in found if g.name == f"t{DEFAULT_THRESHOLD:g}"}
+    without = without or {}
     pairs = [_paired_row(g, default[g.task]) for g in found if g.task in default and g is not default[g.task]]
-    pairs += [_paired_row(g, (without or {})[g.task]) for g in found if g.task in (without or {})]
+    pairs += [_paired_row(g, without[g.task]) for g in found if g.task in without]
     fewest: dict[str, tuple[str, float]] = {}
     for g in (g for g in found if sum(h.task == g.task for h in found) > 1):
         mean = hierarchical_interval([r["collisions"] for r in g.runs])[0]
