@@ -466,4 +466,4 @@ class SumoSimulation:
         if self.gui:
             self._api.gui.setZoom("View #0", zoom)
             if center is not None:
-                self._api.gui.setOffset("View #0", *center)
+                self.gui_center(center)
