@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -146,14 +147,25 @@ def test_gui_replay_writes_screenshots_showing_the_road(tmp_path):
         str(rec),
     ]
     # its own process group: on a hang, xvfb-run, Xvfb and the replay are all stopped (killing
-    # xvfb-run alone once left the replay and its Xvfb running after the test)
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # xvfb-run alone once left the replay and its Xvfb running after the test); first, SIGABRT
+    # makes the replay's faulthandler print where it waits
+    env = {**os.environ, "PYTHONFAULTHANDLER": "1"}
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, env=env
+    )
     try:
         _, stderr = proc.communicate(timeout=240)
     except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
+        waiting = subprocess.run(
+            ["ps", "-o", "pid=,stat=,wchan:20=,args=", "--sid", str(proc.pid)], capture_output=True, text=True
+        ).stdout
+        subprocess.run(["pkill", "-ABRT", "-g", str(proc.pid), "-f", "ttc_sumo_cli"], check=False)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=10)
+        if _group_alive(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)
         _, stderr = proc.communicate()
-        pytest.fail(f"the sumo-gui replay hung for 240 s; its stderr:\n{stderr}")
+        pytest.fail(f"the sumo-gui replay hung for 240 s; its processes:\n{waiting}\nits stderr:\n{stderr}")
     assert proc.returncode == 0, f"exit {proc.returncode}; stderr:\n{stderr}"
     frames = sorted(rec.glob("frame_*.png"))
     assert len(frames) > 5 and (rec / "replay.gif").stat().st_size > 0
@@ -174,3 +186,11 @@ def test_gui_replay_writes_screenshots_showing_the_road(tmp_path):
     # screenshots may still show the spot before it (seen: frames 0-3 of 33); most must not
     shown = [vehicle_pixels(i) > 30 for i in images]
     assert sum(shown) >= 0.75 * len(shown) and all(shown[len(shown) // 4 :]), shown
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
