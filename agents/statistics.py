@@ -72,20 +72,63 @@ def hierarchical_interval(
 
 
 def run_prediction_interval(
-    per_run: Sequence[np.ndarray], n_episodes: int, confidence: float = 0.95, resamples: int = 4000, seed: int = 0
+    per_run: Sequence[np.ndarray], n_episodes: int, confidence: float = 0.95
 ) -> tuple[float, float]:
-    """Where the mean of one *new* run over ``n_episodes`` new episodes falls: a run drawn from
-    those seen, then ``n_episodes`` of its episodes (a bootstrap of a new run's evaluation; the
-    interval of what a user who trains a new seed and evaluates it should find, wider than the
-    interval of the mean over runs)."""
+    """Where the mean of one *new* run over ``n_episodes`` new episodes falls: the bracket a user
+    who trains a new seed and evaluates it should land in. A random-effects prediction interval:
+    run means spread normally around the method's mean as the runs seen do (their sample
+    variance ``s2``, over ``n`` runs), and the new evaluation adds its own episode noise (the
+    runs' mean within-run variance ``w`` over ``n_episodes``): the mean of the runs' means
+    ``+- t(n - 1) * sqrt(s2 * (1 + 1/n) + w / n_episodes)``, clipped to the range of the episodes
+    seen (a mean cannot leave it). Fewer than 2 runs: no spread between runs to go on, ``nan``.
+
+    Not a bootstrap over the runs seen: a new run falls outside the range of ``n`` others with
+    probability ``2 / (n + 1)``, so resampling 9 runs covers a tenth at most ~80 % (measured:
+    ``scripts/study/new_run_check.py``, docs/results.md)."""
     runs = [np.asarray(r, dtype=float) for r in per_run if len(r)]
-    if not runs or n_episodes < 1:
+    if len(runs) < 2 or n_episodes < 1:
         return (math.nan, math.nan)
-    rng = np.random.default_rng(seed)
-    drawn = rng.integers(len(runs), size=resamples)
-    means = np.array([rng.choice(runs[i], n_episodes).mean() for i in drawn])
-    lo, hi = np.quantile(means, [(1 - confidence) / 2, 1 - (1 - confidence) / 2])
-    return float(lo), float(hi)
+    means = np.array([r.mean() for r in runs])
+    within = float(np.mean([r.var(ddof=1) if r.size > 1 else 0.0 for r in runs]))
+    n = len(runs)
+    half = student_t_quantile(0.5 + confidence / 2, n - 1) * math.sqrt(
+        float(means.var(ddof=1)) * (1 + 1 / n) + within / n_episodes
+    )
+    low, high = min(float(r.min()) for r in runs), max(float(r.max()) for r in runs)
+    return (max(float(means.mean()) - half, low), min(float(means.mean()) + half, high))
+
+
+def student_t_quantile(p: float, df: int) -> float:
+    """The ``p`` quantile (``p`` > 0.5) of Student's t with ``df`` (whole) degrees of freedom, by
+    bisection on its exact CDF (Abramowitz & Stegun 26.7.3-4); pure Python, like the rest here."""
+    if df < 1 or not 0.5 < p < 1:
+        raise ValueError(f"student_t_quantile needs df >= 1 and 0.5 < p < 1, got df={df}, p={p}")
+    lo, hi = 0.0, 1.0
+    while _t_cdf(hi, df) < p:
+        hi *= 2
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _t_cdf(mid, df) < p else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def _t_cdf(t: float, df: int) -> float:
+    """P(T <= t) for t >= 0 from A(t|df) = P(|T| <= t), a finite sum for whole ``df``."""
+    theta = math.atan(t / math.sqrt(df))
+    c2, sin = math.cos(theta) ** 2, math.sin(theta)
+    if df % 2:
+        term, total = math.cos(theta), 0.0
+        for k in range(1, (df - 1) // 2 + 1):  # cos + 2/3 cos^3 + (2*4)/(3*5) cos^5 + ...
+            total += term
+            term *= c2 * (2 * k) / (2 * k + 1)
+        a = 2 / math.pi * (theta + sin * total)
+    else:
+        term, total = 1.0, 0.0
+        for k in range(1, df // 2 + 1):  # 1 + 1/2 cos^2 + (1*3)/(2*4) cos^4 + ...
+            total += term
+            term *= c2 * (2 * k - 1) / (2 * k)
+        a = sin * total
+    return 0.5 + a / 2
 
 
 def paired_difference(

@@ -67,14 +67,30 @@ def test_paired_runs_difference_by_hand():
 
 
 def test_where_a_new_run_lands_by_hand():
-    # constant runs at 1 and 3: a new run is one of them, so its 95 % range is [1, 3]
+    # ten runs with means 10..19, episodes at mean -+ 20: between-run variance 55/6 = 9.1667,
+    # within-run variance 400 * 100/99; a new run's mean over 100 episodes: 14.5 +- t(9) * sqrt(
+    # 9.1667 * 1.1 + 4.0404) = 14.5 +- 2.2622 * 3.7582 = 14.5 +- 8.502
+    runs = [np.array([m - 20.0, m + 20.0] * 50) for m in range(10, 20)]
+    lo, hi = statistics.run_prediction_interval(runs, 100)
+    assert (lo, hi) == (pytest.approx(14.5 - 8.502, abs=1e-3), pytest.approx(14.5 + 8.502, abs=1e-3))
+    # more new episodes, less of their noise; the spread between runs stays
+    lo2, hi2 = statistics.run_prediction_interval(runs, 10_000)
+    assert hi2 - lo2 == pytest.approx(2 * 2.2622 * (9.1667 * 1.1 + 404.04 / 10_000) ** 0.5, abs=1e-2)
+    # wider than the range of the runs' means a bootstrap over them would stay in
+    assert lo < 10 and hi > 19
+    # a mean cannot leave the range of the episodes: constant runs at 1 and 3 (t(1) = 12.7) -> [1, 3]
     assert statistics.run_prediction_interval([np.ones(5), np.full(5, 3.0)], 100) == (1.0, 3.0)
-    # one run of 0/1 episodes: a new run's mean over 100 episodes spreads like a binomial mean,
-    # 0.5 +- 1.96 * 0.05, much wider than the interval of that run's mean over 10,000 episodes
-    lo, hi = statistics.run_prediction_interval([np.array([0.0, 1.0] * 5000)], 100)
-    assert lo == pytest.approx(0.40, abs=0.02) and hi == pytest.approx(0.60, abs=0.02)
-    _, mlo, mhi = statistics.mean_interval(np.array([0.0, 1.0] * 5000))
-    assert hi - lo > 5 * (mhi - mlo)
+    # one run: nothing to say about the spread between runs
+    assert all(np.isnan(statistics.run_prediction_interval([np.array([0.0, 1.0] * 50)], 100)))
+
+
+def test_student_t_quantiles_match_the_tables():
+    # two-sided 95 % critical values of the printed tables
+    for df, t in ((1, 12.7062), (2, 4.3027), (4, 2.7764), (9, 2.2622), (30, 2.0423), (120, 1.9799)):
+        assert statistics.student_t_quantile(0.975, df) == pytest.approx(t, abs=1e-4)
+    assert statistics.student_t_quantile(0.95, 9) == pytest.approx(1.8331, abs=1e-4)
+    with pytest.raises(ValueError, match="df >= 1"):
+        statistics.student_t_quantile(0.975, 0)
 
 
 def test_provenance_names_the_code_and_the_libraries():

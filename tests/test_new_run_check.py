@@ -1,0 +1,94 @@
+"""scripts/study/new_run_check.py: the leave-one-out bracket check, remade from result files
+(``--rebracket``), and the errors it gives. No SUMO."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def nrc() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("new_run_check", ROOT / "scripts" / "study" / "new_run_check.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _study(tmp_path: Path, means: list[float]) -> Path:
+    """Runs whose suite episodes are mean -+ 1 (arrivals and m/s alike), plus one failed episode."""
+    study = tmp_path / "study"
+    for k, m in enumerate(means):
+        run = study / "simple" / "m" / f"seed_{k}"
+        run.mkdir(parents=True)
+        with (run / "episodes.csv").open("w", newline="") as f:
+            w = csv.DictWriter(f, ["seed", "status", "arrivals", "mean_speed"])
+            w.writeheader()
+            for i in range(100):
+                v = m + (1.0 if i % 2 else -1.0)
+                w.writerow({"seed": i, "status": "ok", "arrivals": v, "mean_speed": v})
+            w.writerow({"seed": 100, "status": "error", "arrivals": 99.0, "mean_speed": 99.0})
+    return study
+
+
+def _result(fresh: list[float]) -> dict:
+    runs = [
+        {
+            "run": f"seed_{k}",
+            **{m: {"fresh": v, "lo": 0.0, "hi": 0.0, "inside": False} for m in ("arrivals", "mean_speed")},
+        }
+        for k, v in enumerate(fresh)
+    ]
+    return {
+        "task": "simple",
+        "method": "m",
+        "fresh_episodes": 100,
+        "runs": runs,
+        "inside": {},
+        "provenance": {"commit": "x"},
+    }
+
+
+def test_rebracket_remakes_each_bracket_from_the_other_runs(nrc, tmp_path):
+    study = _study(tmp_path, [10.0, 11.0, 12.0, 13.0])
+    # seed_0's bracket from runs at 11, 12, 13: 12 +- t(2) * sqrt(1 * 4/3 + (100/99) / 100) = 12 +- 4.99,
+    # clipped to the range of their episodes, [10, 14]: seed_0's fresh 10.5 is inside
+    out = nrc.rebracket(_result([10.5, 11.0, 12.0, 20.0]), study)
+    first = out["runs"][0]["arrivals"]
+    assert (first["lo"], first["hi"]) == (10.0, 14.0)
+    assert out["inside"] == {"arrivals": 3, "mean_speed": 3}  # seed_3's fresh 20 is outside
+    assert [r["arrivals"]["inside"] for r in out["runs"]] == [True, True, True, False]
+
+
+def test_rebracket_keeps_the_evaluation_provenance_and_names_what_is_missing(nrc, tmp_path):
+    study = _study(tmp_path, [10.0, 11.0, 12.0])
+    path = tmp_path / "check.json"
+    path.write_text(json.dumps(_result([10.0, 11.0, 12.0])))
+    assert nrc.main(["--rebracket", "--out", str(path), "--study", str(study)]) == 0
+    saved = json.loads(path.read_text())
+    assert saved["provenance"]["evaluated"] == {"commit": "x"} and "commit" in saved["provenance"]["bracketed"]
+    path.write_text(json.dumps(_result([10.0, 11.0, 12.0, 13.0])))  # a run without a suite evaluation
+    with pytest.raises(SystemExit) as exc:
+        nrc.main(["--rebracket", "--out", str(path), "--study", str(study)])
+    assert exc.value.code == 2
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["--rebracket"], "--rebracket needs an existing result file"),
+        (["--task", "simple"], "--method is required"),
+        (["--task", "simple", "--method", "m", "--runs", "nowhere"], "--runs nowhere: no simple/m/"),
+    ],
+)
+def test_bad_input_is_one_line_naming_the_flag(nrc, tmp_path, capsys, args, says):
+    with pytest.raises(SystemExit) as exc:
+        nrc.main([*args, "--out", str(tmp_path / "none.json")])
+    assert exc.value.code == 2 and says in capsys.readouterr().err
