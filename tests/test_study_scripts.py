@@ -1,5 +1,5 @@
-"""scripts/study/new_run_check.py: the leave-one-out bracket check, remade from result files
-(``--rebracket``), and the errors it gives. No SUMO."""
+"""scripts/study/: new_run_check.py's leave-one-out bracket, remade from result files
+(``--rebracket``), thresholds_plot.py's figure, and the errors they give. No SUMO."""
 
 from __future__ import annotations
 
@@ -92,3 +92,28 @@ def test_bad_input_is_one_line_naming_the_flag(nrc, tmp_path, capsys, args, says
     with pytest.raises(SystemExit) as exc:
         nrc.main([*args, "--out", str(tmp_path / "none.json")])
     assert exc.value.code == 2 and says in capsys.readouterr().err
+
+
+@pytest.fixture
+def thresholds_plot(monkeypatch: pytest.MonkeyPatch) -> ModuleType:
+    monkeypatch.syspath_prepend(str(ROOT / "scripts" / "study"))  # as `python scripts/study/...` runs it
+    spec = importlib.util.spec_from_file_location("thresholds_plot", ROOT / "scripts" / "study" / "thresholds_plot.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_sweep_figure_is_drawn_from_the_committed_files_and_never_overwrites_by_default(
+    thresholds_plot, tmp_path, capsys
+):
+    out = tmp_path / "sweep.png"
+    assert thresholds_plot.main(["--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for args, says in (
+        (["--out", str(out)], "exists: pass --force"),
+        (["--out", str(tmp_path)], "is a directory"),
+        (["--out", str(tmp_path / "x.png"), "--study", str(tmp_path / "none")], "no threshold runs"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            thresholds_plot.main(args)
+        assert exc.value.code == 2 and says in capsys.readouterr().err
