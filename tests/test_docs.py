@@ -195,11 +195,40 @@ def test_the_threshold_sweep_table_is_made_from_its_files():
     assert table.threshold_section() in doc, "docs/results.md's sweep is stale: python scripts/study/table.py --write"
 
 
+def test_the_reference_table_is_made_from_its_files():
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
+    doc = (ROOT / "docs" / "safety.md").read_text(encoding="utf-8")
+    assert table.reference_section() in doc, (
+        "docs/safety.md's references are stale: python scripts/study/table.py --write"
+    )
+
+
+def test_the_reference_table_counts_crashes_by_hand_and_skips_what_is_under_way(tmp_path):
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
+    _evaluation(tmp_path / "study" / "references" / "hard" / "random_shield", [(5, 2.0, 0.0), (6, 4.0, 0.0)])
+    _evaluation(tmp_path / "study" / "references" / "hard" / "idle_scs", [(5, 0.0, 3.0), (6, 0.0, 1.0)])
+    _evaluation(tmp_path / "study" / "references" / "hard" / "idle_none", [(5, 0.0, 8.0)], status="running")
+    _evaluation(tmp_path / "heldout" / "simple_sumo_driver", [(5, 4.0, 0.0)])
+    found = table.reference_rows(tmp_path / "study", tmp_path / "heldout")
+    assert [(t, p, layer) for t, p, layer, _ in found] == [
+        ("simple", "sumo", "none (SUMO drives)"),
+        ("hard", "random", "shield"),
+        ("hard", "idle", "scs"),
+    ]
+    rows = table.reference_table(found).splitlines()[2:]
+    # idle + SCS on hard: 4 crashed AVs in 2 episodes of 8 AVs; random + shield: 0 in 16
+    assert (
+        rows[2].startswith("| hard | idle | scs | 2 | 0.00 (0.00–0.00) | 4 (≤ ") and "| 20.0 (20.0–20.0) |" in rows[2]
+    )
+    bound = table.percent(table.binomial_upper(0, 16))
+    assert rows[1].startswith(f"| hard | random | shield | 2 | 3.00 (2.00–4.00) | 0 (≤ {bound}) |")
+
+
 def _evaluation(out: Path, rows: list[tuple[int, float, float]], status: str = "ok") -> None:
     """A held-out evaluation of (seed, arrivals, collisions) episodes, as ``ttc-sumo heldout`` writes it."""
     out.mkdir(parents=True)
-    head = "status,seed,arrivals,collisions,missed,mean_speed,interventions,invariant_violations\n"
-    body = "".join(f"ok,{s},{a},{c},0,20.0,1,0\n" for s, a, c in rows)
+    head = "status,seed,arrivals,collisions,missed,timeouts,mean_speed,interventions,fallbacks,invariant_violations\n"
+    body = "".join(f"ok,{s},{a},{c},0,0,20.0,1,0,0\n" for s, a, c in rows)
     (out / "episodes.csv").write_text(head + body)
     (out / "summary.json").write_text(f'{{"status": "{status}", "provenance": {{"commit": "abcdef0123"}}}}')
 

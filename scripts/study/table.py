@@ -1,7 +1,8 @@
 """The README's headline table from the study's held-out evaluations (issue 20).
 
     python scripts/study/table.py            # print the tables
-    python scripts/study/table.py --write    # README.md's study section, docs/results.md's sweep
+    python scripts/study/table.py --write    # README.md's study section, docs/results.md's sweep,
+                                             # docs/safety.md's reference policies under each layer
 
 Three tables: the rows, their paired differences, and what changed against the first
 published means (:func:`changed_table`). The SCS threshold sweep gets the same three in
@@ -54,6 +55,21 @@ FIRST_SWEEP = ROOT / "results" / "thresholds_final.csv"
 #: The sweep's default threshold (the paper's 3 s): its row is the ablation's TTC + SCS runs
 #: (``ttc_scs``, the same training config) unless the sweep has runs of its own.
 DEFAULT_THRESHOLD = EnvConfig().ttc_threshold
+#: The reference policies under each safety layer (``scripts/study/references.sh``), in docs/safety.md.
+SAFETY_DOC = ROOT / "docs" / "safety.md"
+REF_BEGIN, REF_END = "<!-- reference-results -->", "<!-- /reference-results -->"
+REF_POLICIES = ("random", "idle")
+REF_LAYERS = ("none", "scs", "sumo", "shield")
+REF_KEYS = (
+    "arrivals",
+    "collisions",
+    "missed",
+    "timeouts",
+    "mean_speed",
+    "interventions",
+    "fallbacks",
+    "invariant_violations",
+)
 #: The sweep's task (the paper's Fig. 6, ``ttc-sumo experiment thresholds``'s default).
 SWEEP_TASK = "hard"
 #: The sweep's rows are also paired with this method: the same policy and features, no SCS.
@@ -332,6 +348,50 @@ def threshold_section(study: Path = STUDY) -> str:
     return f"{SWEEP_BEGIN}\n{threshold_tables(found, without_scs(study, found))}{SWEEP_END}"
 
 
+def reference_rows(study: Path = STUDY, references: Path = REFERENCES) -> list[tuple[str, str, str, Path]]:
+    """(task, policy, layer, evaluation dir) of the finished reference evaluations: random and idle
+    AVs under each layer (``study/references/<task>/<policy>_<layer>``), then SUMO's driver."""
+    found = []
+    for task in N_AVS:
+        for policy in REF_POLICIES:
+            for layer in REF_LAYERS:
+                out = study / "references" / task / f"{policy}_{layer}"
+                if (out / "episodes.csv").is_file() and is_finished(out):
+                    found.append((task, policy, layer, out))
+        if is_finished(references / f"{task}_sumo_driver"):
+            found.append((task, "sumo", "none (SUMO drives)", references / f"{task}_sumo_driver"))
+    return found
+
+
+def reference_table(found: list[tuple[str, str, str, Path]]) -> str:
+    """One row per reference evaluation: means with their 95 % bootstrap interval, crashed AVs as
+    a total with the exact bound of their rate."""
+    head = (
+        "| task | policy | layer | episodes | arrivals (95 % CI) | crashed AVs (≤ rate) | missed exits | timeouts "
+        "| m/s (95 % CI) | interventions | fallbacks | invariant violations | evaluated at |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    rows = []
+    for task, policy, layer, out in found:
+        cols = episode_columns(out, REF_KEYS)
+        n, crashed = len(cols["arrivals"]), int(cols["collisions"].sum())
+        bound = binomial_upper(crashed, n * N_AVS[task])
+        cell = {
+            k: _cell([cols], k, 1 if k in ("mean_speed", "interventions", "fallbacks") else 2, False) for k in REF_KEYS
+        }
+        rows.append(
+            f"| {task} | {policy} | {layer} | {n} | {cell['arrivals']} | {crashed} (≤ {percent(bound)}) "
+            f"| {cell['missed']} | {cell['timeouts']} | {cell['mean_speed']} | {cell['interventions']} "
+            f"| {cell['fallbacks']} | {int(cols['invariant_violations'].sum())} | {_commit(out / 'summary.json')} |"
+        )
+    return head + "\n".join(rows) + "\n"
+
+
+def reference_section(study: Path = STUDY, references: Path = REFERENCES) -> str:
+    """What goes between docs/safety.md's reference markers."""
+    return f"{REF_BEGIN}\n{reference_table(reference_rows(study, references))}{REF_END}"
+
+
 def _between(doc: str, begin: str, end: str, text: str) -> str:
     start, stop = doc.index(begin), doc.index(end) + len(end)
     return doc[:start] + text + doc[stop:]
@@ -346,10 +406,15 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.write(table(found) + "\n" + paired_table(found) + "\n" + changed_table(found) + "\n")
         sweep = threshold_groups()
         sys.stdout.write(threshold_tables(sweep, without_scs(STUDY, sweep)))
+        sys.stdout.write("\n" + reference_table(reference_rows()))
         return 0
-    targets = ((README, BEGIN, END, section), (RESULTS_DOC, SWEEP_BEGIN, SWEEP_END, threshold_section))
+    targets = (
+        (README, BEGIN, END, section),
+        (RESULTS_DOC, SWEEP_BEGIN, SWEEP_END, threshold_section),
+        (SAFETY_DOC, REF_BEGIN, REF_END, reference_section),
+    )
     docs = {path: path.read_text() for path, *_ in targets}
-    for path, begin, end, _ in targets:  # both checked before either is written
+    for path, begin, end, _ in targets:  # all checked before any is written
         if begin not in docs[path] or end not in docs[path]:
             parser.error(f"{path}: no {begin} ... {end} markers")
     for path, begin, end, make in targets:
