@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from figures import check_out, save
 
 from agents.heldout import episode_columns, is_finished
 from agents.methods import METHODS
 from agents.statistics import hierarchical_interval
-from ttc_sumo.atomic_files import atomic_path
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "results" / "study"
@@ -56,9 +57,10 @@ def plot(out: Path, study: Path = STUDY, heldout: Path = HELDOUT) -> Path:
     fig, axes = plt.subplots(2, 2, figsize=(12, 11))
     by_task = {task: points(task, study, heldout) for task in TASKS}
     labels = sorted({label for pts in by_task.values() for label, _, _ in pts})
-    palette = plt.get_cmap("tab20").colors
+    cmap = plt.get_cmap("tab20")
+    palette = [cmap(i) for i in range(20)]
     style = {label: (palette[k % 20], "os^Dv"[k // 20 % 5]) for k, label in enumerate(labels)}
-    handles: dict[str, object] = {}
+    handles: dict[str, Any] = {}
     names: dict[str, str] = {}
     for col, task in enumerate(TASKS):
         for row, metric in enumerate(("arrivals", "mean_speed")):
@@ -76,10 +78,7 @@ def plot(out: Path, study: Path = STUDY, heldout: Path = HELDOUT) -> Path:
             ax.grid(alpha=0.3)
     fig.legend(list(handles.values()), [names[k] for k in handles], loc="lower center", ncol=2, fontsize=8)
     fig.tight_layout(rect=(0, 0.15, 1, 1))
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return out
+    return save(fig, out, dpi=110)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,10 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the PNG to write (default: docs/frontier.png)")
     parser.add_argument("--force", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
-    if args.out.is_dir():
-        parser.error(f"--out {args.out} is a directory: give a .png file path")
-    if args.out.exists() and args.out != DEFAULT_OUT and not args.force:
-        parser.error(f"--out {args.out} exists: pass --force to replace it")
+    check_out(parser, args.out, DEFAULT_OUT, args.force)
     plot(args.out)
     print(args.out)
     return 0

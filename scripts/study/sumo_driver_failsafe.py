@@ -29,7 +29,7 @@ from ttc_sumo.safety.worst_case import worst_braking
 LOOK_AHEAD = 200.0  # m: farther leaders never bind a fail-safe at these speeds
 
 
-def measure(scenario: str, episodes: int) -> dict[str, float]:
+def measure(scenario: str, episodes: int) -> dict[str, str | int | float]:
     env = RampMergeEnv(scenario, obs="ttc_goal", av_driver="sumo")
     policy = SumoPolicy()
     av, bg = env.scenario.autonomous.vehicle, env.scenario.environmental.vehicle

@@ -16,10 +16,10 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from figures import check_out, save
 from table import STUDY, threshold_groups, without_scs
 
 from agents.statistics import hierarchical_interval
-from ttc_sumo.atomic_files import atomic_path
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = ROOT / "docs" / "thresholds_heldout.png"
@@ -62,10 +62,7 @@ def plot(out: Path, study: Path = STUDY) -> Path:
         row[0].legend(fontsize=8, loc="upper left")
     fig.suptitle("SCS threshold sweep on the held-out suite (500 episodes per run; 95 % intervals; runs per point)")
     fig.tight_layout()
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=90, format="png")
-    plt.close(fig)
-    return out
+    return save(fig, out, dpi=90)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,10 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--study", type=Path, default=STUDY, help="the study's results (default: %(default)s)")
     parser.add_argument("--force", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
-    if args.out.is_dir():
-        parser.error(f"--out {args.out} is a directory: name the PNG to write")
-    if args.out.exists() and not args.force and args.out.resolve() != DEFAULT_OUT:
-        parser.error(f"--out {args.out} exists: pass --force to replace it")
+    check_out(parser, args.out, DEFAULT_OUT, args.force)
     try:
         print(plot(args.out, args.study))
     except ValueError as exc:
