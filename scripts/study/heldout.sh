@@ -6,8 +6,9 @@
 #   bash scripts/study/heldout.sh RUNS_ROOT OUT [EPISODES] [WORKERS]
 #   bash scripts/study/heldout.sh /work/study_v2/runs results/study 500 2
 set -euo pipefail
-runs=${1:?usage: heldout.sh RUNS_ROOT OUT [EPISODES] [WORKERS]}
-out=${2:?usage: heldout.sh RUNS_ROOT OUT [EPISODES] [WORKERS]}
+[ $# -ge 2 ] || { echo "usage: heldout.sh RUNS_ROOT OUT [EPISODES] [WORKERS]" >&2; exit 2; }
+runs=$1
+out=$2
 episodes=${3:-500}
 workers=${4:-2}
 [ -d "$runs" ] || { echo "heldout.sh: RUNS_ROOT $runs is not a directory" >&2; exit 2; }

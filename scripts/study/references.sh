@@ -7,7 +7,8 @@
 #   bash scripts/study/references.sh OUT [EPISODES] [WORKERS]
 #   bash scripts/study/references.sh results/study/references 500 2
 set -euo pipefail
-out=${1:?usage: references.sh OUT [EPISODES] [WORKERS]}
+[ $# -ge 1 ] || { echo "usage: references.sh OUT [EPISODES] [WORKERS]" >&2; exit 2; }
+out=$1
 episodes=${2:-500}
 workers=${3:-2}
 [ ! -e "$out" ] || [ -d "$out" ] || { echo "references.sh: OUT $out is not a directory" >&2; exit 2; }
