@@ -195,6 +195,28 @@ def test_the_threshold_sweep_table_is_made_from_its_files():
     assert table.threshold_section() in doc, "docs/results.md's sweep is stale: python scripts/study/table.py --write"
 
 
+def test_the_shield_total_pools_only_trained_shield_runs_by_hand():
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
+
+    def run(n: int, crashed: float) -> dict[str, np.ndarray]:
+        return {
+            "arrivals": np.ones(n),
+            "collisions": np.array([crashed] + [0.0] * (n - 1)),
+            "invariant_violations": np.zeros(n),
+        }
+
+    found = [
+        table.Group("simple", "ttc_goal_shield", "", [run(3, 0.0), run(2, 0.0)], set()),  # 5 episodes x 4 AVs
+        table.Group("hard", "ttc_goal_yield_slow", "", [run(2, 1.0)], set()),  # 2 x 8 AVs, one crash
+        table.Group("hard", "ttc_scs", "", [run(9, 5.0)], set()),  # not a shield: left out
+        table.Group("hard", "shipped:ttc_goal_shield", "", [run(9, 5.0)], set()),  # no training run: left out
+    ]
+    line = table.shield_total(found)
+    assert line.startswith(
+        "Under the shield layers, 3 trained runs: 1 crashed AVs and 0 invariant violations in 36 AV-episodes"
+    )
+
+
 def test_the_reference_table_is_made_from_its_files():
     table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
     doc = (ROOT / "docs" / "safety.md").read_text(encoding="utf-8")

@@ -269,11 +269,27 @@ def changed_table(found: list[Group], first_published: Path | None = None) -> st
     return head + "\n".join(rows) + "\n"
 
 
+def shield_total(found: list[Group]) -> str:
+    """One line: the crashed AVs and invariant violations of every trained run under a shield
+    layer (``shield``, ``shield-yield``, ...), pooled over tasks, with the exact bound of the rate."""
+    shielded = [
+        g for g in found if not g.name.startswith("shipped:") and METHODS.get(g.name).env.safety.startswith("shield")
+    ]
+    av_episodes = sum(len(r["arrivals"]) * N_AVS[g.task] for g in shielded for r in g.runs)
+    crashed = int(sum(r["collisions"].sum() for g in shielded for r in g.runs))
+    violations = int(sum(r["invariant_violations"].sum() for g in shielded for r in g.runs))
+    runs = sum(len(g.runs) for g in shielded)
+    return (
+        f"Under the shield layers, {runs} trained runs: {crashed} crashed AVs and {violations} invariant "
+        f"violations in {av_episodes:,} AV-episodes (≤ {percent(binomial_upper(crashed, av_episodes))} at 95 %).\n"
+    )
+
+
 def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     """What goes between the README's markers."""
     found = groups(study, references)
     return (
-        f"{BEGIN}\n{table(found)}\nPaired differences on the same held-out episodes (each run's "
+        f"{BEGIN}\n{table(found)}\n{shield_total(found)}\nPaired differences on the same held-out episodes (each run's "
         "evaluation aligned by episode seed; the interval resamples each side's runs and the episodes, "
         f"once for both):\n\n{paired_table(found)}\nWhat changed: each re-run row's first published "
         "mean (its runs' final evaluations, 20 episodes shared by every seed, `results/ablation_<task>_final.csv`) "
