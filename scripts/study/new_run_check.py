@@ -14,7 +14,6 @@ each run's numbers, the count inside, and provenance; an existing file is kept (
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import time
 from pathlib import Path
@@ -22,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.evaluate import evaluate
-from agents.heldout import HELDOUT_SEED
+from agents.heldout import HELDOUT_SEED, episode_columns
 from agents.model_files import model_config, resolve_model_path
 from agents.provenance import provenance
 from agents.statistics import run_prediction_interval
@@ -34,14 +33,16 @@ FRESH_OFFSET, FRESH_EPISODES = 500, 100
 METRICS = ("arrivals", "mean_speed")
 
 
-def _suite(path: Path) -> dict[str, np.ndarray]:
-    with path.open(newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
-    return {m: np.array([float(r[m]) for r in rows]) for m in METRICS}
+def _evaluations(study: Path, task: str, method: str) -> dict[str, dict[str, np.ndarray]]:
+    """Each run's suite evaluation (``study/<task>/<method>/seed_k``), by run name."""
+    return {
+        p.parent.name: episode_columns(p.parent, METRICS)
+        for p in sorted((study / task / method).glob("seed_*/episodes.csv"))
+    }
 
 
 def check(task: str, method: str, runs: Path, study: Path) -> dict:
-    evaluations = {p.parent.name: _suite(p) for p in sorted((study / task / method).glob("seed_*/episodes.csv"))}
+    evaluations = _evaluations(study, task, method)
     if len(evaluations) < 3:
         raise ValueError(f"--method {method}: {len(evaluations)} evaluated runs in {study / task / method}; need 3+")
     missing = [name for name in evaluations if not (runs / task / method / name / "model.zip").is_file()]
@@ -71,7 +72,7 @@ def rebracket(result: dict, study: Path) -> dict:
     """``result`` with each run's bracket made again by today's :func:`run_prediction_interval` from
     the other runs' suite evaluations; the fresh evaluations stay (no model is needed)."""
     task, method = result["task"], result["method"]
-    evaluations = {p.parent.name: _suite(p) for p in sorted((study / task / method).glob("seed_*/episodes.csv"))}
+    evaluations = _evaluations(study, task, method)
     missing = sorted({r["run"] for r in result["runs"]} - set(evaluations))
     if missing:
         raise ValueError(f"--rebracket: no suite evaluation of {', '.join(missing)} in {study / task / method}")
