@@ -2,7 +2,8 @@
 
 :func:`variants` generates the variants (each a shipped base scenario with some fields changed:
 traffic density up to what fits, IDM, driver imperfection, speed factor, AV and background
-braking, short lanes, obstacle placement, decision period, SUMO step, spawn, V2V loss and delay).
+braking, short lanes, obstacle placement, decision period, SUMO step, spawn, V2V loss and delay,
+the background drivers' lane changing).
 :func:`run_suite` runs every (variant, layer, policy) for a number of episodes, in worker
 processes, and appends one row per episode to a CSV as results come (rewritten atomically;
 resumable: a rerun skips what the CSV has). :func:`summarise` turns the rows into a table with
@@ -138,6 +139,10 @@ def _one_offs(base: str) -> list[Variant]:
         ("fast_spawn", {"spawn": {"main_speed": 33.0, "ramp_speed": 30.0}}),
         ("v2v_delay_1", {"v2v": {"delay": 1}}),
         ("v2v_delay_2_loss_0.1", {"v2v": {"delay": 2, "loss": 0.1}}),
+        # background drivers that cut in on gaps a third of SUMO's secure gap, and ones that never
+        # slow down or move over for a merging car
+        ("lc_assertive_3", {"environmental": {"lane_change": {"assertive": 3.0}}}),
+        ("lc_uncooperative", {"environmental": {"lane_change": {"cooperative": 0.0, "cooperative_speed": 0.0}}}),
     ]
     return [Variant(f"{base}/{name}", base, over) for name, over in v]
 

@@ -243,6 +243,23 @@ def test_idm_background_traffic_is_selectable(make_env):
     assert metrics["steps"] > 0
 
 
+def test_background_lane_change_parameters_reach_sumo(make_env):
+    import libsumo
+
+    default = make_env(tiny_scenario_dict())
+    default.reset(seed=1)
+    assert "lcCooperative" not in (default._tmp / "traffic.rou.xml").read_text()
+    assert float(libsumo.vehicle.getParameter("env_0", "laneChangeModel.lcCooperative")) == 1.0
+    default.close()
+    lc = {"cooperative": 0.0, "cooperative_speed": 0.25, "assertive": 3.0}
+    env = make_env(tiny_scenario_dict(environmental={"main": 2, "ramp": 0, "lane_change": lc}))
+    env.reset(seed=1)
+    got = {k: float(libsumo.vehicle.getParameter("env_0", f"laneChangeModel.{k}"))
+           for k in ("lcCooperative", "lcCooperativeSpeed", "lcAssertive")}  # fmt: skip
+    assert got == {"lcCooperative": 0.0, "lcCooperativeSpeed": 0.25, "lcAssertive": 3.0}
+    assert float(libsumo.vehicle.getParameter("av_0", "laneChangeModel.lcAssertive")) == 1.0  # AVs keep theirs
+
+
 def test_scs_records_replacements_in_infos_and_metrics(make_env):
     env = make_env("hard", obs="ttc", safety="scs")
     rng = np.random.default_rng(0)

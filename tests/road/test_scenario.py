@@ -32,6 +32,9 @@ def test_shipped_scenarios_load_with_paper_counts():
         ({"obstacles": [{"lane": 0, "position": 500}]}, "obstacles[0].position"),
         ({"obstacles": [{"lane": 3, "position": 50}]}, "obstacles.0.lane"),
         ({"environmental": {"model": "wiedemann"}}, "environmental.model"),
+        ({"environmental": {"lane_change": {"cooperative": 1.5}}}, "environmental.lane_change.cooperative"),
+        ({"environmental": {"lane_change": {"assertive": 0}}}, "environmental.lane_change.assertive"),
+        ({"environmental": {"lane_change": {"lcAssertive": 2}}}, "lane_change.lcAssertive: unknown field"),
         ({"autonomous": {"main": 1, "target_speeds": [30, 20]}}, "strictly increasing"),
         ({"net_file": "no/such.net.xml"}, "net_file: file not found"),
     ],
@@ -61,3 +64,11 @@ def test_a_key_given_twice_is_an_error(tmp_path):
     path.write_text("name: x\nautonomous: {main: 1}\ntime_limit: 10\ntime_limit: 20\n")
     with pytest.raises(ScenarioError, match=r"duplicate key 'time_limit' at line 4"):
         load_scenario(path)
+
+
+def test_lane_change_spec_writes_only_the_given_fields():
+    from ttc_sumo.road.scenario import LaneChangeSpec
+
+    assert LaneChangeSpec().sumo_attributes() == {}
+    spec = LaneChangeSpec(cooperative=0.0, assertive=2.5)
+    assert spec.sumo_attributes() == {"lcCooperative": "0.0", "lcAssertive": "2.5"}

@@ -48,18 +48,50 @@ class VehicleSpec(_Strict):
     max_speed: PositiveFloat = 40.0
 
 
+class LaneChangeSpec(_Strict):
+    """LC2013 attributes of the background drivers; a field left out keeps SUMO's default
+    (and is not written, so the route file is the same as without it).
+
+    ``cooperative`` (``lcCooperative``, SUMO default 1): willingness to change lanes to let a
+    blocked car in; ``cooperative_speed`` (``lcCooperativeSpeed``, default ``cooperative``):
+    how much it slows down or speeds up to open a gap for one; ``assertive``
+    (``lcAssertive``, default 1): above 1 it accepts gaps that much smaller (SUMO divides
+    the follower's secure gap by it); ``speed_gain`` (``lcSpeedGain``, default 1) and
+    ``keep_right`` (``lcKeepRight``, default 1): eagerness to overtake and to return right.
+    """
+
+    cooperative: float | None = Field(None, ge=0.0, le=1.0)
+    cooperative_speed: float | None = Field(None, ge=0.0, le=1.0)
+    assertive: PositiveFloat | None = None
+    speed_gain: float | None = Field(None, ge=0.0)
+    keep_right: float | None = Field(None, ge=0.0)
+
+    def sumo_attributes(self) -> dict[str, str]:
+        """The given fields as vType attributes (``lcCooperative="0"`` ...)."""
+        names = {
+            "cooperative": "lcCooperative",
+            "cooperative_speed": "lcCooperativeSpeed",
+            "assertive": "lcAssertive",
+            "speed_gain": "lcSpeedGain",
+            "keep_right": "lcKeepRight",
+        }
+        return {attr: f"{value}" for name, attr in names.items() if (value := getattr(self, name)) is not None}
+
+
 class EnvironmentalTraffic(Origins):
     """Background vehicles driven by SUMO.
 
     ``model`` picks the car-following/lane-change pair: ``krauss`` (SUMO's default
     Krauss + LC2013) or ``idm`` (IDM + LC2013, the closest SUMO pair to the paper's
     IDM/MOBIL). ``sigma`` is the driver imperfection (Krauss dawdling, IDM noise).
+    ``lane_change``: the drivers' LC2013 parameters (:class:`LaneChangeSpec`).
     """
 
     model: Literal["krauss", "idm"] = "krauss"
     sigma: float = Field(0.5, ge=0.0, le=1.0)
     speed_factor: PositiveFloat = Field(1.0, description="desired speed / speed limit")
     vehicle: VehicleSpec = VehicleSpec()
+    lane_change: LaneChangeSpec = LaneChangeSpec()
 
 
 class AutonomousVehicles(Origins):

@@ -50,6 +50,7 @@ def write_route_file(scenario: Scenario, path: Path) -> Path:
         sigma=f"{env.sigma}",
         speedFactor=f"{env.speed_factor}",
         speedDev="0.1",
+        **env.lane_change.sumo_attributes(),
     )
     for k, ob in enumerate(scenario.obstacles):
         spec = VehicleSpec(length=ob.length)
