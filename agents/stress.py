@@ -422,15 +422,27 @@ def select(vs: list[Variant], patterns: list[str] | None) -> list[Variant]:
     return out
 
 
-def write_outputs(rows: list[dict[str, Any]], vs: list[Variant], out: Path) -> dict[str, Path]:
-    """``summary.csv``, ``summary.md`` and ``curves.png`` of ``rows`` in ``out`` (atomically)."""
-    n_avs = {}
-    for v in vs:
+def _n_avs(names: set[str], vs: list[Variant]) -> dict[str, int]:
+    """AVs per episode of each variant named (1 for one the env rejects, whose rows have no
+    episodes); a name neither in ``vs`` nor in today's :func:`variants` is an error."""
+    known = {v.name: v for v in variants()} | {v.name: v for v in vs}
+    if missing := sorted(names - known.keys()):
+        raise ValueError(f"episodes.csv has rows of variants the suite no longer has: {', '.join(missing)}")
+    out = {}
+    for name in names:
         try:
-            n_avs[v.name] = v.scenario().n_avs
+            out[name] = known[name].scenario().n_avs
         except ValueError:
-            n_avs[v.name] = 1
-    summary = summarise(rows, n_avs)
+            out[name] = 1
+    return out
+
+
+def write_outputs(rows: list[dict[str, Any]], vs: list[Variant], out: Path) -> dict[str, Path]:
+    """``summary.csv``, ``summary.md`` and ``curves.png`` of ``rows`` in ``out`` (atomically).
+
+    ``rows`` may hold variants an earlier command ran into ``out`` besides ``vs``: each row's
+    AV count (the crash bound's denominator) comes from its own variant."""
+    summary = summarise(rows, _n_avs({r["variant"] for r in rows}, vs))
     paths = {"summary_csv": out / "summary.csv", "summary_md": out / "summary.md"}
     cols = sorted({k for s in summary for k in s}, key=lambda k: (k not in ("variant", "layer", "policy"), k))
     with atomic_path(paths["summary_csv"]) as tmp, tmp.open("w", newline="") as f:

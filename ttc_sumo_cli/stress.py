@@ -48,7 +48,10 @@ def cmd_stress(args: argparse.Namespace) -> int:
     started = time.time()
     with only_writer("--out", args.out, "ttc-sumo stress"):
         rows = stress.run_suite(todo, args.out / "episodes.csv", workers=args.workers, progress=True)
-        outputs = stress.write_outputs(rows, vs, args.out)
+        try:
+            outputs = stress.write_outputs(rows, vs, args.out)
+        except ValueError as exc:  # the episodes are written; only the tables are not
+            raise ValueError(f"--out {args.out}: {exc}") from None
         outputs["provenance"] = write_provenance(args.out, started, ["ttc-sumo", *getattr(args, "argv", [])])
     for name, path in outputs.items():
         print(f"{name}: {path}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 
@@ -122,6 +123,14 @@ def test_the_cli_lists_runs_and_refuses_a_file_for_its_output(tmp_path, capsys):
     assert json.loads((out / "provenance.json").read_text())["command"].startswith("ttc-sumo stress --variants")
     rows = stress.read_rows(out / "episodes.csv")
     assert len(rows) == 1 and rows[0]["layer"] == "shield" and rows[0]["collisions"] == 0
+    # a second command into the same --out: the first one's rows keep their own AV count (8)
+    single = ["stress", "--variants", "single/base", "--layers", "shield", "--policies", "idle", "--episodes", "1"]
+    assert main([*single, "--workers", "1", "--out", str(out)]) == 0
+    bounds = {r["variant"]: float(r["crash_rate_upper95"]) for r in csv.DictReader((out / "summary.csv").open())}
+    assert bounds == pytest.approx({"hard/sigma_0.0": 1 - 0.05 ** (1 / 8), "single/base": 0.95})
+    rows = [*stress.read_rows(out / "episodes.csv"), {**rows[0], "variant": "hard/gone"}]
+    with pytest.raises(ValueError, match="variants the suite no longer has: hard/gone"):
+        stress.write_outputs(rows, [], out)
 
 
 def test_a_second_run_on_the_same_output_is_refused_while_the_first_writes(tmp_path, capsys):
