@@ -1,5 +1,6 @@
 """Statistics of results: exact bounds of rates, bootstrap intervals of means (plain, stratified by
-run, and of paired differences). Pure numpy; every interval is seeded, so tables rebuild exactly.
+run, and of paired differences), rliable's probability of improvement. Pure numpy; every interval
+is seeded, so tables rebuild exactly.
 
 Choices (docs/results.md): percentile bootstrap, 2000 resamples, 95 %. Over several runs the
 bootstrap is hierarchical: runs are resampled, then episodes within each drawn run, so the interval
@@ -173,6 +174,38 @@ def paired_runs_difference(
     diffs = drawn_means(a) - drawn_means(b)
     lo, hi = np.quantile(diffs, [(1 - confidence) / 2, 1 - (1 - confidence) / 2])
     return float(a.mean() - b.mean()), float(lo), float(hi)
+
+
+def probability_of_improvement(
+    a_runs: Sequence[np.ndarray],
+    b_runs: Sequence[np.ndarray],
+    confidence: float = 0.95,
+    resamples: int = 2000,
+    seed: int = 0,
+) -> tuple[float, float, float]:
+    """rliable's probability of improvement P(X > Y): the chance that a run of ``a`` scores higher
+    than a run of ``b`` (a run's score: its mean over the episodes; a tie counts one half), over
+    every pair of runs, with a bootstrap interval that resamples each side's runs and, once for
+    both, the episodes (every run an array over the *same* episodes, as in
+    :func:`paired_runs_difference`)."""
+    a, b = (np.stack([np.asarray(r, dtype=float) for r in side]) for side in (a_runs, b_runs))
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"paired runs need the same episodes: {a.shape[1]} against {b.shape[1]}")
+
+    def improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        # x: (..., runs of a), y: (..., runs of b) -> the share of pairs where a's run is higher
+        gt = x[..., :, None] > y[..., None, :]
+        eq = x[..., :, None] == y[..., None, :]
+        return (gt + 0.5 * eq).mean(axis=(-2, -1))
+
+    rng = np.random.default_rng(seed)
+    n = a.shape[1]
+    counts = np.stack([np.bincount(d, minlength=n) for d in rng.integers(n, size=(resamples, n))]) / n
+    scores_a, scores_b = counts @ a.T, counts @ b.T  # (resamples, runs): each run on the drawn episodes
+    drawn_a = np.take_along_axis(scores_a, rng.integers(len(a), size=(resamples, len(a))), axis=1)
+    drawn_b = np.take_along_axis(scores_b, rng.integers(len(b), size=(resamples, len(b))), axis=1)
+    lo, hi = np.quantile(improvement(drawn_a, drawn_b), [(1 - confidence) / 2, 1 - (1 - confidence) / 2])
+    return float(improvement(a.mean(axis=1), b.mean(axis=1))), float(lo), float(hi)
 
 
 def percent(rate: float) -> str:

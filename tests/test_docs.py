@@ -169,7 +169,8 @@ def test_the_study_table_pairs_the_papers_claim_by_hand():
     rows = table.paired_table([ttc, scs]).splitlines()[2:]
     # no baseline here: only the contrast, on the episodes both ran (seed 5: 4 - 3, seed 6: 3 - 2)
     cells = "+1.00 (+1.00 to +1.00) | -1.00 (-1.00 to -1.00) | +0.00 (+0.00 to +0.00) | +0.0 (+0.0 to +0.0)"
-    assert rows == [f"| simple | TTC + SCS | TTC | 2 | {cells} |"]
+    # and the one SCS run (3.5 arrivals on them) beats the one TTC run (2.5) on every draw
+    assert rows == [f"| simple | TTC + SCS | TTC | 2 | {cells} | 1.00 (1.00 to 1.00) |"]
 
 
 def test_the_study_table_says_what_changed_against_the_first_published_means(tmp_path, monkeypatch):

@@ -35,6 +35,7 @@ from agents.statistics import (
     hierarchical_interval,
     paired_runs_difference,
     percent,
+    probability_of_improvement,
     run_prediction_interval,
 )
 from ttc_sumo.envs.config import EnvConfig
@@ -195,6 +196,8 @@ def _paired_cells(a: Group, b: Group) -> tuple[int, list[str]]:
     for key, digits in PAIRED:
         mean, lo, hi = paired_runs_difference(on_common(a.runs, key), on_common(b.runs, key))
         cells.append(f"{mean:+.{digits}f} ({lo:+.{digits}f} to {hi:+.{digits}f})")
+    p, lo, hi = probability_of_improvement(on_common(a.runs, "arrivals"), on_common(b.runs, "arrivals"))
+    cells.append(f"{p:.2f} ({lo:.2f} to {hi:.2f})")
     return len(common), cells
 
 
@@ -217,8 +220,8 @@ def paired_table(found: list[Group]) -> str:
 
 PAIRED_HEAD = (
     "| task | method | minus | paired episodes | arrivals (95 % CI) | crashed AVs per episode (95 % CI) "
-    "| missed exits (95 % CI) | m/s (95 % CI) |\n"
-    "|---|---|---|---|---|---|---|---|\n"
+    "| missed exits (95 % CI) | m/s (95 % CI) | P(more arrivals) (95 % CI) |\n"
+    "|---|---|---|---|---|---|---|---|---|\n"
 )
 
 
@@ -291,7 +294,9 @@ def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     return (
         f"{BEGIN}\n{table(found)}\n{shield_total(found)}\nPaired differences on the same held-out episodes (each run's "
         "evaluation aligned by episode seed; the interval resamples each side's runs and the episodes, "
-        f"once for both):\n\n{paired_table(found)}\nWhat changed: each re-run row's first published "
+        "once for both; P(more arrivals): rliable's probability of improvement, the chance that a run of the "
+        f"method arrives more often than a run of the other on these episodes):\n\n{paired_table(found)}\n"
+        "What changed: each re-run row's first published "
         "mean (its runs' final evaluations, 20 episodes shared by every seed, `results/ablation_<task>_final.csv`) "
         "against its held-out mean and interval; the shield rows also run the corrected shield of the guarantee "
         f"issue:\n\n{changed_table(found)}{END}"

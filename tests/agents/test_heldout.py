@@ -55,6 +55,23 @@ def test_intervals_by_hand():
     assert statistics.paired_difference({1: 1.0}, {2: 1.0})[0] == 0
 
 
+def test_probability_of_improvement_by_hand():
+    def runs(*scores: float) -> list[np.ndarray]:  # a run scoring x on every one of 3 episodes
+        return [np.full(3, x) for x in scores]
+
+    # scores 1, 2, 3 against 2, 2: the pairs give 0, 0, 1/2, 1/2, 1, 1 -> 1/2
+    assert statistics.probability_of_improvement(runs(1, 2, 3), runs(2, 2))[0] == 0.5
+    assert statistics.probability_of_improvement(runs(3, 4), runs(1, 2)) == (1.0, 1.0, 1.0)
+    assert statistics.probability_of_improvement(runs(1), runs(3, 4)) == (0.0, 0.0, 0.0)
+    p, lo, hi = statistics.probability_of_improvement(runs(1, 2, 3), runs(2, 2))
+    assert 0.0 <= lo < p < hi <= 1.0
+    # episodes shared by both sides: a run better on the same episodes keeps winning whatever is drawn
+    hard_and_easy = np.array([0.0, 4.0, 0.0, 4.0])
+    assert statistics.probability_of_improvement([hard_and_easy + 0.1], [hard_and_easy]) == (1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="same episodes: 3 against 4"):
+        statistics.probability_of_improvement(runs(1), [np.zeros(4)])
+
+
 def test_paired_runs_difference_by_hand():
     # one run each, a constant 0.5 apart on episodes that differ wildly: pairing cancels them
     hard_and_easy = np.array([0.0, 10.0, 3.0, 7.0])
