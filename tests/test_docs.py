@@ -247,6 +247,17 @@ def test_the_reference_table_counts_crashes_by_hand_and_skips_what_is_under_way(
     assert rows[1].startswith(f"| hard | random | shield | 2 | 3.00 (2.00–4.00) | 0 (≤ {bound}) |")
 
 
+def test_the_reference_table_knows_every_evaluation_the_script_makes(tmp_path):
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
+    script = (ROOT / "scripts" / "study" / "references.sh").read_text()
+    loops = dict(re.findall(r"for (policy|layer) in ([\w -]+); do", script))
+    assert tuple(loops["policy"].split()) == table.REF_POLICIES
+    assert tuple(loops["layer"].split()) == table.REF_LAYERS
+    (tmp_path / "study" / "references" / "hard" / "random_scs-brake").mkdir(parents=True)
+    with pytest.raises(ValueError, match="random_scs-brake not in REF_POLICIES x REF_LAYERS"):
+        table.reference_rows(tmp_path / "study", tmp_path / "heldout")
+
+
 def _evaluation(out: Path, rows: list[tuple[int, float, float]], status: str = "ok") -> None:
     """A held-out evaluation of (seed, arrivals, collisions) episodes, as ``ttc-sumo heldout`` writes it."""
     out.mkdir(parents=True)

@@ -303,7 +303,7 @@ def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     )
 
 
-def _threshold(name: str) -> float | None:
+def threshold_of(name: str) -> float | None:
     try:
         return float(name[1:]) if name.startswith("t") else None
     except ValueError:
@@ -324,7 +324,7 @@ def threshold_groups(study: Path = STUDY) -> list[Group]:
     tasks = {SWEEP_TASK} | ({p.name for p in sweep.iterdir() if p.is_dir()} if sweep.is_dir() else set())
     for task in sorted(tasks):
         task_dir = sweep / task
-        dirs_of = {t: d for d in task_dir.glob("t*") if d.is_dir() and (t := _threshold(d.name)) is not None}
+        dirs_of = {t: d for d in task_dir.glob("t*") if d.is_dir() and (t := threshold_of(d.name)) is not None}
         if DEFAULT_THRESHOLD not in dirs_of:
             dirs_of[DEFAULT_THRESHOLD] = study / task / "ttc_scs"
         for t in sorted(dirs_of):
@@ -374,6 +374,13 @@ def reference_rows(study: Path = STUDY, references: Path = REFERENCES) -> list[t
     AVs under each layer (``study/references/<task>/<policy>_<layer>``), then SUMO's driver."""
     found = []
     for task in N_AVS:
+        known = {f"{policy}_{layer}" for policy in REF_POLICIES for layer in REF_LAYERS}
+        task_dir = study / "references" / task
+        if unknown := sorted(d.name for d in task_dir.glob("*") if d.is_dir() and d.name not in known):
+            raise ValueError(
+                f"{task_dir}: {', '.join(unknown)} not in REF_POLICIES x REF_LAYERS of scripts/study/table.py "
+                "(add it there, or it stays out of the table)"
+            )
         for policy in REF_POLICIES:
             for layer in REF_LAYERS:
                 out = study / "references" / task / f"{policy}_{layer}"
@@ -422,24 +429,35 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true", help="write it into README.md")
     args = parser.parse_args(argv)
-    if not args.write:
-        found = groups()
-        sys.stdout.write(table(found) + "\n" + paired_table(found) + "\n" + changed_table(found) + "\n")
-        sweep = threshold_groups()
-        sys.stdout.write(threshold_tables(sweep, without_scs(STUDY, sweep)))
-        sys.stdout.write("\n" + reference_table(reference_rows()))
-        return 0
+    try:
+        return _write() if args.write else _print()
+    except ValueError as exc:
+        parser.error(str(exc))
+
+
+def _print() -> int:
+    found = groups()
+    sweep = threshold_groups()
+    sys.stdout.write(
+        table(found) + "\n" + paired_table(found) + "\n" + changed_table(found) + "\n"
+        + threshold_tables(sweep, without_scs(STUDY, sweep)) + "\n" + reference_table(reference_rows())
+    )  # fmt: skip
+    return 0
+
+
+def _write() -> int:
     targets = (
         (README, BEGIN, END, section),
         (RESULTS_DOC, SWEEP_BEGIN, SWEEP_END, threshold_section),
         (SAFETY_DOC, REF_BEGIN, REF_END, reference_section),
     )
     docs = {path: path.read_text() for path, *_ in targets}
-    for path, begin, end, _ in targets:  # all checked before any is written
+    for path, begin, end, _ in targets:  # all checked and made before any is written
         if begin not in docs[path] or end not in docs[path]:
-            parser.error(f"{path}: no {begin} ... {end} markers")
-    for path, begin, end, make in targets:
-        path.write_text(_between(docs[path], begin, end, make()))
+            raise ValueError(f"{path}: no {begin} ... {end} markers")
+    made = [(path, _between(docs[path], begin, end, make())) for path, begin, end, make in targets]
+    for path, text in made:
+        path.write_text(text)
     return 0
 
 

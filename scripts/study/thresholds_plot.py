@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 from figures import check_out, save
-from table import STUDY, threshold_groups, without_scs
+from table import STUDY, threshold_groups, threshold_of, without_scs
 
 from agents.statistics import hierarchical_interval
 
@@ -44,7 +44,7 @@ def plot(out: Path, study: Path = STUDY) -> Path:
     fig, axes = plt.subplots(len(tasks), len(PANELS), figsize=(13, 3.8 * len(tasks)), squeeze=False)
     for row, task in zip(axes, tasks, strict=True):
         groups = [g for g in found if g.task == task]
-        x = np.array([float(g.name[1:]) for g in groups])
+        x = np.array([threshold_of(g.name) for g in groups], dtype=float)
         for ax, (key, title) in zip(row, PANELS, strict=True):
             stats = np.array([hierarchical_interval([r[key] for r in g.runs]) for g in groups])
             ax.fill_between(x, stats[:, 1], stats[:, 2], alpha=0.25, color="C0")
