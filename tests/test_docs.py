@@ -149,6 +149,9 @@ def test_the_readme_results_table_is_made_from_the_study_files():
     doc = (ROOT / "README.md").read_text(encoding="utf-8")
     assert table.section() in doc, "README.md's results table is stale: python scripts/study/table.py --write"
     assert table.table(table.groups()).count("\n") >= 3  # header, rule and at least one row
+    results = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    assert table.changed_section() in results, "docs/results.md's what-changed table is stale: table.py --write"
+    assert table.changed_table(table.groups()).count("\n") >= 3
 
 
 def test_the_study_table_pairs_the_papers_claim_by_hand():

@@ -1,11 +1,11 @@
 """The README's headline table from the study's held-out evaluations (issue 20).
 
     python scripts/study/table.py            # print the tables
-    python scripts/study/table.py --write    # README.md's study section, docs/results.md's sweep,
-                                             # docs/safety.md's reference policies under each layer
+    python scripts/study/table.py --write    # README.md's study section; docs/results.md's sweep and
+                                             # what changed; docs/safety.md's reference policies
 
-Three tables: the rows, their paired differences, and what changed against the first
-published means (:func:`changed_table`). The SCS threshold sweep gets the same three in
+Three tables: the rows and their paired differences (README), and what changed against the
+first published means (:func:`changed_table`, docs/results.md). The SCS threshold sweep gets the same three in
 docs/results.md (:func:`threshold_section`).
 
 Per method and task: every run of ``results/study/<task>/<method>/seed_<k>/`` (one
@@ -51,6 +51,8 @@ CHANGED = (("arrivals", 2, "arrivals"), ("collisions", 2, "crashed AVs per episo
 BEGIN, END = "<!-- study-results -->", "<!-- /study-results -->"
 RESULTS_DOC = ROOT / "docs" / "results.md"
 SWEEP_BEGIN, SWEEP_END = "<!-- threshold-results -->", "<!-- /threshold-results -->"
+#: What changed against the first published means, in docs/results.md (the README links to it).
+CHANGED_BEGIN, CHANGED_END = "<!-- study-changed -->", "<!-- /study-changed -->"
 #: The sweep's first published means (2 runs per threshold, 50 final-evaluation episodes each).
 FIRST_SWEEP = ROOT / "results" / "thresholds_final.csv"
 #: The sweep's default threshold (the paper's 3 s): its row is the ablation's TTC + SCS runs
@@ -93,11 +95,14 @@ KEYS = ("seed", "arrivals", "collisions", "missed", "mean_speed", "interventions
 BASELINE = "ttc_goal_shield"
 PAIRED = (("arrivals", 2), ("collisions", 2), ("missed", 2), ("mean_speed", 1))
 #: Further pairs (row, minus) shown where a task has both: the paper's claims (the SCS helps a TTC
-#: policy, TTC features beat kinematic ones), each speed step of issue 21, and its best rows
+#: policy, TTC features beat kinematic ones), what the goal-aware observation adds and whether the
+#: SCS helps it, each speed step of issue 21, and its best rows
 #: against SUMO's driver.
 CONTRASTS = (
     ("ttc_scs", "ttc"),
     ("ttc", "kinematic"),
+    ("ttc_goal", "ttc"),
+    ("ttc_goal_scs", "ttc_goal"),
     ("ttc_goal_yield_limit", "ttc_goal_yield_slow"),
     ("ttc_goal_yield_slow", "shipped:sumo_driver"),
     ("ttc_goal_yield_limit", "shipped:sumo_driver"),
@@ -296,10 +301,18 @@ def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
         "evaluation aligned by episode seed; the interval resamples each side's runs and the episodes, "
         "once for both; P(more arrivals): rliable's probability of improvement, the chance that a run of the "
         f"method arrives more often than a run of the other on these episodes):\n\n{paired_table(found)}\n"
-        "What changed: each re-run row's first published "
-        "mean (its runs' final evaluations, 20 episodes shared by every seed, `results/ablation_<task>_final.csv`) "
-        "against its held-out mean and interval; the shield rows also run the corrected shield of the guarantee "
-        f"issue:\n\n{changed_table(found)}{END}"
+        "What changed against each row's first published mean: "
+        f"[docs/results.md](docs/results.md#what-changed-against-the-first-published-means).\n{END}"
+    )
+
+
+def changed_section(study: Path = STUDY, references: Path = REFERENCES) -> str:
+    """What goes between docs/results.md's what-changed markers."""
+    return (
+        f"{CHANGED_BEGIN}\nEach re-run row's first published mean (its runs' final evaluations, 20 episodes "
+        "shared by every seed, `results/ablation_<task>_final.csv`) against its held-out mean and interval; the "
+        f"shield rows also run the corrected shield of the guarantee issue:\n\n{changed_table(groups(study, references))}"
+        f"{CHANGED_END}"
     )
 
 
@@ -449,14 +462,16 @@ def _write() -> int:
     targets = (
         (README, BEGIN, END, section),
         (RESULTS_DOC, SWEEP_BEGIN, SWEEP_END, threshold_section),
+        (RESULTS_DOC, CHANGED_BEGIN, CHANGED_END, changed_section),
         (SAFETY_DOC, REF_BEGIN, REF_END, reference_section),
     )
     docs = {path: path.read_text() for path, *_ in targets}
     for path, begin, end, _ in targets:  # all checked and made before any is written
         if begin not in docs[path] or end not in docs[path]:
             raise ValueError(f"{path}: no {begin} ... {end} markers")
-    made = [(path, _between(docs[path], begin, end, make())) for path, begin, end, make in targets]
-    for path, text in made:
+    for path, begin, end, make in targets:  # two sections of one file go in one after the other
+        docs[path] = _between(docs[path], begin, end, make())
+    for path, text in docs.items():
         path.write_text(text)
     return 0
 
