@@ -308,11 +308,11 @@ def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
 
 def changed_section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     """What goes between docs/results.md's what-changed markers."""
+    rows = changed_table(groups(study, references))
     return (
         f"{CHANGED_BEGIN}\nEach re-run row's first published mean (its runs' final evaluations, 20 episodes "
         "shared by every seed, `results/ablation_<task>_final.csv`) against its held-out mean and interval; the "
-        f"shield rows also run the corrected shield of the guarantee issue:\n\n{changed_table(groups(study, references))}"
-        f"{CHANGED_END}"
+        f"shield rows also run the corrected shield of the guarantee issue:\n\n{rows}{CHANGED_END}"
     )
 
 
