@@ -143,6 +143,14 @@ def paired_difference(
     return (len(common), *mean_interval(d, confidence, resamples, seed))
 
 
+def _paired_stack(a_runs: Sequence[np.ndarray], b_runs: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Both sides' runs as (runs, episodes) arrays; they must share their episodes."""
+    a, b = (np.stack([np.asarray(r, dtype=float) for r in side]) for side in (a_runs, b_runs))
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"paired runs need the same episodes: {a.shape[1]} against {b.shape[1]}")
+    return a, b
+
+
 def paired_runs_difference(
     a_runs: Sequence[np.ndarray],
     b_runs: Sequence[np.ndarray],
@@ -153,12 +161,7 @@ def paired_runs_difference(
     """Mean over ``a_runs`` minus mean over ``b_runs``, every run an array over the *same* episodes in
     the same order, with a bootstrap interval that resamples each side's runs and, once for both
     sides, the episodes: the spread between runs stays in, the episodes' difficulty cancels."""
-    a, b = (
-        np.stack([np.asarray(r, dtype=float) for r in a_runs]),
-        np.stack([np.asarray(r, dtype=float) for r in b_runs]),
-    )
-    if a.shape[1] != b.shape[1]:
-        raise ValueError(f"paired runs need the same episodes: {a.shape[1]} against {b.shape[1]}")
+    a, b = _paired_stack(a_runs, b_runs)
     rng = np.random.default_rng(seed)
     episodes = rng.integers(a.shape[1], size=(resamples, a.shape[1]))
 
@@ -188,9 +191,7 @@ def probability_of_improvement(
     every pair of runs, with a bootstrap interval that resamples each side's runs and, once for
     both, the episodes (every run an array over the *same* episodes, as in
     :func:`paired_runs_difference`)."""
-    a, b = (np.stack([np.asarray(r, dtype=float) for r in side]) for side in (a_runs, b_runs))
-    if a.shape[1] != b.shape[1]:
-        raise ValueError(f"paired runs need the same episodes: {a.shape[1]} against {b.shape[1]}")
+    a, b = _paired_stack(a_runs, b_runs)
 
     def improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         # x: (..., runs of a), y: (..., runs of b) -> the share of pairs where a's run is higher
