@@ -193,6 +193,18 @@ def test_the_study_table_says_what_changed_against_the_first_published_means(tmp
     ]
 
 
+def test_the_observation_layer_table_by_hand():
+    table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
+    doc = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    assert table.observation_section() in doc, "docs/results.md's observation table is stale: table.py --write"
+    one = {"arrivals": np.array([3.0, 4.0]), "collisions": np.array([1.0, 0.0]), "missed": np.zeros(2)}
+    two = {"arrivals": np.array([4.0, 4.0]), "collisions": np.zeros(2), "missed": np.zeros(2)}
+    runs = [dict(one, mean_speed=np.array([20.0, 22.0])), dict(two, mean_speed=np.array([24.0, 24.0]))]
+    rows = table.observation_layer_table([table.Group("simple", "ttc_goal", "", runs, set())]).splitlines()
+    # the mean over runs of each run's mean: arrivals (3.5 + 4) / 2, crashes (0.5 + 0) / 2, speed (21 + 24) / 2
+    assert rows[2] == "| simple | – | 3.75 / 0.25 / 0.00 / 22.5 (2) | – | – | – | – |"
+
+
 def test_the_threshold_sweep_table_is_made_from_its_files():
     table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
     doc = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")

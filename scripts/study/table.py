@@ -51,6 +51,9 @@ CHANGED = (("arrivals", 2, "arrivals"), ("collisions", 2, "crashed AVs per episo
 BEGIN, END = "<!-- study-results -->", "<!-- /study-results -->"
 RESULTS_DOC = ROOT / "docs" / "results.md"
 SWEEP_BEGIN, SWEEP_END = "<!-- threshold-results -->", "<!-- /threshold-results -->"
+#: Observation against layer on the held-out suite, in docs/results.md: the columns (methods).
+OBS_LAYER = ("ttc", "ttc_goal", "ttc_scs", "ttc_goal_scs", "ttc_shield", "ttc_goal_shield")
+OBS_BEGIN, OBS_END = "<!-- observation-layer -->", "<!-- /observation-layer -->"
 #: What changed against the first published means, in docs/results.md (the README links to it).
 CHANGED_BEGIN, CHANGED_END = "<!-- study-changed -->", "<!-- /study-changed -->"
 #: The sweep's first published means (2 runs per threshold, 50 final-evaluation episodes each).
@@ -306,6 +309,30 @@ def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     )
 
 
+def observation_layer_table(found: list[Group]) -> str:
+    """Per task, each :data:`OBS_LAYER` method's held-out means: arrivals / crashed AVs per episode /
+    missed exits / m/s, and its runs (a method without runs on a task: a dash)."""
+    by = {(g.task, g.name): g for g in found}
+    rows = []
+    for task in dict.fromkeys(g.task for g in found if g.name in OBS_LAYER):
+        cells = []
+        for name in OBS_LAYER:
+            g = by.get((task, name))
+            if g is None:
+                cells.append("–")
+                continue
+            means = [f"{np.mean([r[key].mean() for r in g.runs]):.{digits}f}" for key, digits in PAIRED]
+            cells.append(" / ".join(means) + f" ({len(g.runs)})")
+        rows.append(f"| {task} | " + " | ".join(cells) + " |")
+    head = "| task | " + " | ".join(METHODS.get(n).label.removeprefix("PPO, ") for n in OBS_LAYER) + " |\n"
+    return head + "|---" * (len(OBS_LAYER) + 1) + "|\n" + "\n".join(rows) + "\n"
+
+
+def observation_section(study: Path = STUDY, references: Path = REFERENCES) -> str:
+    """What goes between docs/results.md's observation-layer markers."""
+    return f"{OBS_BEGIN}\n{observation_layer_table(groups(study, references))}{OBS_END}"
+
+
 def changed_section(study: Path = STUDY, references: Path = REFERENCES) -> str:
     """What goes between docs/results.md's what-changed markers."""
     rows = changed_table(groups(study, references))
@@ -463,6 +490,7 @@ def _write() -> int:
         (README, BEGIN, END, section),
         (RESULTS_DOC, SWEEP_BEGIN, SWEEP_END, threshold_section),
         (RESULTS_DOC, CHANGED_BEGIN, CHANGED_END, changed_section),
+        (RESULTS_DOC, OBS_BEGIN, OBS_END, observation_section),
         (SAFETY_DOC, REF_BEGIN, REF_END, reference_section),
     )
     docs = {path: path.read_text() for path, *_ in targets}
