@@ -66,16 +66,7 @@ SAFETY_DOC = ROOT / "docs" / "safety.md"
 REF_BEGIN, REF_END = "<!-- reference-results -->", "<!-- /reference-results -->"
 REF_POLICIES = ("random", "idle")
 REF_LAYERS = ("none", "scs", "sumo", "shield")
-REF_KEYS = (
-    "arrivals",
-    "collisions",
-    "missed",
-    "timeouts",
-    "mean_speed",
-    "interventions",
-    "fallbacks",
-    "invariant_violations",
-)
+REF_KEYS = tuple("arrivals collisions missed timeouts mean_speed interventions fallbacks invariant_violations".split())
 #: The sweep's task (the paper's Fig. 6, ``ttc-sumo experiment thresholds``'s default).
 SWEEP_TASK = "hard"
 #: The sweep's rows are also paired with this method: the same policy and features, no SCS.
