@@ -287,9 +287,9 @@ def shield_total(found: list[Group]) -> str:
     )
 
 
-def section(study: Path = STUDY, references: Path = REFERENCES) -> str:
-    """What goes between the README's markers."""
-    found = groups(study, references)
+def section(study: Path = STUDY, references: Path = REFERENCES, found: list[Group] | None = None) -> str:
+    """What goes between the README's markers (``found``: :func:`groups`' rows, if read already)."""
+    found = found or groups(study, references)
     return (
         f"{BEGIN}\n{table(found)}\n{shield_total(found)}\nPaired differences on the same held-out episodes (each run's "
         "evaluation aligned by episode seed; the interval resamples each side's runs and the episodes, "
@@ -319,14 +319,14 @@ def observation_layer_table(found: list[Group]) -> str:
     return head + "|---" * (len(OBS_LAYER) + 1) + "|\n" + "\n".join(rows) + "\n"
 
 
-def observation_section(study: Path = STUDY, references: Path = REFERENCES) -> str:
+def observation_section(study: Path = STUDY, references: Path = REFERENCES, found: list[Group] | None = None) -> str:
     """What goes between docs/results.md's observation-layer markers."""
-    return f"{OBS_BEGIN}\n{observation_layer_table(groups(study, references))}{OBS_END}"
+    return f"{OBS_BEGIN}\n{observation_layer_table(found or groups(study, references))}{OBS_END}"
 
 
-def changed_section(study: Path = STUDY, references: Path = REFERENCES) -> str:
+def changed_section(study: Path = STUDY, references: Path = REFERENCES, found: list[Group] | None = None) -> str:
     """What goes between docs/results.md's what-changed markers."""
-    rows = changed_table(groups(study, references))
+    rows = changed_table(found or groups(study, references))
     return (
         f"{CHANGED_BEGIN}\nEach re-run row's first published mean (its runs' final evaluations, 20 episodes "
         "shared by every seed, `results/ablation_<task>_final.csv`) against its held-out mean and interval; the "
@@ -477,11 +477,12 @@ def _print() -> int:
 
 
 def _write() -> int:
+    found = groups()  # read once for the three sections made of the methods' rows
     targets = (
-        (README, BEGIN, END, section),
+        (README, BEGIN, END, lambda: section(found=found)),
         (RESULTS_DOC, SWEEP_BEGIN, SWEEP_END, threshold_section),
-        (RESULTS_DOC, CHANGED_BEGIN, CHANGED_END, changed_section),
-        (RESULTS_DOC, OBS_BEGIN, OBS_END, observation_section),
+        (RESULTS_DOC, CHANGED_BEGIN, CHANGED_END, lambda: changed_section(found=found)),
+        (RESULTS_DOC, OBS_BEGIN, OBS_END, lambda: observation_section(found=found)),
         (SAFETY_DOC, REF_BEGIN, REF_END, reference_section),
     )
     docs = {path: path.read_text() for path, *_ in targets}
