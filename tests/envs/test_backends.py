@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+import signal
+import subprocess
+
 import numpy as np
 import pytest
 
@@ -68,6 +71,19 @@ def test_traci_can_be_asked_for_and_a_wrong_backend_is_named(make_env):
     assert env.sim.uses == "traci"
     with pytest.raises(ValueError, match="backend must be one of \\['auto', 'libsumo', 'traci'\\], got 'libsumo2'"):
         RampMergeEnv("single", sumo_backend="libsumo2")
+
+
+def test_a_traci_sumo_process_is_gone_after_close_and_one_that_hangs_is_killed(make_env, caplog):
+    env = make_env("single", sumo_backend="traci")
+    env.reset(seed=0)
+    proc = env.sim._proc
+    assert proc is not None and proc.poll() is None
+    env.close()
+    assert proc.returncode is not None and env.sim._proc is None
+    # a SUMO that does not quit after close (seen: sumo-gui) is killed, not waited on forever
+    env.sim._proc = stuck = subprocess.Popen(["sleep", "60"])
+    env.sim._reap(timeout=0.2)
+    assert stuck.returncode == -signal.SIGKILL and "did not exit 0 s after close: killed" in caplog.text
 
 
 def test_libsumo_asked_for_takes_sumo_over(make_env):

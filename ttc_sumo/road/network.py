@@ -19,6 +19,7 @@ keeps the road frame of :mod:`ttc_sumo.state.snapshot` a plain ``s = x`` on the 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -89,11 +90,20 @@ class NetworkFiles:
 def sumo_binary(name: str) -> str:
     """Path of a SUMO executable (``sumo``, ``sumo-gui``, ``netconvert``, ...).
 
-    Looks next to the running Python first (the eclipse-sumo wheel installs its entry
-    points there), then on ``PATH``.
+    The eclipse-sumo wheel's own binary first (its ``bin/``; importing the wheel sets
+    ``SUMO_HOME``, which its binaries read), then its entry point next to the running Python,
+    then ``PATH``. The binary rather than the entry point: that is a Python wrapper process
+    around it, which a kill would stop and leave SUMO running (and it prints a traceback on
+    Ctrl-C).
     """
     import sys
 
+    with contextlib.suppress(ImportError):
+        import sumo  # the eclipse-sumo wheel
+
+        for exe in (name, f"{name}.exe"):
+            if (binary := Path(sumo.SUMO_HOME) / "bin" / exe).is_file():
+                return str(binary)
     here = Path(sys.executable).parent / name
     if here.exists():
         return str(here)

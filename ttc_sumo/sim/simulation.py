@@ -9,7 +9,8 @@ picks a backend when it launches SUMO (``backend``):
   number of envs then run side by side in one process (Gymnasium ``SyncVectorEnv``, SB3
   ``DummyVecEnv``, an in-process evaluation env), with the same episodes bit for bit (tested);
   a TraCI env steps several times slower (``benchmarks/backends.py``), so the first env keeps
-  libsumo and parallel training stays on subprocess vector envs.
+  libsumo and parallel training stays on subprocess vector envs. sumo-gui always runs as its
+  own process over TraCI under ``"auto"`` (libsumo's in-process GUI now and then hung on close).
 * ``"libsumo"``: always libsumo. A simulation that starts while another one holds it takes
   SUMO over: the other is stopped and refuses to be driven (:meth:`SumoSimulation.check_live`
   raises, naming the fix) until it is started again, which takes SUMO back.
@@ -83,9 +84,10 @@ _owner: SumoSimulation | None = None  # the simulation holding libsumo, if any
 _libsumo_step = getattr(libsumo, "_libsumo_step", libsumo.simulation.step)
 
 
-def _traci_connect(cmd: list[str], tries: int = 3) -> Any:
+def _traci_connect(cmd: list[str], tries: int = 3) -> tuple[Any, subprocess.Popen]:
     """Start ``cmd`` as a TraCI server on a free port and connect to it (``traci.start`` polls
-    once a second and prints each retry to stdout; here every 20 ms, silently)."""
+    once a second and prints each retry to stdout; here every 20 ms, silently); returns the
+    connection and the SUMO process."""
     from sumolib.miscutils import getFreeSocketPort
 
     for attempt in range(tries):
@@ -94,7 +96,7 @@ def _traci_connect(cmd: list[str], tries: int = 3) -> Any:
         proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.DEVNULL)
         try:
             with contextlib.redirect_stdout(io.StringIO()):
-                return traci.connect(port, numRetries=1000, proc=proc, waitBetweenRetries=0.02)
+                return traci.connect(port, numRetries=1000, proc=proc, waitBetweenRetries=0.02), proc
         except _TRACI_ERROR:  # it exited: e.g. another process took the port first
             if attempt == tries - 1:
                 raise
@@ -140,6 +142,7 @@ class SumoSimulation:
         self._watched: set[str] = set()
         self._api: Any = libsumo  # the libsumo module or a traci Connection: the same domains
         self._step_once: Any = _libsumo_step
+        self._proc: subprocess.Popen | None = None  # the SUMO process of a TraCI run
 
     # -- lifecycle -------------------------------------------------------------------
 
@@ -204,14 +207,17 @@ class SumoSimulation:
         if self.gui and not os.environ.get("DISPLAY"):
             raise SimulationError("gui=True needs a display: set DISPLAY or run under Xvfb (xvfb-run ttc-sumo ...)")
         binary = sumo_binary("sumo-gui" if self.gui else "sumo")
-        if self.backend == "traci" or (self.backend == "auto" and _owner not in (None, self)):
-            self._api = _traci_connect([binary, *args])
+        # sumo-gui under "auto" runs in its own process over TraCI: libsumo's in-process GUI
+        # thread hung libsumo.close() now and then (CI: 1 of ~30 GUI replays, in a futex), and
+        # a process, unlike a thread, can be stopped when it does not quit (close())
+        if self.backend == "traci" or (self.backend == "auto" and (self.gui or _owner not in (None, self))):
+            self._api, self._proc = _traci_connect([binary, *args])
             self._step_once = self._api.simulationStep
         else:
             if _owner is not None and _owner is not self:
                 _owner._taken_over()
             libsumo.start([binary, *args])
-            self._api, self._step_once = libsumo, _libsumo_step
+            self._api, self._step_once, self._proc = libsumo, _libsumo_step, None
             _owner = self
         self._running = True
         self._evicted = False
@@ -284,13 +290,29 @@ class SumoSimulation:
                     # obstacle it never would, so empty the network first.
                     for vid in self._api.vehicle.getIDList():
                         self.remove(vid)
-                self._api.close()
+                if self._proc is None:
+                    self._api.close()
+                else:
+                    self._api.close(wait=False)
             except _SUMO_ERRORS as exc:  # e.g. a TraCI sumo that is gone already: nothing left to stop
                 log.debug("closing SUMO: %s", exc)
             finally:
                 self._running = False
                 if _owner is self:
                     _owner = None
+                self._reap()
+
+    def _reap(self, timeout: float = 30.0) -> None:
+        """Wait for a TraCI SUMO process to exit after close; kill it if it does not."""
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            log.warning("SUMO (pid %d) did not exit %.0f s after close: killed", proc.pid, timeout)
+            proc.kill()
+            proc.wait()
 
     @property
     def running(self) -> bool:
