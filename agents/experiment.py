@@ -194,7 +194,7 @@ def ablation_specs(
                 scenario=task,
                 env=m.env,
                 reward=reward,
-                timesteps=timesteps or TASK_TIMESTEPS.get(task, 300_000),
+                timesteps=(timesteps or TASK_TIMESTEPS.get(task, 300_000)) * m.budget,
                 seed=seed,
                 n_workers=0,
                 **overrides,

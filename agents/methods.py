@@ -31,6 +31,7 @@ class Method:
         paper: one of the paper's methods (what ``experiment ablation`` trains unless told otherwise).
         reward: reward weights its training episodes use instead of the task scenario's (the
             others stay the scenario's), e.g. ``{"missed": -10.0}``.
+        budget: its training budget as a multiple of the run's (the task's, or ``--timesteps``).
     """
 
     name: str
@@ -38,6 +39,11 @@ class Method:
     label: str
     paper: bool = False
     reward: Mapping[str, float | tuple[float, float]] = field(default_factory=dict)
+    budget: int = 1
+
+    def __post_init__(self) -> None:
+        if self.budget < 1:
+            raise ValueError(f"method {self.name!r}: budget must be a whole multiple >= 1, got {self.budget!r}")
 
 
 #: Target speeds (m/s) of the ``*_slow`` methods: the scenario's 20/25/30 and two below. Under the
@@ -110,6 +116,14 @@ for _method in (
         EnvConfig(obs="ttc_goal", safety="shield-yield", target_speeds=LIMIT_SPEEDS),
         "PPO, TTC-goal + yielding shield, speeds 10-33.33 (the road's limit)",
         reward={"speed_range": (20.0, LIMIT_SPEEDS[-1])},
+    ),
+    # ... trained twice as long (issue 21: is it undertrained?)
+    Method(
+        "ttc_goal_yield_limit_long",
+        EnvConfig(obs="ttc_goal", safety="shield-yield", target_speeds=LIMIT_SPEEDS),
+        "PPO, TTC-goal + yielding shield, speeds 10-33.33, 2x training",
+        reward={"speed_range": (20.0, LIMIT_SPEEDS[-1])},
+        budget=2,
     ),
 ):
     METHODS.register(_method.name, _method)

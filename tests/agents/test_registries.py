@@ -101,6 +101,17 @@ def test_a_registered_method_is_an_ablation_method(toys):
     assert [s.name for s in ablation_specs("simple", 1, Path("runs"))][-1] == "simple/toy/seed_0"
 
 
+def test_a_method_s_budget_multiplies_the_run_s_timesteps():
+    [base, long] = ablation_specs(
+        "simple", 1, Path("runs"), methods=("ttc_goal_yield_limit", "ttc_goal_yield_limit_long")
+    )
+    assert (base.config.timesteps, long.config.timesteps) == (300_000, 600_000)
+    [short] = ablation_specs("simple", 1, Path("runs"), 2048, methods=("ttc_goal_yield_limit_long",))
+    assert short.config.timesteps == 4096
+    with pytest.raises(ValueError, match="method 'x': budget must be a whole multiple >= 1, got 0"):
+        Method("x", EnvConfig(), "x", budget=0)
+
+
 def test_a_registered_executor_is_an_executor(toys):
     executor = make_executor("toy", tag="t")
     assert isinstance(executor, ToyExecutor) and executor.map(str, [1, 2]) == ["1", "2"]
