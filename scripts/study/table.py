@@ -90,14 +90,14 @@ BASELINE = "ttc_goal_shield"
 PAIRED = (("arrivals", 2), ("collisions", 2), ("missed", 2), ("mean_speed", 1))
 #: Further pairs (row, minus) shown where a task has both: the paper's claims (the SCS helps a TTC
 #: policy, TTC features beat kinematic ones), what the goal-aware observation adds and whether the
-#: SCS helps it, each speed step of issue 21, and its best rows
-#: against SUMO's driver.
+#: SCS helps it, each step of issue 21 (speed, budget), and its best rows against SUMO's driver.
 CONTRASTS = (
     ("ttc_scs", "ttc"),
     ("ttc", "kinematic"),
     ("ttc_goal", "ttc"),
     ("ttc_goal_scs", "ttc_goal"),
     ("ttc_goal_yield_limit", "ttc_goal_yield_slow"),
+    ("ttc_goal_yield_limit_long", "ttc_goal_yield_limit"),
     ("ttc_goal_yield_slow", "shipped:sumo_driver"),
     ("ttc_goal_yield_limit", "shipped:sumo_driver"),
 )
