@@ -151,6 +151,7 @@ def test_the_readme_results_table_is_made_from_the_study_files():
     assert table.table(table.groups()).count("\n") >= 3  # header, rule and at least one row
     results = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
     assert table.changed_section() in results, "docs/results.md's what-changed table is stale: table.py --write"
+    assert table.paired_section() in results, "docs/results.md's paired differences are stale: table.py --write"
     assert table.changed_table(table.groups()).count("\n") >= 3
 
 

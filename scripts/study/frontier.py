@@ -54,14 +54,15 @@ def plot(out: Path, study: Path = STUDY, heldout: Path = HELDOUT) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(12, 11))
     by_task = {task: points(task, study, heldout) for task in TASKS}
     labels = sorted({label for pts in by_task.values() for label, _, _ in pts})
+    legend_in = 0.2 * -(-len(labels) // 2) + 0.3  # inches below the plots: two columns of 8-pt rows
+    fig, axes = plt.subplots(2, 2, figsize=(12, 9 + legend_in))
     cmap = plt.get_cmap("tab20")
     palette = [cmap(i) for i in range(20)]
     style = {label: (palette[k % 20], "os^Dv"[k // 20 % 5]) for k, label in enumerate(labels)}
     handles: dict[str, Any] = {}
-    names: dict[str, str] = {}
+    whats: dict[str, dict[str, str]] = {}  # label -> task -> its runs there
     for col, task in enumerate(TASKS):
         for row, metric in enumerate(("arrivals", "mean_speed")):
             ax = axes[row, col]
@@ -71,14 +72,22 @@ def plot(out: Path, study: Path = STUDY, heldout: Path = HELDOUT) -> Path:
                     cx, y, xerr=[[cx - clo], [chi - cx]], yerr=[[y - lo], [hi - y]], fmt=style[label][1],
                     capsize=3, color=style[label][0],
                 )  # fmt: skip
-                names.setdefault(label, f"{label} ({what})")
+                whats.setdefault(label, {})[task] = what
             ax.set_xlabel("crashed AVs per episode (95 % CI)")
             ax.set_ylabel("arrivals per episode" if metric == "arrivals" else "mean speed, m/s")
             ax.set_title(f"{task}: {'arrivals' if metric == 'arrivals' else 'speed'} vs crashes (held-out suite)")
             ax.grid(alpha=0.3)
-    fig.legend(list(handles.values()), [names[k] for k in handles], loc="lower center", ncol=2, fontsize=8)
-    fig.tight_layout(rect=(0, 0.15, 1, 1))
+    names = [f"{k} ({_runs_per_task(whats[k])})" for k in handles]
+    fig.legend(list(handles.values()), names, loc="lower center", ncol=2, fontsize=8)
+    fig.tight_layout(rect=(0, legend_in / (9 + legend_in), 1, 1))
     return save(fig, out, dpi=110)
+
+
+def _runs_per_task(what: dict[str, str]) -> str:
+    """``"10 runs"`` where every task has the same, else ``"simple: 10 runs, hard: 4 runs"``."""
+    if len(set(what.values())) == 1:
+        return next(iter(what.values()))
+    return ", ".join(f"{task}: {runs}" for task, runs in what.items())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,12 +1,12 @@
 """The README's headline table from the study's held-out evaluations (issue 20).
 
     python scripts/study/table.py            # print the tables
-    python scripts/study/table.py --write    # README.md's study section; docs/results.md's sweep and
-                                             # what changed; docs/safety.md's reference policies
+    python scripts/study/table.py --write    # README.md's study section; docs/results.md's paired
+                                             # differences, sweep, what changed; docs/safety.md's references
 
-Three tables: the rows and their paired differences (README), and what changed against the
-first published means (:func:`changed_table`, docs/results.md). The SCS threshold sweep gets the same three in
-docs/results.md (:func:`threshold_section`).
+Three tables: the rows (README), their paired differences (:func:`paired_table`) and what changed against
+the first published means (:func:`changed_table`), both in docs/results.md. The SCS threshold sweep gets the
+same three in docs/results.md (:func:`threshold_section`).
 
 Per method and task: every run of ``results/study/<task>/<method>/seed_<k>/`` (one
 ``ttc-sumo heldout`` each, made by ``scripts/study/heldout.sh``), the mean over runs with a 95 %
@@ -54,7 +54,8 @@ SWEEP_BEGIN, SWEEP_END = "<!-- threshold-results -->", "<!-- /threshold-results 
 #: Observation against layer on the held-out suite, in docs/results.md: the columns (methods).
 OBS_LAYER = ("ttc", "ttc_goal", "ttc_scs", "ttc_goal_scs", "ttc_shield", "ttc_goal_shield")
 OBS_BEGIN, OBS_END = "<!-- observation-layer -->", "<!-- /observation-layer -->"
-#: What changed against the first published means, in docs/results.md (the README links to it).
+#: The paired differences and what changed against the first published means, in docs/results.md.
+PAIRED_BEGIN, PAIRED_END = "<!-- study-paired -->", "<!-- /study-paired -->"
 CHANGED_BEGIN, CHANGED_END = "<!-- study-changed -->", "<!-- /study-changed -->"
 #: The sweep's first published means (2 runs per threshold, 50 final-evaluation episodes each).
 FIRST_SWEEP = ROOT / "results" / "thresholds_final.csv"
@@ -162,13 +163,9 @@ def groups(study: Path = STUDY, references: Path = REFERENCES) -> list[Group]:
     for task in sorted(tasks, key=lambda t: (t not in N_AVS, list(N_AVS).index(t) if t in N_AVS else 0, t)):
         found += [g for name in METHODS if (g := method_group(study, task, name)) is not None]
         for ref, label in REFERENCE_ROWS.items():
-            path = references / f"{task}_{ref}"
-            if (path / "episodes.csv").is_file():
-                found.append(
-                    Group(
-                        task, f"shipped:{ref}", label, [episode_columns(path, KEYS)], {_commit(path / "summary.json")}
-                    )
-                )
+            if ((path := references / f"{task}_{ref}") / "episodes.csv").is_file():
+                runs, commits = [episode_columns(path, KEYS)], {_commit(path / "summary.json")}
+                found.append(Group(task, f"shipped:{ref}", label, runs, commits))
     return found
 
 
@@ -261,14 +258,9 @@ def changed_table(found: list[Group], first_published: Path | None = None) -> st
                 f"{old:.{digits}f} → {mean:.{digits}f} ({lo:.{digits}f}–{hi:.{digits}f}): {verdict(old, lo, hi)}"
             )
         rows.append(f"| {g.task} | {g.label} | {first['seeds']} / {len(g.runs)} | " + " | ".join(cells) + " |")
-    head = (
-        "| task | method | runs: first published / held-out | "
-        + " | ".join(f"{label}: first published → held-out (95 % CI)" for _, _, label in CHANGED)
-        + " |\n|---|---|---|"
-        + "---|" * len(CHANGED)
-        + "\n"
-    )
-    return head + "\n".join(rows) + "\n"
+    labels = " | ".join(f"{label}: first published → held-out (95 % CI)" for _, _, label in CHANGED)
+    head = f"| task | method | runs: first published / held-out | {labels} |\n|---|---|---|" + "---|" * len(CHANGED)
+    return head + "\n" + "\n".join(rows) + "\n"
 
 
 def shield_total(found: list[Group]) -> str:
@@ -290,13 +282,21 @@ def shield_total(found: list[Group]) -> str:
 def section(study: Path = STUDY, references: Path = REFERENCES, found: list[Group] | None = None) -> str:
     """What goes between the README's markers (``found``: :func:`groups`' rows, if read already)."""
     found = found or groups(study, references)
+    doc = "docs/results.md](docs/results.md#"
     return (
-        f"{BEGIN}\n{table(found)}\n{shield_total(found)}\nPaired differences on the same held-out episodes (each run's "
-        "evaluation aligned by episode seed; the interval resamples each side's runs and the episodes, "
-        "once for both; P(more arrivals): rliable's probability of improvement, the chance that a run of the "
-        f"method arrives more often than a run of the other on these episodes):\n\n{paired_table(found)}\n"
-        "What changed against each row's first published mean: "
-        f"[docs/results.md](docs/results.md#what-changed-against-the-first-published-means).\n{END}"
+        f"{BEGIN}\n{table(found)}\n{shield_total(found)}\nPaired differences on the same held-out episodes: "
+        f"[{doc}paired-differences-on-the-held-out-suite); what changed against each row's first published mean: "
+        f"[{doc}what-changed-against-the-first-published-means).\n{END}"
+    )
+
+
+def paired_section(study: Path = STUDY, references: Path = REFERENCES, found: list[Group] | None = None) -> str:
+    """What goes between docs/results.md's paired-differences markers."""
+    return (
+        f"{PAIRED_BEGIN}\nPaired differences on the same held-out episodes (each run's evaluation aligned by episode "
+        "seed; the interval resamples each side's runs and the episodes, once for both; P(more arrivals): rliable's "
+        "probability of improvement, the chance that a run of the method arrives more often than a run of the other "
+        f"on these episodes):\n\n{paired_table(found or groups(study, references))}{PAIRED_END}"
     )
 
 
@@ -467,8 +467,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _print() -> int:
-    found = groups()
-    sweep = threshold_groups()
+    found, sweep = groups(), threshold_groups()
     sys.stdout.write(
         table(found) + "\n" + paired_table(found) + "\n" + changed_table(found) + "\n"
         + threshold_tables(sweep, without_scs(STUDY, sweep)) + "\n" + reference_table(reference_rows())
@@ -477,9 +476,10 @@ def _print() -> int:
 
 
 def _write() -> int:
-    found = groups()  # read once for the three sections made of the methods' rows
+    found = groups()  # read once for the four sections made of the methods' rows
     targets = (
         (README, BEGIN, END, lambda: section(found=found)),
+        (RESULTS_DOC, PAIRED_BEGIN, PAIRED_END, lambda: paired_section(found=found)),
         (RESULTS_DOC, SWEEP_BEGIN, SWEEP_END, threshold_section),
         (RESULTS_DOC, CHANGED_BEGIN, CHANGED_END, lambda: changed_section(found=found)),
         (RESULTS_DOC, OBS_BEGIN, OBS_END, lambda: observation_section(found=found)),
