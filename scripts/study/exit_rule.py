@@ -22,6 +22,7 @@ from agents.heldout import HELDOUT_SEED
 from agents.provenance import provenance
 from ttc_sumo.envs.ramp_merge import RampMergeEnv
 from ttc_sumo.observations.route_features import ROUTE_FEATURES
+from ttc_sumo.road.scenario import Scenario
 from ttc_sumo.safety import SAFETY_LAYERS
 from ttc_sumo.state.actions import Action
 
@@ -37,7 +38,7 @@ def rule(obs: np.ndarray) -> int:
     return int(Action.FASTER)
 
 
-def measure(scenario: str, safety: str, speeds: tuple[float, ...] | None, episodes: int) -> dict[str, float]:
+def measure(scenario: str | Scenario, safety: str, speeds: tuple[float, ...] | None, episodes: int) -> dict[str, float]:
     env = RampMergeEnv(scenario, obs="ttc_goal", safety=safety, target_speeds=speeds)
     keys = ("arrivals", "collisions", "missed", "mean_speed", "interventions", "fallbacks", "invariant_violations")
     rows = []
