@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -62,7 +63,11 @@ def main(argv: list[str] | None = None) -> int:
     result: dict[str, Any] = {"scenario": args.scenario, "episodes": args.episodes, "target_speeds": SPEEDS}
     result["cases"] = []
     for what, scenario, safety in cases(args.scenario):
-        row = {"case": what, "safety": safety, **measure(scenario, safety, SPEEDS, args.episodes)}
+        try:
+            row = {"case": what, "safety": safety, **measure(scenario, safety, SPEEDS, args.episodes)}
+        except KeyboardInterrupt:
+            print(f"interrupted: {len(result['cases'])} finished case(s) kept in {args.out}", file=sys.stderr)
+            return 130
         result["cases"].append(row)
         result["provenance"] = provenance(started)
         with atomic_path(args.out) as tmp:  # written as each case ends: Ctrl-C keeps the finished ones
