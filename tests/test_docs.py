@@ -147,12 +147,14 @@ def test_the_heldout_table_is_made_from_its_result_files():
 def test_the_readme_results_table_is_made_from_the_study_files():
     table = _script("study_table", ROOT / "scripts" / "study" / "table.py")
     doc = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert table.section() in doc, "README.md's results table is stale: python scripts/study/table.py --write"
-    assert table.table(table.groups()).count("\n") >= 3  # header, rule and at least one row
+    found = table.groups()  # the study's files, read once for every section below (as --write does)
+    assert table.section(found=found) in doc, "README.md's results table is stale: scripts/study/table.py --write"
+    assert table.table(found).count("\n") >= 3  # header, rule and at least one row
     results = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
-    assert table.changed_section() in results, "docs/results.md's what-changed table is stale: table.py --write"
-    assert table.paired_section() in results, "docs/results.md's paired differences are stale: table.py --write"
-    assert table.changed_table(table.groups()).count("\n") >= 3
+    stale = "docs/results.md's {} are stale: table.py --write"
+    assert table.changed_section(found=found) in results, stale.format("what-changed table")
+    assert table.paired_section(found=found) in results, stale.format("paired differences")
+    assert table.changed_table(found).count("\n") >= 3
 
 
 def test_the_study_table_pairs_the_papers_claim_by_hand():

@@ -37,11 +37,12 @@ def cases(task: str) -> list[tuple[str, Any, str]]:
     """(what, scenario, safety layer) per case, in the order of the table."""
     decel = load_scenario(task).environmental.vehicle.decel
     bounded = Variant(f"{task}/emergency_decel", task, {"environmental": {"vehicle": {"emergency_decel": decel}}})
+    relaxed = bounded.scenario()
     return [
         ("shield-yield", task, "shield-yield"),
-        (f"background emergencyDecel = decel ({decel:g})", bounded.scenario(), "shield-yield"),
+        (f"background emergencyDecel = decel ({decel:g})", relaxed, "shield-yield"),
         ("new follower's secure gap without tau", task, follower_headway.NAME),
-        ("both", bounded.scenario(), follower_headway.NAME),
+        ("both", relaxed, follower_headway.NAME),
         ("SUMO's safety", task, "sumo"),
     ]
 
