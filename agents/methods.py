@@ -125,6 +125,14 @@ for _method in (
         reward={"speed_range": (20.0, LIMIT_SPEEDS[-1])},
         budget=2,
     ),
+    # ... under the gap-seeking shield (--safety shield-seek: a blocked change toward the exit
+    # speeds up or holds into the predicted gap; SUMO's lane-change order counted)
+    Method(
+        "ttc_goal_seek_limit",
+        EnvConfig(obs="ttc_goal", safety="shield-seek", target_speeds=LIMIT_SPEEDS),
+        "PPO, TTC-goal + gap-seeking shield, speeds 10-33.33",
+        reward={"speed_range": (20.0, LIMIT_SPEEDS[-1])},
+    ),
 ):
     METHODS.register(_method.name, _method)
 

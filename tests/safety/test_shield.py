@@ -261,7 +261,7 @@ def test_the_yielding_shield_drops_back_behind_a_car_that_blocks_the_change_towa
     assert Shield(DT, 10, margin=MARGIN, barrier_clearance=1.0, replacement="yield").check(
         ahead, ROAD, {0: IDLE}
     ).executed == {0: LEFT}
-    with pytest.raises(ValueError, match="replacement must be 'nearest' or 'yield'"):
+    with pytest.raises(ValueError, match="replacement must be 'nearest', 'yield' or 'seek'"):
         Shield(DT, 10, replacement="slowest")  # type: ignore[arg-type]
 
 
@@ -448,3 +448,37 @@ def test_shield_interventions_are_in_the_trace_and_replay_exactly(tmp_path):
         Scenario.model_validate(trace.header["scenario"]), TracePolicy(trace), 11, trace.config, expected=trace
     )
     assert again.metrics == first.metrics
+
+
+def test_lane_change_order_counts_a_car_behind_on_the_same_edge_after_the_ego():
+    # Ego in the acceleration lane (lane 0, s 350, 25 m/s) changes left; a SUMO car in lane 2,
+    # 20 m behind at 25 m/s, might move into lane 1 in the same step. Counted there it is a new
+    # follower 15 m behind the ego's rear, short of its secure gap (25 m for 1 s at 25, plus its
+    # 2.5 m minGap): refused. SUMO's lane changer takes the accel edge front to back, so that car
+    # decides after the ego's change, with the ego in lane 1: with lane_change_order it does not
+    # count, and nothing else is in the way.
+    behind = make_snapshot(car(s=350.0, lane=0, speed=25.0, av=True, ti=1), car(s=330.0, lane=2, speed=25.0))
+    assert shield().check(behind, ROAD, {0: LEFT}).executed == {0: IDLE}
+    ordered = Shield(DT, 10, margin=MARGIN, barrier_clearance=1.0, lane_change_order=True)
+    assert ordered.check(behind, ROAD, {0: LEFT}).executed == {0: LEFT}
+    # a car 2 m ahead of it there at 20 m/s decides first: it counts either way
+    ahead = make_snapshot(car(s=350.0, lane=0, speed=25.0, av=True, ti=1), car(s=357.0, lane=2, speed=20.0))
+    assert ordered.check(ahead, ROAD, {0: LEFT}).executed != {0: LEFT}
+    # behind on the edge before (upstream, s < 300): another lane changer, no order to count on
+    upstream = make_snapshot(car(s=305.0, lane=0, speed=25.0, av=True, ti=1), car(s=285.0, lane=2, speed=25.0))
+    assert ordered.check(upstream, ROAD, {0: LEFT}).executed != {0: LEFT}
+
+
+def test_the_seeking_replacement_speeds_up_into_the_gap_it_is_refused_now():
+    # Ego in lane 0 (s 310, 20 m/s, target 20) wants left; a SUMO car in lane 1 at 20 m/s is
+    # 15 m behind its rear, short of its secure gap (20 m, plus 2.5). Yielding keeps 20 m/s (the
+    # slowest target), and the car stays 15 m behind. FASTER (toward 25) gains ~1.3 m in the
+    # second and ends at 22.6 m/s, where the car's secure gap is 20 + 43.45 - brake_gap(22.6)
+    # ~ 8 m (+ 2.5): the change is predicted to be admissible at the next decision.
+    snap = make_snapshot(car(s=310.0, lane=0, speed=20.0, av=True, ti=0), car(s=290.0, lane=1, speed=20.0))
+    assert shield().check(snap, ROAD, {0: LEFT}).executed == {0: IDLE}
+    assert Shield(DT, 10, margin=MARGIN, barrier_clearance=1.0, replacement="yield").check(
+        snap, ROAD, {0: LEFT}
+    ).executed == {0: IDLE}
+    seek = Shield(DT, 10, margin=MARGIN, barrier_clearance=1.0, replacement="seek")
+    assert seek.check(snap, ROAD, {0: LEFT}).executed == {0: FASTER}

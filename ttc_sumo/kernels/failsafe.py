@@ -370,6 +370,37 @@ def _first_step_sure(
 
 
 @njit(cache=True)
+def _changes_after(
+    j: int,
+    front: float,
+    ve: float,
+    v1: float,
+    be: float,
+    s: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    worst: np.ndarray,
+    max_speed: np.ndarray,
+    edges: np.ndarray,
+    dt: float,
+) -> bool:
+    """Whether SUMO decides vehicle ``j``'s lane change of this step after the ego's: both fronts,
+    after the step's move, on one of the multi-lane ``edges`` (``(k, 2)`` ranges of ``s``), ``j``'s
+    behind the ego's. SUMO's lane changer takes an edge's vehicles front to back and a later one
+    sees an earlier one's change (``MSLaneChanger::findCandidate``, ``hoppedVeh``), so such a car
+    changes next to the ego only past its own lane changer's gap test. Positions bounded: ``j``
+    accelerating or braking at its worst, the ego braking from now or driving ``v1``."""
+    j_min = s[j] + max(speed[j] - worst[j] * dt, 0.0) * dt
+    j_max = s[j] + min(speed[j] + accel[j] * dt, max_speed[j]) * dt
+    e_min = front + min(v1, max(ve - be * dt, 0.0)) * dt
+    e_max = front + v1 * dt
+    for r in range(edges.shape[0]):
+        if edges[r, 0] < j_min and e_max < edges[r, 1]:
+            return j_max < e_min
+    return False
+
+
+@njit(cache=True)
 def _counts_in(
     j: int,
     lane_to: int,
@@ -384,6 +415,7 @@ def _counts_in(
     resolved: np.ndarray,
     known: bool,
     is_static: np.ndarray,
+    behind_on_edge: bool,
 ) -> bool:
     """Whether vehicle ``j`` counts in the ego's target lane after the first step: a heard AV
     where its plan puts it (its final lane once resolved; unresolved, where it is: its own change
@@ -395,7 +427,7 @@ def _counts_in(
         lane_j = lane1[j] if resolved[j] else lane0[j]
         return lane_j == lane_to
     if not planned[j]:
-        return lane0[j] == lane_to or (change and lane0[j] == beyond)
+        return lane0[j] == lane_to or (change and lane0[j] == beyond and not behind_on_edge)
     if lane0[j] == lane_to:
         return True
     # alongside, it may be left out only while the ego keeps its lane: its own shield then sees the
@@ -428,6 +460,7 @@ def candidate_admissible(
     heard: np.ndarray,
     worst_prefix: np.ndarray,
     barriers: np.ndarray,
+    edges: np.ndarray,
     clearance: float,
     exit_end: float,
     headway: float,
@@ -477,9 +510,13 @@ def candidate_admissible(
         # beyond the target lane may change into it in the same step (SUMO decides its
         # change without the ego there), so it counts in the target lane too
         known = planned[j] and heard[j]
+        behind_on_edge = change and _changes_after(
+            j, front, ve, prefix[0], be, s, speed, accel, worst, max_speed, edges, dt
+        )
         if not _counts_in(
-            j, lane_to, change, beyond, ahead, rear, s, lane0, lane1, planned, resolved, known, is_static
-        ):
+            j, lane_to, change, beyond, ahead, rear, s, lane0, lane1, planned, resolved, known, is_static,
+            behind_on_edge,
+        ):  # fmt: skip
             continue
         if ahead:
             g = plan_min_gap(
@@ -591,6 +628,113 @@ def _rank_key(k: int, a: int, a0: int, lane_from: int, goal: int, lane_to, tinde
 
 
 @njit(cache=True)
+def _changes_next(
+    e: int,
+    k: int,
+    a: int,
+    a0: int,
+    lane_to: np.ndarray,
+    vt: np.ndarray,
+    prefix: np.ndarray,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    worst: np.ndarray,
+    max_speed: np.ndarray,
+    is_static: np.ndarray,
+    min_gap: np.ndarray,
+    idm: np.ndarray,
+    lane1: np.ndarray,
+    planned: np.ndarray,
+    plan_prefix: np.ndarray,
+    barriers: np.ndarray,
+    edges: np.ndarray,
+    clearance: float,
+    exit_end: float,
+    headway: float,
+    dt: float,
+    margin: float,
+) -> bool:
+    """A prediction for ranking only (never for the proof): whether ego ``e``, after driving its
+    in-lane action ``a`` over the period, could then make the change of ``a0`` it is refused now.
+    The world at the next decision: planned AVs at the end of their plans, the others at their
+    current speed; none of them planned then (each counted as SUMO-driven)."""
+    n, steps = s.size, prefix.shape[2]
+    s2 = s.copy()
+    v2 = speed.copy()
+    lane2 = lane1.copy()
+    lane2[e] = lane_to[k, a]
+    for j in range(n):
+        if is_static[j]:
+            continue
+        if j == e or planned[j]:
+            row = prefix[k, a] if j == e else plan_prefix[j]
+            total = 0.0
+            for x in row:
+                total += x
+            s2[j] += total * dt
+            v2[j] = row[row.size - 1]
+        else:
+            s2[j] += speed[j] * dt * steps
+    nxt = np.empty(steps)
+    plan_speeds(v2[e], vt[k, a], accel[e], decel[e], dt, nxt)
+    none = np.zeros(n, dtype=np.bool_)
+    wp = np.zeros((n, steps))
+    for j in range(n):
+        plan_speeds(v2[j], max_speed[j], accel[j], decel[j], dt, wp[j])
+    return candidate_admissible(
+        e, lane2[e], lane_to[k, a0], nxt, s2, length, v2, accel, decel, worst, max_speed, is_static, min_gap, idm,
+        lane2, lane2, none, none, wp, none, wp, barriers, edges, clearance, exit_end, headway, dt, margin,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _seek_gap(
+    i: int,
+    k: int,
+    a0: int,
+    ok: np.ndarray,
+    lane_from: int,
+    lane_to: np.ndarray,
+    vt: np.ndarray,
+    prefix: np.ndarray,
+    s: np.ndarray,
+    length: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    decel: np.ndarray,
+    worst: np.ndarray,
+    max_speed: np.ndarray,
+    is_static: np.ndarray,
+    min_gap: np.ndarray,
+    idm: np.ndarray,
+    lane1: np.ndarray,
+    planned: np.ndarray,
+    plan_prefix: np.ndarray,
+    barriers: np.ndarray,
+    edges: np.ndarray,
+    clearance: float,
+    exit_end: float,
+    headway: float,
+    dt: float,
+    margin: float,
+) -> int:
+    """For a blocked change ``a0`` toward the exit: the fastest admissible (``ok``) in-lane action
+    after which the change is predicted to be admissible (:func:`_changes_next`); -1 if none."""
+    best = -1
+    for a in range(ok.size):
+        if ok[a] and lane_to[k, a] == lane_from and (best < 0 or vt[k, a] > vt[k, best]):
+            if _changes_next(
+                i, k, a, a0, lane_to, vt, prefix, s, length, speed, accel, decel, worst, max_speed, is_static,
+                min_gap, idm, lane1, planned, plan_prefix, barriers, edges, clearance, exit_end, headway, dt, margin,
+            ):  # fmt: skip
+                best = a
+    return best
+
+
+@njit(cache=True)
 def shield_resolve(
     order: np.ndarray,
     avs: np.ndarray,
@@ -604,6 +748,7 @@ def shield_resolve(
     fallback: int,
     keep_lane: int,
     yield_goal: bool,
+    seek: bool,
     s: np.ndarray,
     length: np.ndarray,
     speed: np.ndarray,
@@ -618,6 +763,7 @@ def shield_resolve(
     heard: np.ndarray,
     worst_prefix: np.ndarray,
     barriers: np.ndarray,
+    edges: np.ndarray,
     clearance: float,
     exit_end: float,
     headway: float,
@@ -649,10 +795,11 @@ def shield_resolve(
         i = avs[k]
         a0 = prop[k]
         chosen = -1
+        ok = np.zeros(n_policy_actions, dtype=np.bool_)
         if candidate_admissible(
             i, lane0[i], lane_to[k, a0], prefix[k, a0], s, length, speed, accel, decel, worst, max_speed,
             is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, heard[k], worst_prefix, barriers,
-            clearance, exit_end, headway, dt, margin,
+            edges, clearance, exit_end, headway, dt, margin,
         ):  # fmt: skip
             chosen = a0
         else:
@@ -660,13 +807,21 @@ def shield_resolve(
                 if a == a0 or not candidate_admissible(
                     i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, worst, max_speed,
                     is_static, min_gap, idm, lane0, lane1, planned, resolved, plan_prefix, heard[k], worst_prefix,
-                    barriers, clearance, exit_end, headway, dt, margin,
+                    barriers, edges, clearance, exit_end, headway, dt, margin,
                 ):  # fmt: skip
                     continue
+                ok[a] = True
                 if chosen < 0 or _rank_key(k, a, a0, lane0[i], goal[k], lane_to, tindex, vt, yield_goal) < _rank_key(
                     k, chosen, a0, lane0[i], goal[k], lane_to, tindex, vt, yield_goal
                 ):
                     chosen = a
+            if seek and chosen >= 0 and abs(lane_to[k, a0] - goal[k]) < abs(lane0[i] - goal[k]):
+                best = _seek_gap(
+                    i, k, a0, ok, lane0[i], lane_to, vt, prefix, s, length, speed, accel, decel, worst, max_speed,
+                    is_static, min_gap, idm, lane1, planned, plan_prefix, barriers, edges, clearance, exit_end,
+                    headway, dt, margin,
+                )  # fmt: skip
+                chosen = best if best >= 0 else chosen
             kind[k] = 1 if chosen >= 0 else 2
             if chosen < 0:
                 if keep_lane < 0:
@@ -699,6 +854,7 @@ def shield_masks(
     lane0: np.ndarray,
     worst_prefix: np.ndarray,
     barriers: np.ndarray,
+    edges: np.ndarray,
     clearance: float,
     exit_end: float,
     headway: float,
@@ -722,7 +878,7 @@ def shield_masks(
             out[k, a] = candidate_admissible(
                 i, lane0[i], lane_to[k, a], prefix[k, a], s, length, speed, accel, decel, worst, max_speed,
                 is_static, min_gap, idm, lane0, lane0, planned, resolved, plan_prefix, heard, worst_prefix, barriers,
-                clearance, exit_end, headway, dt, margin,
+                edges, clearance, exit_end, headway, dt, margin,
             )  # fmt: skip
     return out
 

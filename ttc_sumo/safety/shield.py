@@ -100,8 +100,16 @@ class Shield:
             lane, the step supervision brakes as needed): with no admissible action.
         replacement: ``"nearest"`` (the admissible action nearest the proposal, faster first) or
             ``"yield"`` (a blocked lane change toward the exit becomes the slowest admissible
-            action: the AV drops back to let the blocker pass). Which admissible action replaces
-            a proposal never touches the proof.
+            action: the AV drops back to let the blocker pass) or ``"seek"`` (such a change becomes
+            the fastest admissible in-lane action after which, in a constant-speed prediction of
+            the others, the change would be admissible; else as ``"yield"``). Which admissible
+            action replaces a proposal never touches the proof.
+        lane_change_order: count on SUMO's lane-change order. A SUMO-driven car in the lane
+            beyond the target of an AV's change counts in the target (it may change there in the
+            same step) unless, after the step's move, it is behind the AV on the same multi-lane
+            edge: SUMO's lane changer takes an edge's vehicles front to back, so that car decides
+            with the AV already in the target lane and changes behind it only past its own gap
+            test, as at any other step (the premise the new-follower check rests on anyway).
     """
 
     name = "shield"
@@ -116,7 +124,8 @@ class Shield:
         headway: float = SUMO_HEADWAY,
         speed_tol: float = 0.01,
         fallback: Literal["brake", "least"] = "brake",
-        replacement: Literal["nearest", "yield"] = "nearest",
+        replacement: Literal["nearest", "yield", "seek"] = "nearest",
+        lane_change_order: bool = False,
     ) -> None:
         if step_length <= 0 or steps_per_decision < 1:
             raise ValueError(
@@ -126,10 +135,11 @@ class Shield:
             raise ValueError("margin and barrier_clearance must be >= 0 and speed_tol > 0")
         if fallback not in ("brake", "least"):
             raise ValueError(f"fallback must be 'brake' or 'least', got {fallback!r}")
-        if replacement not in ("nearest", "yield"):
-            raise ValueError(f"replacement must be 'nearest' or 'yield', got {replacement!r}")
+        if replacement not in ("nearest", "yield", "seek"):
+            raise ValueError(f"replacement must be 'nearest', 'yield' or 'seek', got {replacement!r}")
         self.fallback = fallback
         self.replacement = replacement
+        self.lane_change_order = bool(lane_change_order)
         self.dt = float(step_length)
         self.steps = int(steps_per_decision)
         self.margin = float(margin)
@@ -180,7 +190,8 @@ class Shield:
             N_ACTIONS,
             BRAKE,
             int(Action.IDLE) if self.fallback == "least" else -1,
-            self.replacement == "yield",
+            self.replacement in ("yield", "seek"),
+            self.replacement == "seek",
             s,
             cols["length"],
             speed,
@@ -195,6 +206,7 @@ class Shield:
             _heard(broadcasts, avs, len(snap)),
             prep.worst_prefix,
             _barriers(road),
+            self._edges(road),
             self.barrier_clearance,
             _exit_end(road),
             self.headway,
@@ -221,12 +233,18 @@ class Shield:
         sorted_masks = shield_masks(
             np.ascontiguousarray(avs[order]), p.lane_to, p.prefix, N_ACTIONS, c["s"], c["length"], c["speed"],
             c["accel"], c["decel"], c["worst"], c["max_speed"], c["is_static"], c["min_gap"], c["idm"], c["lane"],
-            p.worst_prefix, _barriers(road), self.barrier_clearance, _exit_end(road), self.headway, self.dt,
-            self.margin,
+            p.worst_prefix, _barriers(road), self._edges(road), self.barrier_clearance, _exit_end(road), self.headway,
+            self.dt, self.margin,
         )  # fmt: skip
         out = np.empty_like(sorted_masks)
         out[order] = sorted_masks
         return out
+
+    def _edges(self, road: Road) -> np.ndarray:
+        """The multi-lane edges where SUMO's lane-change order counts (none unless ``lane_change_order``)."""
+        if not self.lane_change_order:
+            return np.zeros((0, 2))
+        return np.ascontiguousarray(road.adjacent_ranges, dtype=float).reshape(-1, 2)
 
     def _candidates(
         self, snap: TrafficSnapshot, road: Road, avs: np.ndarray, cols: dict[str, np.ndarray]
@@ -427,6 +445,13 @@ for _name, _description, _options in (
         "the shield whose replacement of a blocked lane change toward the exit slows the AV down, so it drops "
         "back behind what blocks it (beyond the paper)",
         {"replacement": "yield"},
+    ),
+    (
+        "shield-seek",
+        "the yielding shield that seeks the gap: a blocked lane change toward the exit becomes the fastest action "
+        "after which the change is predicted to be admissible, and a car behind the AV on the same edge counts as "
+        "SUMO orders it, after the AV's change (beyond the paper)",
+        {"replacement": "seek", "lane_change_order": True},
     ),
 ):
     SAFETY_LAYERS.register(_name, _shield_layer(_name, _description, **_options))
