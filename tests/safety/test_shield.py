@@ -8,8 +8,11 @@ brake_gap(25) = 0.1 (55 * 25 - 0.45 * 55 * 56 / 2) = 68.2 m.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from lxml import etree
 
 from tests.helpers import blocked_obstacle_case, tiny_scenario_dict
 from tests.snapshots import make_snapshot
@@ -23,9 +26,12 @@ from ttc_sumo.kernels.failsafe import (
     secure_gap,
 )
 from ttc_sumo.road.geometry import Road
+from ttc_sumo.road.scenario import load_scenario
+from ttc_sumo.road.traffic import write_route_file
 from ttc_sumo.safety.base import StepView
 from ttc_sumo.safety.scs import SafetyCheck
 from ttc_sumo.safety.shield import Shield
+from ttc_sumo.sim.simulation import SumoSimulation
 from ttc_sumo.state.actions import BRAKE, Action
 
 DT, DECEL, ACCEL = 0.1, 4.5, 2.6
@@ -482,3 +488,38 @@ def test_the_seeking_replacement_speeds_up_into_the_gap_it_is_refused_now():
     ).executed == {0: IDLE}
     seek = Shield(DT, 10, margin=MARGIN, barrier_clearance=1.0, replacement="seek")
     assert seek.check(snap, ROAD, {0: LEFT}).executed == {0: FASTER}
+
+
+def _same_step_changes(tmp_path: Path, ego_changes: bool, car_pos: float) -> list[str]:
+    """Real SUMO on the shipped net: an AV (manual, lane-change mode 0) in the acceleration lane at
+    80 m and a SUMO-driven car in lane 2 at ``car_pos``, both at 25 m/s on the accel edge; in one
+    step the AV changes into lane 1 (if ``ego_changes``) and the car asks to (a request SUMO's own
+    lane changer grants only past its gap test). Their lanes after that step."""
+    sc = load_scenario("simple")
+    routes = write_route_file(sc, tmp_path / "types.rou.xml")
+    root = etree.Element("routes")
+    etree.SubElement(root, "route", id="acc", edges="accel main decel downstream")
+    etree.ElementTree(root).write(str(tmp_path / "acc.rou.xml"))
+    sim = SumoSimulation(sc.net_files().net, [routes, tmp_path / "acc.rou.xml"], 0.1)
+    sim.start(seed=0)
+    try:
+        sim.add_vehicle("ego", "acc", "av", 0, 80.0, 25.0)
+        sim.add_vehicle("car", "acc", "env", 2, car_pos, 25.0)
+        sim.step()
+        sim.set_manual("ego")
+        if ego_changes:
+            sim.change_lane("ego", 1)
+        sim.change_lane("car", 1)
+        sim.step()
+        return sim.read_lanes(["ego", "car"])[0]
+    finally:
+        sim.close()
+
+
+def test_sumo_decides_an_edge_s_lane_changes_front_to_back(tmp_path):
+    # The premise of lane_change_order: a car behind the AV on its edge decides its change with
+    # the AV already in the target lane (20 m behind at equal speed, short of its secure gap: it
+    # stays), a car ahead decides first (both arrive in lane 1 in the same step).
+    assert _same_step_changes(tmp_path, ego_changes=False, car_pos=60.0) == ["accel_0", "accel_1"]
+    assert _same_step_changes(tmp_path, ego_changes=True, car_pos=60.0) == ["accel_1", "accel_2"]
+    assert _same_step_changes(tmp_path, ego_changes=True, car_pos=100.0) == ["accel_1", "accel_1"]
