@@ -4,7 +4,9 @@ each of the shield's costliest premises relaxed, then under SUMO's own safety.
 
     python scripts/study/speed_budget.py --scenario simple --episodes 40 --out results/study/speed_budget/simple.json
 
-Cases (same episodes): ``shield-yield``; background cars that cannot brake beyond their
+Cases (same episodes): ``shield-yield``; then the two parts of ``shield-seek``, which relax no
+premise (SUMO's lane-change order counted: ``shield-yield-ordered``; the gap-seeking replacement
+alone: ``shield-seek-unordered``; both: ``shield-seek``); background cars that cannot brake beyond their
 ``decel`` (their ``emergencyDecel`` set to it, so the worst-case leader brakes at 4.5, not 9 m/s^2:
 the guarantee's costliest premise removed by changing the world, not the shield); a SUMO-driven
 new follower's secure gap without its ``tau`` term (``shield-yield-tau0`` of
@@ -29,8 +31,18 @@ from agents.provenance import provenance
 from agents.stress import Variant
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.road.scenario import load_scenario
+from ttc_sumo.safety.base import SAFETY_LAYERS
+from ttc_sumo.safety.shield import _shield_layer
 
 SPEEDS = (10.0, 15.0, 20.0, 25.0, 30.0, 33.33)
+#: probe layers: each half of shield-seek (not in the package's registry; nothing trains with them)
+PARTS = {
+    "shield-yield-ordered": {"replacement": "yield", "lane_change_order": True},
+    "shield-seek-unordered": {"replacement": "seek"},
+}
+for _name, _options in PARTS.items():
+    if _name not in SAFETY_LAYERS.names():
+        SAFETY_LAYERS.register(_name, _shield_layer(_name, f"probe: the shield with {_options}", **_options))
 
 
 def cases(task: str) -> list[tuple[str, Any, str]]:
@@ -40,9 +52,12 @@ def cases(task: str) -> list[tuple[str, Any, str]]:
     relaxed = bounded.scenario()
     return [
         ("shield-yield", task, "shield-yield"),
+        ("SUMO's lane-change order counted", task, "shield-yield-ordered"),
+        ("gap-seeking replacement", task, "shield-seek-unordered"),
+        ("shield-seek (both)", task, "shield-seek"),
         (f"background emergencyDecel = decel ({decel:g})", relaxed, "shield-yield"),
         ("new follower's secure gap without tau", task, follower_headway.NAME),
-        ("both", relaxed, follower_headway.NAME),
+        ("both relaxations", relaxed, follower_headway.NAME),
         ("SUMO's safety", task, "sumo"),
     ]
 
