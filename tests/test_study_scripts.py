@@ -117,3 +117,33 @@ def test_the_sweep_figure_is_drawn_from_the_committed_files_and_never_overwrites
         with pytest.raises(SystemExit) as exc:
             thresholds_plot.main(args)
         assert exc.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_lane_change_order_finds_same_step_entries_into_one_lane(tmp_path):
+    # step 1: the AV (accel_0 -> accel_1) and car c1 (accel_2 -> accel_1, 20 m behind the AV's
+    # front: a 15 m gap behind its rear) enter lane 1 together; c2 changes too, but into lane 2
+    # (not the AV's lane), and c3 enters accel_1 from accel_0, the AV's own side
+    spec = importlib.util.spec_from_file_location("lco", ROOT / "scripts" / "guarantee" / "lane_change_order.py")
+    lco = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(lco)
+    rows = [
+        {"av_0": ("accel_0", 80, 25), "c1": ("accel_2", 60, 25), "c2": ("accel_1", 120, 25), "c3": ("accel_0", 10, 20)},
+        {"av_0": ("accel_1", 82.5, 25), "c1": ("accel_1", 62.5, 25), "c2": ("accel_2", 122.5, 25),
+         "c3": ("accel_1", 12, 20)},
+    ]  # fmt: skip
+    xml = (
+        "<fcd-export>"
+        + "".join(
+            f'<timestep time="{t / 10}">'
+            + "".join(f'<vehicle id="{v}" lane="{ln}" pos="{p}" speed="{s}"/>' for v, (ln, p, s) in row.items())
+            + "</timestep>"
+            for t, row in enumerate(rows)
+        )
+        + "</fcd-export>"
+    )
+    (tmp_path / "fcd.xml").write_text(xml)
+    found = lco.same_step_entries(tmp_path / "fcd.xml", 5.0)
+    assert found == [
+        {"step": 1, "av": "av_0", "car": "c1", "lane": "accel_1", "car_behind": True, "gap": 15.0,
+         "av_speed": 25.0, "car_speed": 25.0}
+    ]  # fmt: skip

@@ -1,0 +1,123 @@
+"""How often the premise of ``--safety shield-seek``'s lane-change order is put to the test, from
+SUMO's own output: changes into one lane from both sides in the same SUMO step.
+
+Usage: python scripts/guarantee/lane_change_order.py [--scenario simple] [--policy random]
+[--safety shield-seek] [--episodes 100] [--seed 7600000] --out results/guarantee/lane_change_order/NAME.json
+
+``shield-seek`` no longer counts a SUMO car in the lane beyond an AV's target as in the target
+when the car is behind the AV on the same edge (SUMO decides that car's change after the AV's and
+with the AV in the target lane). Runs episodes with SUMO's fcd output and finds every step in
+which an AV and a SUMO car both entered the same lane of one edge from opposite sides: the car's
+side (behind or ahead of the AV), the bumper gap and both speeds after the step. Crashed AVs come
+from SUMO's collision output. Writes ``--out`` (JSON, with provenance) when done; an existing
+file is kept unless ``--force``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from lxml import etree
+
+from agents.evaluate import evaluate
+from agents.provenance import provenance
+from ttc_sumo.atomic_files import atomic_path
+from ttc_sumo.envs.config import EnvConfig
+from ttc_sumo.road.scenario import load_scenario
+from ttc_sumo.safety import SAFETY_LAYERS
+
+State = tuple[str, float, float]  # lane id, front position on it, speed
+
+
+def _steps(fcd: Path) -> list[dict[str, State]]:
+    out = []
+    for _, ts in etree.iterparse(str(fcd), tag="timestep"):
+        out.append({v.get("id"): (v.get("lane"), float(v.get("pos")), float(v.get("speed"))) for v in ts})
+        ts.clear()
+    return out
+
+
+def same_step_entries(fcd: Path, av_length: float) -> list[dict[str, Any]]:
+    """Every step in which an AV and a SUMO car entered one lane of one edge from opposite sides."""
+    steps, found = _steps(fcd), []
+    for t, (before, after) in enumerate(zip(steps, steps[1:], strict=False), start=1):
+        changed = {}
+        for vid, (lane, _, _) in after.items():
+            old = before.get(vid)
+            if old and old[0] != lane and old[0].rsplit("_", 1)[0] == lane.rsplit("_", 1)[0]:
+                changed[vid] = (old[0], lane)
+        for av, (av_from, av_to) in changed.items():
+            if not av.startswith("av"):
+                continue
+            for car, (car_from, car_to) in changed.items():
+                if car.startswith("av") or car_to != av_to or car_from == av_from:
+                    continue
+                (_, av_pos, av_v), (_, car_pos, car_v) = after[av], after[car]
+                behind = car_pos < av_pos
+                gap = (av_pos - av_length - car_pos) if behind else (car_pos - av_length - av_pos)
+                found.append(
+                    {"step": t, "av": av, "car": car, "lane": av_to, "car_behind": behind, "gap": round(gap, 2),
+                     "av_speed": av_v, "car_speed": car_v}
+                )  # fmt: skip
+    return found
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="simple", help="simple | hard | a scenario file (default: simple)")
+    parser.add_argument("--policy", default="random", help="random | idle | ppo:PATH (default: random)")
+    parser.add_argument("--safety", default="shield-seek", choices=SAFETY_LAYERS.names(), help="default: shield-seek")
+    parser.add_argument("--episodes", type=int, default=100, help="default: 100")
+    parser.add_argument("--seed", type=int, default=7_600_000, help="episode k uses SEED+k (default: 7600000)")
+    parser.add_argument("--out", type=Path, required=True, help="the JSON file to write")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes {args.episodes}: give at least 1")
+    if args.out.is_dir():
+        parser.error(f"--out {args.out} is a directory: give a file name")
+    if args.out.exists() and not args.force:
+        parser.error(f"--out {args.out} exists: pass --force to replace it")
+    try:
+        scenario = load_scenario(args.scenario)
+    except (FileNotFoundError, ValueError) as exc:
+        parser.error(f"--scenario {args.scenario}: {exc}")
+    started = time.time()
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            ev = evaluate(scenario, args.policy, EnvConfig(obs="ttc_goal", safety=args.safety), args.episodes,
+                          args.seed, sumo_output=tmp)  # fmt: skip
+        except KeyboardInterrupt:
+            print("interrupted: nothing written", file=sys.stderr)
+            return 130
+        except ValueError as exc:
+            parser.error(f"--policy {args.policy}: {exc}")
+        entries = []
+        for k in range(args.episodes):
+            for e in same_step_entries(Path(tmp) / f"episode_{k}" / "fcd.xml", scenario.autonomous.vehicle.length):
+                entries.append({"episode": k, **e})
+    crashed = int(sum(ep["collisions"] for ep in ev.episodes))
+    result = {
+        "scenario": args.scenario, "policy": args.policy, "safety": args.safety, "episodes": args.episodes,
+        "seed": args.seed, "crashed_avs": crashed, "same_step_entries": len(entries),
+        "car_behind": sum(e["car_behind"] for e in entries), "entries": entries,
+        "provenance": provenance(started),
+    }  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(args.out) as tmp_out:
+        tmp_out.write_text(json.dumps(result, indent=2) + "\n")
+    print(
+        f"{args.scenario} {args.policy} {args.safety}: {len(entries)} same-step entries into one lane "
+        f"({result['car_behind']} with the car behind) in {args.episodes} episodes, {crashed} crashed AVs"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
