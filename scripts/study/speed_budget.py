@@ -36,7 +36,7 @@ from ttc_sumo.safety.shield import _shield_layer
 
 SPEEDS = (10.0, 15.0, 20.0, 25.0, 30.0, 33.33)
 #: probe layers: each half of shield-seek (not in the package's registry; nothing trains with them)
-PARTS = {
+PARTS: dict[str, dict[str, Any]] = {
     "shield-yield-ordered": {"replacement": "yield", "lane_change_order": True},
     "shield-seek-unordered": {"replacement": "seek"},
 }
