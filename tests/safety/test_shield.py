@@ -490,26 +490,30 @@ def test_the_seeking_replacement_speeds_up_into_the_gap_it_is_refused_now():
     assert seek.check(snap, ROAD, {0: LEFT}).executed == {0: FASTER}
 
 
-def _same_step_changes(tmp_path: Path, ego_changes: bool, car_pos: float) -> list[str]:
+def _same_step_changes(
+    tmp_path: Path, ego_changes: bool, car_pos: float, ego_pos: float = 80.0, car_edge: str = "accel"
+) -> list[str]:
     """Real SUMO on the shipped net: an AV (manual, lane-change mode 0) in the acceleration lane at
-    80 m and a SUMO-driven car in lane 2 at ``car_pos``, both at 25 m/s on the accel edge; in one
-    step the AV changes into lane 1 (if ``ego_changes``) and the car asks to (a request SUMO's own
-    lane changer grants only past its gap test). Their lanes after that step."""
+    ``ego_pos`` and a SUMO-driven car in road lane 2 of ``car_edge`` at ``car_pos``, both at 25 m/s;
+    in one step the AV changes into lane 1 (if ``ego_changes``) and the car asks to (a request
+    SUMO's own lane changer grants only past its gap test). Their lanes after that step."""
     sc = load_scenario("simple")
     routes = write_route_file(sc, tmp_path / "types.rou.xml")
     root = etree.Element("routes")
     etree.SubElement(root, "route", id="acc", edges="accel main decel downstream")
+    etree.SubElement(root, "route", id="up", edges="upstream accel main decel downstream")
     etree.ElementTree(root).write(str(tmp_path / "acc.rou.xml"))
     sim = SumoSimulation(sc.net_files().net, [routes, tmp_path / "acc.rou.xml"], 0.1)
     sim.start(seed=0)
+    lanes = {"accel": (2, 1), "upstream": (1, 0)}[car_edge]  # road lanes 2 and 1 of that edge
     try:
-        sim.add_vehicle("ego", "acc", "av", 0, 80.0, 25.0)
-        sim.add_vehicle("car", "acc", "env", 2, car_pos, 25.0)
+        sim.add_vehicle("ego", "acc", "av", 0, ego_pos, 25.0)
+        sim.add_vehicle("car", "acc" if car_edge == "accel" else "up", "env", lanes[0], car_pos, 25.0)
         sim.step()
         sim.set_manual("ego")
         if ego_changes:
             sim.change_lane("ego", 1)
-        sim.change_lane("car", 1)
+        sim.change_lane("car", lanes[1])
         sim.step()
         return sim.read_lanes(["ego", "car"])[0]
     finally:
@@ -523,3 +527,6 @@ def test_sumo_decides_an_edge_s_lane_changes_front_to_back(tmp_path):
     assert _same_step_changes(tmp_path, ego_changes=False, car_pos=60.0) == ["accel_0", "accel_1"]
     assert _same_step_changes(tmp_path, ego_changes=True, car_pos=60.0) == ["accel_1", "accel_2"]
     assert _same_step_changes(tmp_path, ego_changes=True, car_pos=100.0) == ["accel_1", "accel_1"]
+    # a car 20 m behind on the edge before (upstream, s 290 against the AV's 310) does not see the
+    # AV's change of that step and changes too: across edges the car still counts
+    assert _same_step_changes(tmp_path, True, 290.0, ego_pos=10.0, car_edge="upstream") == ["accel_1", "upstream_0"]
