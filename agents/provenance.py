@@ -4,6 +4,7 @@ library versions, the command, the machine and the wall time."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -101,3 +102,12 @@ def write_provenance(out: Path, started: float, argv: list[str] | None = None) -
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(provenance(started, argv), indent=1) + "\n")
     return path
+
+
+def check_result_file(parser: argparse.ArgumentParser, out: Path, force: bool) -> None:
+    """Refuse, in one line naming ``--out`` (exit 2), a result file that is a directory or that
+    exists without ``--force``: a result is never overwritten by default."""
+    if out.is_dir():
+        parser.error(f"--out {out} is a directory: give a file name")
+    if out.exists() and not force:
+        parser.error(f"--out {out} exists: pass --force to replace it")

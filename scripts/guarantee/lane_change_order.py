@@ -26,7 +26,7 @@ from typing import Any
 from lxml import etree
 
 from agents.evaluate import evaluate
-from agents.provenance import provenance
+from agents.provenance import check_result_file, provenance
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.envs.config import EnvConfig
 from ttc_sumo.road.scenario import load_scenario
@@ -80,10 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes {args.episodes}: give at least 1")
-    if args.out.is_dir():
-        parser.error(f"--out {args.out} is a directory: give a file name")
-    if args.out.exists() and not args.force:
-        parser.error(f"--out {args.out} exists: pass --force to replace it")
+    check_result_file(parser, args.out, args.force)
     try:
         scenario = load_scenario(args.scenario)
     except (FileNotFoundError, ValueError) as exc:

@@ -27,7 +27,7 @@ from typing import Any
 import follower_headway
 from exit_rule import measure
 
-from agents.provenance import provenance
+from agents.provenance import check_result_file, provenance
 from agents.stress import Variant
 from ttc_sumo.atomic_files import atomic_path
 from ttc_sumo.road.scenario import load_scenario
@@ -71,10 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes {args.episodes}: give at least 1")
-    if args.out.is_dir():
-        parser.error(f"--out {args.out} is a directory: give a file name")
-    if args.out.exists() and not args.force:
-        parser.error(f"--out {args.out} exists: pass --force to replace it")
+    check_result_file(parser, args.out, args.force)
     started = time.time()
     result: dict[str, Any] = {"scenario": args.scenario, "episodes": args.episodes, "target_speeds": SPEEDS}
     result["cases"] = []
