@@ -5,14 +5,11 @@
                                              # differences, sweep, what changed; docs/safety.md's references
 
 Three tables: the rows (README), their paired differences (:func:`paired_table`) and what changed against
-the first published means (:func:`changed_table`), both in docs/results.md. The SCS threshold sweep gets the
-same three in docs/results.md (:func:`threshold_section`).
-
-Per method and task: every run of ``results/study/<task>/<method>/seed_<k>/`` (one
-``ttc-sumo heldout`` each, made by ``scripts/study/heldout.sh``), the mean over runs with a 95 %
-interval resampling runs and then their episodes (:func:`agents.statistics.hierarchical_interval`),
-where one *new* run evaluated on 100 unseen episodes lands (95 %,
-:func:`agents.statistics.run_prediction_interval`), crashed AVs as a total with their exact bound.
+the first published means (:func:`changed_table`), in docs/results.md as the sweep's (:func:`threshold_section`).
+Per method and task: every run of ``results/study/<task>/<method>/seed_<k>/`` (one ``ttc-sumo heldout`` each,
+made by ``scripts/study/heldout.sh``), the mean over runs with a 95 % interval resampling runs and then their
+episodes (:func:`agents.statistics.hierarchical_interval`), where one *new* run evaluated on 100 unseen episodes
+lands (95 %, :func:`agents.statistics.run_prediction_interval`), crashed AVs as a total with their exact bound.
 Reference policies (no training: one evaluation of the suite) come from ``results/heldout/``.
 A test fails when the README's table differs from what this prints (tests/test_docs.py).
 """
@@ -79,6 +76,7 @@ REFERENCE_ROWS = {
     "ttc_goal_shield": "shipped controller: PPO, TTC-goal + shield",
     "ttc_goal_yield_slow": "shipped controller: PPO, TTC-goal + yielding shield, speeds 10-30",
     "ttc_goal_yield_limit": "shipped controller: PPO, TTC-goal + yielding shield, speeds 10-33.33",
+    "ttc_goal_seek_limit": "shipped controller: PPO, TTC-goal + gap-seeking shield, speeds 10-33.33",
     "ttc_sumo": "shipped controller: PPO, TTC + SUMO safety",
     "ttc_scs": "shipped controller: PPO, TTC + SCS (the paper's)",
     "sumo_driver": "`sumo` rule-based driver (reference)",
@@ -99,8 +97,10 @@ CONTRASTS = (
     ("ttc_goal_scs", "ttc_goal"),
     ("ttc_goal_yield_limit", "ttc_goal_yield_slow"),
     ("ttc_goal_yield_limit_long", "ttc_goal_yield_limit"),
+    ("ttc_goal_seek_limit", "ttc_goal_yield_limit"),
     ("ttc_goal_yield_slow", "shipped:sumo_driver"),
     ("ttc_goal_yield_limit", "shipped:sumo_driver"),
+    ("ttc_goal_seek_limit", "shipped:sumo_driver"),
 )
 
 
