@@ -119,6 +119,17 @@ def test_the_sweep_figure_is_drawn_from_the_committed_files_and_never_overwrites
         assert exc.value.code == 2 and says in capsys.readouterr().err
 
 
+def _write_fcd(path: Path, rows: list[dict[str, tuple[str, float, float]]]) -> None:
+    """A SUMO fcd file: one timestep (0.1 s apart) per row of vehicle -> (lane, pos, speed)."""
+    steps = "".join(
+        f'<timestep time="{t / 10}">'
+        + "".join(f'<vehicle id="{v}" lane="{ln}" pos="{p}" speed="{s}"/>' for v, (ln, p, s) in row.items())
+        + "</timestep>"
+        for t, row in enumerate(rows)
+    )
+    path.write_text(f"<fcd-export>{steps}</fcd-export>")
+
+
 def test_lane_change_order_finds_same_step_entries_into_one_lane(tmp_path):
     # step 1: the AV (accel_0 -> accel_1) and car c1 (accel_2 -> accel_1, 20 m behind the AV's
     # front: a 15 m gap behind its rear) enter lane 1 together; c2 changes too, but into lane 2
@@ -131,19 +142,20 @@ def test_lane_change_order_finds_same_step_entries_into_one_lane(tmp_path):
         {"av_0": ("accel_1", 82.5, 25), "c1": ("accel_1", 62.5, 25), "c2": ("accel_2", 122.5, 25),
          "c3": ("accel_1", 12, 20)},
     ]  # fmt: skip
-    xml = (
-        "<fcd-export>"
-        + "".join(
-            f'<timestep time="{t / 10}">'
-            + "".join(f'<vehicle id="{v}" lane="{ln}" pos="{p}" speed="{s}"/>' for v, (ln, p, s) in row.items())
-            + "</timestep>"
-            for t, row in enumerate(rows)
-        )
-        + "</fcd-export>"
-    )
-    (tmp_path / "fcd.xml").write_text(xml)
+    _write_fcd(tmp_path / "fcd.xml", rows)
+    assert lco.premise_used(tmp_path / "fcd.xml", 5.0, 4.5, 2.5) == 0  # c1 changed, c2 is ahead
     found = lco.same_step_entries(tmp_path / "fcd.xml", 5.0)
     assert found == [
         {"step": 1, "av": "av_0", "car": "c1", "lane": "accel_1", "car_behind": True, "gap": 15.0,
          "av_speed": 25.0, "car_speed": 25.0}
     ]  # fmt: skip
+
+    # the AV changes while c1 stays in lane 2, 15 m behind its rear: inside c1's secure gap (25 m
+    # for 1 s at 25 m/s, + 2.5), so the change needed the premise; c3, 57.5 m behind, does not count
+    stay = [
+        {"av_0": ("accel_0", 80, 25), "c1": ("accel_2", 60, 25), "c3": ("accel_2", 20, 25)},
+        {"av_0": ("accel_1", 82.5, 25), "c1": ("accel_2", 62.5, 25), "c3": ("accel_2", 22.5, 25)},
+    ]
+    _write_fcd(tmp_path / "stay.xml", stay)
+    assert lco.premise_used(tmp_path / "stay.xml", 5.0, 4.5, 2.5) == 1
+    assert lco.same_step_entries(tmp_path / "stay.xml", 5.0) == []

@@ -7,8 +7,9 @@ Usage: python scripts/guarantee/lane_change_order.py [--scenario simple] [--poli
 ``shield-seek`` no longer counts a SUMO car in the lane beyond an AV's target as in the target
 when the car is behind the AV on the same edge (SUMO decides that car's change after the AV's and
 with the AV in the target lane). Runs episodes with SUMO's fcd output and finds every step in
-which an AV and a SUMO car both entered the same lane of one edge from opposite sides: the car's
-side (behind or ahead of the AV), the bumper gap and both speeds after the step. Crashed AVs come
+which an AV and a SUMO car both entered the same lane of one edge from opposite sides (the car's
+side, the bumper gap and both speeds after the step), and counts the AV changes that needed the
+premise: a car behind on that edge, in the lane beyond the AV's target, inside its secure gap. Crashed AVs come
 from SUMO's collision output. Writes ``--out`` (JSON, with provenance) when done; an existing
 file is kept unless ``--force``.
 """
@@ -43,15 +44,42 @@ def _steps(fcd: Path) -> list[dict[str, State]]:
     return out
 
 
+def _changed(before: dict[str, State], after: dict[str, State]) -> dict[str, tuple[str, str]]:
+    """The vehicles that changed lanes within one edge in a step: (from lane, to lane)."""
+    out = {}
+    for vid, (lane, _, _) in after.items():
+        old = before.get(vid)
+        if old and old[0] != lane and old[0].rsplit("_", 1)[0] == lane.rsplit("_", 1)[0]:
+            out[vid] = (old[0], lane)
+    return out
+
+
+def premise_used(fcd: Path, av_length: float, decel: float, min_gap: float, tau: float = 1.0) -> int:
+    """AV lane changes that needed the premise: a SUMO car behind the AV on the same edge, in the
+    lane beyond its target, closer than the car's secure gap to the AV (SUMO's formula with
+    ``tau``, the car's ``decel`` and ``minGap``, continuous braking distances)."""
+    steps, used = _steps(fcd), 0
+    for before, after in zip(steps, steps[1:], strict=False):
+        for av, (src, dst) in _changed(before, after).items():
+            if not av.startswith("av"):
+                continue
+            edge, a, b = dst.rsplit("_", 1)[0], int(src.rsplit("_", 1)[1]), int(dst.rsplit("_", 1)[1])
+            beyond, (_, av_pos, av_v) = f"{edge}_{2 * b - a}", after[av]
+            for car, (lane, pos, v) in after.items():
+                if car.startswith("av") or lane != beyond or pos >= av_pos:
+                    continue
+                need = v * tau + max(0.0, (v * v - av_v * av_v) / (2 * decel)) + min_gap
+                if av_pos - av_length - pos < need:
+                    used += 1
+                    break
+    return used
+
+
 def same_step_entries(fcd: Path, av_length: float) -> list[dict[str, Any]]:
     """Every step in which an AV and a SUMO car entered one lane of one edge from opposite sides."""
     steps, found = _steps(fcd), []
     for t, (before, after) in enumerate(zip(steps, steps[1:], strict=False), start=1):
-        changed = {}
-        for vid, (lane, _, _) in after.items():
-            old = before.get(vid)
-            if old and old[0] != lane and old[0].rsplit("_", 1)[0] == lane.rsplit("_", 1)[0]:
-                changed[vid] = (old[0], lane)
+        changed = _changed(before, after)
         for av, (av_from, av_to) in changed.items():
             if not av.startswith("av"):
                 continue
@@ -95,14 +123,15 @@ def main(argv: list[str] | None = None) -> int:
             return 130
         except ValueError as exc:
             parser.error(f"--policy {args.policy}: {exc}")
-        entries = []
+        entries, used, length, env = [], 0, scenario.autonomous.vehicle.length, scenario.environmental.vehicle
         for k in range(args.episodes):
-            for e in same_step_entries(Path(tmp) / f"episode_{k}" / "fcd.xml", scenario.autonomous.vehicle.length):
-                entries.append({"episode": k, **e})
+            fcd = Path(tmp) / f"episode_{k}" / "fcd.xml"
+            entries += [{"episode": k, **e} for e in same_step_entries(fcd, length)]
+            used += premise_used(fcd, length, env.decel, env.min_gap)
     crashed = int(sum(ep["collisions"] for ep in ev.episodes))
     result = {
         "scenario": args.scenario, "policy": args.policy, "safety": args.safety, "episodes": args.episodes,
-        "seed": args.seed, "crashed_avs": crashed, "same_step_entries": len(entries),
+        "seed": args.seed, "crashed_avs": crashed, "premise_used": used, "same_step_entries": len(entries),
         "car_behind": sum(e["car_behind"] for e in entries), "entries": entries,
         "provenance": provenance(started),
     }  # fmt: skip
@@ -110,8 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     with atomic_path(args.out) as tmp_out:
         tmp_out.write_text(json.dumps(result, indent=2) + "\n")
     print(
-        f"{args.scenario} {args.policy} {args.safety}: {len(entries)} same-step entries into one lane "
-        f"({result['car_behind']} with the car behind) in {args.episodes} episodes, {crashed} crashed AVs"
+        f"{args.scenario} {args.policy} {args.safety}: {used} AV changes with a car behind in the lane beyond, "
+        f"inside its secure gap; {len(entries)} same-step entries into one lane ({result['car_behind']} with the "
+        f"car behind) in {args.episodes} episodes, {crashed} crashed AVs"
     )
     return 0
 
