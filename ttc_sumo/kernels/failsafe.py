@@ -474,7 +474,8 @@ def candidate_admissible(
     no overlap and the new followers' gaps (:func:`_new_follower_ok`). A SUMO-driven vehicle
     in the lane beyond ``lane_to`` counts as in ``lane_to`` for a lane change: it may move
     into it in the same step (e.g. a ramp car waiting at the end of the acceleration lane
-    while the ego moves from the left lane to the right one). A change into the exit lane
+    while the ego moves from the left lane to the right one), unless it is behind the ego on one
+    of ``edges`` (:func:`_changes_after`; none: always). A change into the exit lane
     must start before the first step would carry the ego past ``exit_end``, the end of the
     deceleration lane: SUMO moves it first, and its route does not go on in a main lane.
 

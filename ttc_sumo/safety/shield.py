@@ -26,7 +26,10 @@ stays if admissible; otherwise the admissible action closest to it that does not
 from the exit wins (ties: one toward the exit, then the faster one); if none is admissible,
 the fail-safe itself (``BRAKE``, a ``fallback``). ``--safety shield-yield`` replaces a blocked
 change toward the exit by the slowest admissible action instead (the AV drops back behind what
-blocks it); ``--safety shield-least`` falls back more
+blocks it); ``--safety shield-seek`` by the fastest admissible in-lane action after which the
+change is predicted admissible, and does not count a SUMO car behind the AV on its edge as
+changing into the AV's target lane in the same step (SUMO decides it after the AV's change:
+``Shield(lane_change_order=True)``); ``--safety shield-least`` falls back more
 cheaply: the AV keeps its lane (its proposal if that keeps it, else ``IDLE``) and the step
 supervision below brakes it only as much as each SUMO step needs. The invariant's induction
 step is that supervision (braking at ``decel`` always keeps a fail-safe that held one step
