@@ -127,7 +127,7 @@ def test_a_registered_observation_and_layer_run_from_the_cli(toy_plugin, tmp_pat
         assert "{kinematic,ttc,ttc_goal,ttc_goal_mask,toy}" in text and "toy: each AV's own speed / 40 m/s" in text, (
             command
         )
-        assert "{none,scs,scs-brake,shield,shield-least,shield-yield,sumo,toy}" in text
+        assert "{none,scs,scs-brake,shield,shield-least,shield-yield,shield-seek,sumo,toy}" in text
         assert "toy: keeps every action (a test's)" in text
     out = tmp_path / "toy.json"
     argv = ["run", "--obs", "toy", "--safety", "toy", "--episodes", "1", "--scenario", _tiny_scenario(tmp_path)]
@@ -159,7 +159,7 @@ def test_the_plugin_option_imports_its_module_before_the_choices_are_made(tmp_pa
     plugin_dir = _write_plugin(tmp_path / "plugins")
     helped = _cli(["--plugin", PLUGIN_MODULE, "run", "--help"], plugin_dir)
     assert helped.returncode == 0 and "{kinematic,ttc,ttc_goal,ttc_goal_mask,toy}" in helped.stdout, helped.stderr
-    assert "{none,scs,scs-brake,shield,shield-least,shield-yield,sumo,toy}" in helped.stdout
+    assert "{none,scs,scs-brake,shield,shield-least,shield-yield,shield-seek,sumo,toy}" in helped.stdout
     without = _cli(["run", "--obs", "toy"], plugin_dir)
     assert without.returncode == 2 and "invalid choice: 'toy'" in without.stderr
     missing = _cli(["--plugin", "no_such_plugin_module", "run"], plugin_dir)
