@@ -629,69 +629,6 @@ def _rank_key(k: int, a: int, a0: int, lane_from: int, goal: int, lane_to, tinde
 
 
 @njit(cache=True)
-def _changes_next(
-    e: int,
-    k: int,
-    a: int,
-    a0: int,
-    lane_to: np.ndarray,
-    vt: np.ndarray,
-    prefix: np.ndarray,
-    s: np.ndarray,
-    length: np.ndarray,
-    speed: np.ndarray,
-    accel: np.ndarray,
-    decel: np.ndarray,
-    worst: np.ndarray,
-    max_speed: np.ndarray,
-    is_static: np.ndarray,
-    min_gap: np.ndarray,
-    idm: np.ndarray,
-    lane1: np.ndarray,
-    planned: np.ndarray,
-    plan_prefix: np.ndarray,
-    barriers: np.ndarray,
-    edges: np.ndarray,
-    clearance: float,
-    exit_end: float,
-    headway: float,
-    dt: float,
-    margin: float,
-) -> bool:
-    """A prediction for ranking only (never for the proof): whether ego ``e``, after driving its
-    in-lane action ``a`` over the period, could then make the change of ``a0`` it is refused now.
-    The world at the next decision: planned AVs at the end of their plans, the others at their
-    current speed; none of them planned then (each counted as SUMO-driven)."""
-    n, steps = s.size, prefix.shape[2]
-    s2 = s.copy()
-    v2 = speed.copy()
-    lane2 = lane1.copy()
-    lane2[e] = lane_to[k, a]
-    for j in range(n):
-        if is_static[j]:
-            continue
-        if j == e or planned[j]:
-            row = prefix[k, a] if j == e else plan_prefix[j]
-            total = 0.0
-            for x in row:
-                total += x
-            s2[j] += total * dt
-            v2[j] = row[row.size - 1]
-        else:
-            s2[j] += speed[j] * dt * steps
-    nxt = np.empty(steps)
-    plan_speeds(v2[e], vt[k, a], accel[e], decel[e], dt, nxt)
-    none = np.zeros(n, dtype=np.bool_)
-    wp = np.zeros((n, steps))
-    for j in range(n):
-        plan_speeds(v2[j], max_speed[j], accel[j], decel[j], dt, wp[j])
-    return candidate_admissible(
-        e, lane2[e], lane_to[k, a0], nxt, s2, length, v2, accel, decel, worst, max_speed, is_static, min_gap, idm,
-        lane2, lane2, none, none, wp, none, wp, barriers, edges, clearance, exit_end, headway, dt, margin,
-    )  # fmt: skip
-
-
-@njit(cache=True)
 def _seek_gap(
     i: int,
     k: int,
@@ -722,16 +659,39 @@ def _seek_gap(
     dt: float,
     margin: float,
 ) -> int:
-    """For a blocked change ``a0`` toward the exit: the fastest admissible (``ok``) in-lane action
-    after which the change is predicted to be admissible (:func:`_changes_next`); -1 if none."""
+    """For ego ``i``'s blocked change ``a0`` toward the exit: the fastest admissible (``ok``) in-lane
+    action after which the change is predicted admissible; -1 if none. A prediction for ranking
+    only (never for the proof): the world at the next decision has the planned AVs at the end of
+    their plans, the others at their current speed, none of them planned then (each counted as
+    SUMO-driven); only the ego's row differs between its candidate actions."""
+    n, steps = s.size, prefix.shape[2]
+    s2, v2, lane2 = s.copy(), speed.copy(), lane1.copy()
+    lane2[i] = lane_from
+    for j in range(n):
+        if j == i or is_static[j]:
+            continue
+        if planned[j]:
+            s2[j] += plan_prefix[j].sum() * dt
+            v2[j] = plan_prefix[j][steps - 1]
+        else:
+            s2[j] += speed[j] * dt * steps
+    none = np.zeros(n, dtype=np.bool_)
+    wp = np.zeros((n, steps))  # their worst prefixes (the ego's row is never read)
+    for j in range(n):
+        plan_speeds(v2[j], max_speed[j], accel[j], decel[j], dt, wp[j])
+    nxt = np.empty(steps)
     best = -1
     for a in range(ok.size):
-        if ok[a] and lane_to[k, a] == lane_from and (best < 0 or vt[k, a] > vt[k, best]):
-            if _changes_next(
-                i, k, a, a0, lane_to, vt, prefix, s, length, speed, accel, decel, worst, max_speed, is_static,
-                min_gap, idm, lane1, planned, plan_prefix, barriers, edges, clearance, exit_end, headway, dt, margin,
-            ):  # fmt: skip
-                best = a
+        if not (ok[a] and lane_to[k, a] == lane_from and (best < 0 or vt[k, a] > vt[k, best])):
+            continue
+        s2[i] = s[i] + prefix[k, a].sum() * dt
+        v2[i] = prefix[k, a][steps - 1]
+        plan_speeds(v2[i], vt[k, a], accel[i], decel[i], dt, nxt)
+        if candidate_admissible(
+            i, lane_from, lane_to[k, a0], nxt, s2, length, v2, accel, decel, worst, max_speed, is_static, min_gap,
+            idm, lane2, lane2, none, none, wp, none, wp, barriers, edges, clearance, exit_end, headway, dt, margin,
+        ):  # fmt: skip
+            best = a
     return best
 
 
