@@ -143,8 +143,8 @@ def test_lane_change_order_finds_same_step_entries_into_one_lane(tmp_path):
          "c3": ("accel_1", 12, 20)},
     ]  # fmt: skip
     _write_fcd(tmp_path / "fcd.xml", rows)
-    assert lco.premise_used(tmp_path / "fcd.xml", 5.0, 4.5, 2.5) == 0  # c1 changed, c2 is ahead
-    found = lco.same_step_entries(tmp_path / "fcd.xml", 5.0)
+    assert lco.premise_used(lco.read_fcd(tmp_path / "fcd.xml"), 5.0, 4.5, 2.5) == 0  # c1 changed, c2 is ahead
+    found = lco.same_step_entries(lco.read_fcd(tmp_path / "fcd.xml"), 5.0)
     assert found == [
         {"step": 1, "av": "av_0", "car": "c1", "lane": "accel_1", "car_behind": True, "gap": 15.0,
          "av_speed": 25.0, "car_speed": 25.0}
@@ -157,5 +157,5 @@ def test_lane_change_order_finds_same_step_entries_into_one_lane(tmp_path):
         {"av_0": ("accel_1", 82.5, 25), "c1": ("accel_2", 62.5, 25), "c3": ("accel_2", 22.5, 25)},
     ]
     _write_fcd(tmp_path / "stay.xml", stay)
-    assert lco.premise_used(tmp_path / "stay.xml", 5.0, 4.5, 2.5) == 1
-    assert lco.same_step_entries(tmp_path / "stay.xml", 5.0) == []
+    assert lco.premise_used(lco.read_fcd(tmp_path / "stay.xml"), 5.0, 4.5, 2.5) == 1
+    assert lco.same_step_entries(lco.read_fcd(tmp_path / "stay.xml"), 5.0) == []

@@ -36,7 +36,8 @@ from ttc_sumo.safety import SAFETY_LAYERS
 State = tuple[str, float, float]  # lane id, front position on it, speed
 
 
-def _steps(fcd: Path) -> list[dict[str, State]]:
+def read_fcd(fcd: Path) -> list[dict[str, State]]:
+    """Per SUMO step of an fcd file, every vehicle's (lane, front position on it, speed)."""
     out = []
     for _, ts in etree.iterparse(str(fcd), tag="timestep"):
         out.append({v.get("id"): (v.get("lane"), float(v.get("pos")), float(v.get("speed"))) for v in ts})
@@ -54,11 +55,13 @@ def _changed(before: dict[str, State], after: dict[str, State]) -> dict[str, tup
     return out
 
 
-def premise_used(fcd: Path, av_length: float, decel: float, min_gap: float, tau: float = 1.0) -> int:
+def premise_used(
+    steps: list[dict[str, State]], av_length: float, decel: float, min_gap: float, tau: float = 1.0
+) -> int:
     """AV lane changes that needed the premise: a SUMO car behind the AV on the same edge, in the
     lane beyond its target, closer than the car's secure gap to the AV (SUMO's formula with
     ``tau``, the car's ``decel`` and ``minGap``, continuous braking distances)."""
-    steps, used = _steps(fcd), 0
+    used = 0
     for before, after in zip(steps, steps[1:], strict=False):
         for av, (src, dst) in _changed(before, after).items():
             if not av.startswith("av"):
@@ -75,9 +78,9 @@ def premise_used(fcd: Path, av_length: float, decel: float, min_gap: float, tau:
     return used
 
 
-def same_step_entries(fcd: Path, av_length: float) -> list[dict[str, Any]]:
+def same_step_entries(steps: list[dict[str, State]], av_length: float) -> list[dict[str, Any]]:
     """Every step in which an AV and a SUMO car entered one lane of one edge from opposite sides."""
-    steps, found = _steps(fcd), []
+    found = []
     for t, (before, after) in enumerate(zip(steps, steps[1:], strict=False), start=1):
         changed = _changed(before, after)
         for av, (av_from, av_to) in changed.items():
@@ -125,9 +128,9 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--policy {args.policy}: {exc}")
         entries, used, length, env = [], 0, scenario.autonomous.vehicle.length, scenario.environmental.vehicle
         for k in range(args.episodes):
-            fcd = Path(tmp) / f"episode_{k}" / "fcd.xml"
-            entries += [{"episode": k, **e} for e in same_step_entries(fcd, length)]
-            used += premise_used(fcd, length, env.decel, env.min_gap)
+            steps = read_fcd(Path(tmp) / f"episode_{k}" / "fcd.xml")
+            entries += [{"episode": k, **e} for e in same_step_entries(steps, length)]
+            used += premise_used(steps, length, env.decel, env.min_gap)
     crashed = int(sum(ep["collisions"] for ep in ev.episodes))
     result = {
         "scenario": args.scenario, "policy": args.policy, "safety": args.safety, "episodes": args.episodes,
